@@ -1,0 +1,184 @@
+"""Entry-point plugin registry for background models and matchers.
+
+walkswap's built-ins are registered in its own ``pyproject.toml`` under the
+same entry-point groups as third-party plugins, so there is one way to be
+found.  Listing reads only the entry-point metadata; a plugin's module is
+imported when the plugin is selected (or when ``walkswap plugins`` asks for
+its details), and a plugin that fails to import or breaks its protocol is
+reported instead of breaking every command.
+"""
+
+from __future__ import annotations
+
+import difflib
+import inspect
+import traceback
+from dataclasses import dataclass, field
+from importlib import metadata
+
+from walkswap.errors import PluginError
+
+__all__ = ["GROUPS", "API_VERSIONS", "PluginInfo", "list_plugins", "load_plugin",
+           "describe_plugins", "validate_plugin_class", "parse_option_strings"]
+
+#: kind -> entry-point group
+GROUPS = {
+    "background": "walkswap.background_models",
+    "matcher": "walkswap.matchers",
+}
+
+#: kind -> plugin API versions this walkswap can drive
+API_VERSIONS = {"background": (1,), "matcher": (1,)}
+
+#: kind -> methods a plugin class must provide
+_REQUIRED_METHODS = {
+    "background": ("update", "background"),
+    "matcher": ("fit",),
+}
+
+
+@dataclass
+class PluginInfo:
+    """What the registry knows of one plugin."""
+
+    kind: str
+    name: str
+    target: str                    # "module:attribute"
+    distribution: str | None
+    version: str | None
+    error: str | None = None       # load or validation error, one line
+    obj: type | None = field(default=None, repr=False)
+
+    @property
+    def options(self) -> dict:
+        opts = getattr(self.obj, "options", None)
+        return dict(opts) if isinstance(opts, dict) else {}
+
+
+def _check_kind(kind: str) -> str:
+    if kind not in GROUPS:
+        raise ValueError(f"kind must be one of {sorted(GROUPS)}, got {kind!r}")
+    return GROUPS[kind]
+
+
+def _entry_points(kind: str) -> list[metadata.EntryPoint]:
+    group = _check_kind(kind)
+    eps = metadata.entry_points(group=group)
+    # One entry per name: the first wins; duplicates are reported by describe.
+    seen: dict[str, metadata.EntryPoint] = {}
+    for ep in sorted(eps, key=lambda e: (e.name, getattr(e.dist, "name", "") or "")):
+        seen.setdefault(ep.name, ep)
+    return list(seen.values())
+
+
+def _info(kind: str, ep: metadata.EntryPoint) -> PluginInfo:
+    dist = getattr(ep, "dist", None)
+    return PluginInfo(kind=kind, name=ep.name, target=ep.value,
+                      distribution=getattr(dist, "name", None),
+                      version=getattr(dist, "version", None))
+
+
+def list_plugins(kind: str | None = None) -> list[PluginInfo]:
+    """List plugins from entry-point metadata, importing nothing.
+
+    Parameters
+    ----------
+    kind : {"background", "matcher"}, optional
+        Restrict to one kind; default lists both.
+    """
+    kinds = [kind] if kind is not None else list(GROUPS)
+    return [_info(k, ep) for k in kinds for ep in _entry_points(k)]
+
+
+def validate_plugin_class(kind: str, obj, name: str) -> None:
+    """Check that ``obj`` fulfils the plugin contract of ``kind``.
+
+    Raises
+    ------
+    PluginError
+        Naming the plugin and what is wrong.
+    """
+    _check_kind(kind)
+    if not inspect.isclass(obj):
+        raise PluginError(f"entry point must name a class, got {type(obj).__name__}",
+                          plugin=name)
+    declared = getattr(obj, "name", None)
+    if not isinstance(declared, str) or not declared:
+        raise PluginError("class has no string attribute 'name'", plugin=name)
+    api = getattr(obj, "api_version", None)
+    if not isinstance(api, int) or isinstance(api, bool):
+        raise PluginError("class has no integer attribute 'api_version'", plugin=name)
+    if api not in API_VERSIONS[kind]:
+        supported = ", ".join(str(v) for v in API_VERSIONS[kind])
+        raise PluginError(f"plugin API version {api} is not supported "
+                          f"(this walkswap drives {kind} API {supported})", plugin=name)
+    opts = getattr(obj, "options", None)
+    if opts is not None and not isinstance(opts, dict):
+        raise PluginError("attribute 'options' must be a dict of Option", plugin=name)
+    for method in _REQUIRED_METHODS[kind]:
+        if not callable(getattr(obj, method, None)):
+            raise PluginError(f"class lacks the method {method}() of the {kind} protocol",
+                              plugin=name)
+
+
+def _load(kind: str, ep: metadata.EntryPoint):
+    try:
+        obj = ep.load()
+    except Exception as exc:  # a broken plugin must not break walkswap
+        last = traceback.extract_tb(exc.__traceback__)[-1:] or None
+        where = f" ({last[0].filename}:{last[0].lineno})" if last else ""
+        raise PluginError(f"failed to import {ep.value}: {type(exc).__name__}: {exc}{where}",
+                          plugin=ep.name) from exc
+    validate_plugin_class(kind, obj, ep.name)
+    return obj
+
+
+def load_plugin(kind: str, name: str):
+    """Import, validate and return the plugin class ``name`` of ``kind``.
+
+    Raises
+    ------
+    PluginError
+        If no plugin has that name (the message lists the available ones),
+        or it fails to import, or it breaks the protocol.
+    """
+    eps = {ep.name: ep for ep in _entry_points(kind)}
+    if name not in eps:
+        available = ", ".join(sorted(eps)) or "none"
+        close = difflib.get_close_matches(name, list(eps), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise PluginError(f"unknown {kind} plugin {name!r}{hint} (available: {available})",
+                          plugin=name)
+    return _load(kind, eps[name])
+
+
+def describe_plugins(kind: str | None = None) -> list[PluginInfo]:
+    """Like :func:`list_plugins`, but import each one and record errors."""
+    infos = []
+    kinds = [kind] if kind is not None else list(GROUPS)
+    for k in kinds:
+        for ep in _entry_points(k):
+            info = _info(k, ep)
+            try:
+                info.obj = _load(k, ep)
+            except PluginError as exc:
+                info.error = exc.message
+            infos.append(info)
+    return infos
+
+
+def parse_option_strings(items, *, plugin: str | None = None) -> dict:
+    """Parse ``["key=value", ...]`` from the command line; values are YAML scalars."""
+    import yaml
+
+    out = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise PluginError(f"option {item!r}: expected key=value", plugin=plugin)
+        try:
+            out[key] = yaml.safe_load(value) if value.strip() else ""
+        except yaml.YAMLError:
+            out[key] = value
+    return out
