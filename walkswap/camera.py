@@ -319,3 +319,196 @@ def save_camera_file(setup: CameraSetup, path) -> None:
     from walkswap.io.atomic import atomic_write_text
 
     atomic_write_text(path, yaml.safe_dump(setup.to_dict(), sort_keys=False))
+
+
+# -- estimation from the matte ---------------------------------------------------
+
+#: Horizontal field of view assumed when no focal length is known (degrees).
+DEFAULT_HFOV_DEG = 50.0
+#: Camera height assumed for a side-on walk with no camera file (metres).
+DEFAULT_CAMERA_HEIGHT_M = 1.5
+#: Subject height assumed when neither the file nor the user gives one (metres).
+DEFAULT_SUBJECT_HEIGHT_M = 1.70
+
+
+def matte_extremes(mattes, *, min_area: int = 50, band: float = 0.04):
+    """Foot (lowest) and head (highest) image points of each matte.
+
+    Parameters
+    ----------
+    mattes : (N, H, W) array_like of bool
+    min_area : int
+        Frames with fewer matte pixels are invalid.
+    band : float
+        Fraction of the silhouette height averaged at the top and bottom.
+
+    Returns
+    -------
+    foot_px, head_px : (N, 2) ndarray
+        Pixel coordinates (u, v); NaN where invalid.
+    valid : (N,) ndarray of bool
+        The matte has a person that does not touch the top or bottom border.
+    """
+    m = np.asarray(mattes)
+    n, h, w = m.shape
+    foot = np.full((n, 2), np.nan)
+    head = np.full((n, 2), np.nan)
+    valid = np.zeros(n, dtype=bool)
+    for i in range(n):
+        rows = np.flatnonzero(m[i].any(axis=1))
+        if rows.size == 0 or m[i].sum() < min_area:
+            continue
+        top, bottom = rows[0], rows[-1]
+        k = max(1, int(round((bottom - top + 1) * band)))
+        # The lowest rows give the ground contact; their mean column is the
+        # contact point (a wide band would drift along a slanted sole).
+        xs = np.flatnonzero(m[i, max(bottom - 1, 0):bottom + 1].any(axis=0))
+        foot[i] = (xs.mean(), bottom + 0.5)
+        ys, xs = np.nonzero(m[i, top:top + k])
+        head[i] = (xs.mean(), top - 0.5)
+        cols = np.flatnonzero(m[i].any(axis=0))
+        valid[i] = top > 0 and bottom < h - 1 and cols[0] > 0 and cols[-1] < w - 1
+    return foot, head, valid
+
+
+def estimate_walk_line(camera: Camera, foot_px, valid) -> WalkLine:
+    """Fit the walking line to the feet's ground points (least squares)."""
+    pts = camera.unproject_to_plane(np.asarray(foot_px)[valid], 0.0)
+    ok = np.all(np.isfinite(pts), axis=1)
+    pts = pts[ok]
+    if len(pts) < 3:
+        raise InputError("cannot estimate the walking line: the person's feet are visible "
+                         "on the ground in fewer than 3 frames")
+    xz = pts[:, [0, 2]]
+    mean = xz.mean(axis=0)
+    _, _, vt = np.linalg.svd(xz - mean, full_matrices=False)
+    d = vt[0]
+    # Orient along the direction of travel.
+    t = (xz - mean) @ d
+    order = np.arange(len(t))
+    if np.polyfit(order, t, 1)[0] < 0:
+        d = -d
+    t = (xz - mean) @ d
+    origin2 = mean + d * t.min()
+    return WalkLine(origin=[origin2[0], 0.0, origin2[1]], direction=[d[0], 0.0, d[1]])
+
+
+def estimate_height(camera: Camera, foot_px, head_px, valid) -> float:
+    """Subject height from the feet's ground points and the head-top rays.
+
+    The head top is taken on the vertical through the foot's ground point;
+    the median over frames is returned (metres).  Walking lowers the head a
+    little against standing height; the bias (~1 %) is compensated.
+    """
+    foot_px = np.asarray(foot_px)[valid]
+    head_px = np.asarray(head_px)[valid]
+    g = camera.unproject_to_plane(foot_px, 0.0)
+    d = camera.ray(head_px)
+    c = camera.position
+    heights = []
+    for gi, di in zip(g, d):
+        if not np.all(np.isfinite(gi)):
+            continue
+        # closest point between the ray c + s d and the vertical line gi + h up
+        a = np.array([[di @ di, -di @ WORLD_UP], [di @ WORLD_UP, -1.0]])
+        b = np.array([(gi - c) @ di, (gi - c) @ WORLD_UP])
+        try:
+            s, hgt = np.linalg.solve(a, b)
+        except np.linalg.LinAlgError:
+            continue
+        if s > 0 and 0.3 < hgt < 3.0:
+            heights.append(hgt)
+    if len(heights) < 3:
+        raise InputError("cannot estimate the subject height from the matte; "
+                         "give it with --height-m or in the camera file")
+    return float(np.median(heights) * 1.01)
+
+
+def estimate_camera(width: int, height: int, foot_px, head_px, valid, *,
+                    focal_px: float | None = None,
+                    subject_height_m: float = DEFAULT_SUBJECT_HEIGHT_M) -> Camera:
+    """A usable camera from a straight walk when no camera file is given.
+
+    The focal length defaults to a 50° horizontal field of view.  The
+    horizon comes from the vanishing point of the feet line and the head
+    line (they meet where the walk recedes); for a walk parallel to the image
+    plane the lines are parallel and a camera height of 1.5 m is assumed.
+    The camera height then follows from the subject height.
+    """
+    f = float(focal_px) if focal_px else 0.5 * width / math.tan(math.radians(DEFAULT_HFOV_DEG) / 2)
+    cx, cy = (width - 1) / 2.0, (height - 1) / 2.0
+    fp = np.asarray(foot_px)[valid]
+    hp = np.asarray(head_px)[valid]
+    if len(fp) < 3:
+        raise InputError("cannot estimate a camera: the person is fully visible in fewer "
+                         "than 3 frames; give a camera file")
+    # Lines v = a u + b through the feet and the heads.
+    af, bf = np.polyfit(fp[:, 0], fp[:, 1], 1)
+    ah, bh = np.polyfit(hp[:, 0], hp[:, 1], 1)
+    span = np.ptp(fp[:, 0])
+    v_horizon = None
+    if abs(af - ah) * max(span, 1.0) > 2.0:  # lines converge noticeably within the walk
+        u_vp = (bh - bf) / (af - ah)
+        v_horizon = af * u_vp + bf
+    foot_v = float(np.median(fp[:, 1]))
+    head_v = float(np.median(hp[:, 1]))
+    if v_horizon is None or not (foot_v - 20 * height < v_horizon < foot_v):
+        # h_c / H = (v_f - v_0) / (v_f - v_h) for a level camera, solved for v_0
+        v_horizon = foot_v - DEFAULT_CAMERA_HEIGHT_M / subject_height_m * (foot_v - head_v)
+    cam_h = subject_height_m * (foot_v - v_horizon) / max(foot_v - head_v, 1e-6)
+    tilt = math.atan2(cy - v_horizon, f)  # positive: looking down
+    # Distance to the walker from its image height.
+    dist = f * subject_height_m / max(foot_v - head_v, 1e-6)
+    position = np.array([0.0, cam_h, 0.0])
+    look_at = position + np.array([0.0, -math.sin(tilt), -math.cos(tilt)]) * dist
+    return Camera(width=width, height=height, focal_px=f, principal=[cx, cy],
+                  position=position, look_at=look_at)
+
+
+def complete_setup(setup: CameraSetup | None, mattes, *, width: int, height: int,
+                   height_m: float | None = None, focal_px: float | None = None,
+                   fps: float | None = None):
+    """Fill in what the camera file does not give, from the matte.
+
+    Returns
+    -------
+    setup : CameraSetup
+        With camera, walking line and subject height; ``estimated`` is True
+        when the camera itself was estimated.
+    notes : list of str
+        One line for each estimated quantity, for the user and the tracks.
+    """
+    notes = []
+    foot, head, valid = matte_extremes(mattes)
+    if setup is None:
+        h_m = height_m or DEFAULT_SUBJECT_HEIGHT_M
+        camera = estimate_camera(width, height, foot, head, valid, focal_px=focal_px,
+                                 subject_height_m=h_m)
+        notes.append(f"camera estimated from the sequence (focal {camera.focal_px:.0f} px"
+                     f"{' given' if focal_px else ' assumed'}, height "
+                     f"{camera.position[1]:.2f} m); give --camera for metric accuracy")
+        if height_m is None:
+            notes.append(f"subject height assumed {h_m:.2f} m")
+        setup = CameraSetup(camera=camera, walk=None, height_m=h_m,
+                            fps=fps or 25.0, estimated=True)
+    else:
+        if (setup.camera.width, setup.camera.height) != (width, height):
+            raise InputError(f"camera is {setup.camera.width}x{setup.camera.height} but the "
+                             f"frames are {width}x{height}")
+        if fps is not None:
+            setup = CameraSetup(setup.camera, setup.walk, setup.height_m, fps,
+                                setup.estimated, setup.extra)
+    if height_m is not None:
+        setup = CameraSetup(setup.camera, setup.walk, float(height_m), setup.fps,
+                            setup.estimated, setup.extra)
+    if setup.walk is None:
+        walk = estimate_walk_line(setup.camera, foot, valid)
+        notes.append("walking line estimated from the feet")
+        setup = CameraSetup(setup.camera, walk, setup.height_m, setup.fps,
+                            setup.estimated, setup.extra)
+    if setup.height_m is None:
+        h = estimate_height(setup.camera, foot, head, valid)
+        notes.append(f"subject height estimated {h:.2f} m")
+        setup = CameraSetup(setup.camera, setup.walk, h, setup.fps,
+                            setup.estimated, setup.extra)
+    return setup, notes

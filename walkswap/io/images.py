@@ -1,0 +1,519 @@
+"""Read and write single images through OpenImageIO.
+
+Everything walkswap holds in memory is scene-linear float32.  On the way in,
+8/16-bit files (PNG, TIFF, JPEG) are decoded from sRGB through a lookup
+table; float files (EXR half/float, float TIFF) are kept as stored.  On the
+way out, EXR is written linear (half by default), PNG sRGB-encoded.  Alpha is
+never encoded: it is coverage, not light.
+
+OpenImageIO reports failures through return values and ``geterror()``, not
+exceptions, so every call below checks both and turns a failure into a
+:class:`~walkswap.errors.SequenceError` (reading) or
+:class:`~walkswap.errors.InputError` (writing) naming the file.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Sequence
+
+import numpy as np
+import OpenImageIO as oiio
+
+from walkswap.errors import InputError, SequenceError
+from walkswap.io.atomic import atomic_path
+from walkswap.io.color import (
+    LINEAR_COLORSPACE,
+    SRGB_COLORSPACE,
+    gamma_decode_lut,
+    linear_to_srgb,
+    srgb_decode_lut,
+    srgb_to_linear,
+)
+
+__all__ = [
+    "read_image",
+    "read_rgb",
+    "read_header",
+    "write_image",
+    "EXR_COMPRESSIONS",
+    "PNG_COMPRESSION_LEVEL",
+]
+
+#: Compressions accepted for EXR output (optionally ``name:level``, e.g. ``dwaa:45``).
+EXR_COMPRESSIONS = ("none", "rle", "zips", "zip", "piz", "pxr24", "b44", "b44a", "dwaa", "dwab")
+
+#: zlib level for PNG output.  OpenImageIO's default (6) is several times
+#: slower for little gain on plates; 1 with the SUB filter is the sweet spot.
+PNG_COMPRESSION_LEVEL = 1
+_PNG_FILTER_SUB = 0x10  # libpng PNG_FILTER_SUB
+
+_FLOAT_FORMATS = ("half", "float", "double")
+_ALPHA_NAMES = frozenset({"a", "alpha"})
+_DEPTH_NAMES = frozenset({"z", "depth", "zback"})
+_DEFAULT_NAMES = {1: ("Y",), 2: ("Y", "A"), 3: ("R", "G", "B"), 4: ("R", "G", "B", "A")}
+
+
+def _leaf(name: str) -> str:
+    """Channel name without its layer prefix, lower case (``"matte.A"`` -> ``"a"``)."""
+    return name.rsplit(".", 1)[-1].lower()
+
+
+def _is_alpha(name: str) -> bool:
+    return _leaf(name) in _ALPHA_NAMES
+
+
+def _is_depth(name: str) -> bool:
+    return _leaf(name) in _DEPTH_NAMES
+
+
+def _is_colour(name: str) -> bool:
+    return not (_is_alpha(name) or _is_depth(name))
+
+
+@functools.lru_cache(maxsize=1)
+def _color_config():
+    return oiio.ColorConfig()
+
+
+@functools.lru_cache(maxsize=64)
+def _transfer_of(colorspace: str, gamma: float) -> tuple[str, float]:
+    """How integer code values of a file tagged ``colorspace`` map to linear.
+
+    Returns ``("linear", 1)``, ``("srgb", 0)`` or ``("gamma", g)``.  Untagged
+    files are taken as sRGB, which is what PNG/JPEG/TIFF from cameras and
+    paint packages are.
+    """
+    if not colorspace:
+        return ("srgb", 0.0)
+    cfg = _color_config()
+    try:
+        if cfg.isData(colorspace) or cfg.isColorSpaceLinear(colorspace):
+            return ("linear", 1.0)
+        if cfg.equivalent(colorspace, LINEAR_COLORSPACE):
+            return ("linear", 1.0)
+        if cfg.equivalent(colorspace, SRGB_COLORSPACE):
+            return ("srgb", 0.0)
+    finally:
+        cfg.geterror()  # clear an "unknown colour space" message, if any
+    if gamma > 0:
+        return ("gamma", float(gamma))
+    return ("srgb", 0.0)
+
+
+# ---------------------------------------------------------------------------
+# reading
+
+
+def _fail(message: str, path, frame) -> SequenceError:
+    return SequenceError(message, path=path, frame=frame)
+
+
+def _open(path, frame) -> oiio.ImageInput:
+    path = os.fspath(path)
+    try:
+        size = os.path.getsize(path)
+    except FileNotFoundError:
+        raise _fail("file does not exist", path, frame) from None
+    except OSError as exc:
+        raise _fail(f"cannot read file: {exc.strerror or exc}", path, frame) from None
+    if size == 0:
+        raise _fail("empty file (0 bytes), not an image", path, frame)
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        msg = oiio.geterror().strip() or "unknown error"
+        raise _fail(f"not a readable image: {msg}", path, frame)
+    return inp
+
+
+def read_header(path, *, frame: int | None = None) -> dict:
+    """Read an image's header only (no pixels).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Image file.
+    frame : int, optional
+        Frame number, used in error messages only.
+
+    Returns
+    -------
+    dict
+        ``width``, ``height`` (display window, pixels), ``channels``
+        (list of names) and ``format`` (OpenImageIO type name, e.g.
+        ``"half"``, ``"uint8"``).
+
+    Raises
+    ------
+    SequenceError
+        The file is missing, empty or not an image.
+    """
+    inp = _open(path, frame)
+    try:
+        spec = inp.spec()
+        return {
+            "width": int(spec.full_width),
+            "height": int(spec.full_height),
+            "channels": list(spec.channelnames),
+            "format": str(spec.format),
+        }
+    finally:
+        inp.close()
+
+
+def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *, subimage: int = 0) -> np.ndarray:
+    """Pixels of channels ``[chbegin, chend)`` as float32 (H, W, C) linear."""
+    names = list(spec.channelnames)[chbegin:chend]
+    fmt = str(spec.format)
+    bits = {"uint8": 8, "uint16": 16}.get(fmt)
+    transfer = ("linear", 1.0)
+    if fmt not in _FLOAT_FORMATS:
+        transfer = _transfer_of(spec.get_string_attribute("oiio:ColorSpace", ""),
+                                spec.get_float_attribute("oiio:Gamma", 0.0))
+    native = bits is not None and transfer[0] != "linear"
+    req = {8: oiio.UINT8, 16: oiio.UINT16}[bits] if native else oiio.FLOAT
+    data = inp.read_image(subimage, 0, chbegin, chend, req)
+    if data is None or inp.has_error:
+        msg = inp.geterror().strip() or "unknown error"
+        raise _fail(f"cannot decode image: {msg}", path, frame)
+    data = np.asarray(data)
+    if data.ndim == 2:
+        data = data[:, :, None]
+    expected = (spec.height, spec.width, chend - chbegin)
+    if data.shape != expected:
+        raise _fail(f"decoder returned shape {data.shape}, expected {expected}", path, frame)
+
+    colour = [i for i, n in enumerate(names) if _is_colour(n)]
+    if native:
+        top = float((1 << bits) - 1)
+        lut = srgb_decode_lut(bits) if transfer[0] == "srgb" else gamma_decode_lut(bits, transfer[1])
+        if len(colour) == len(names):
+            out = lut[data]
+        else:
+            out = data.astype(np.float32) * np.float32(1.0 / top)
+            for i in colour:
+                out[:, :, i] = lut[data[:, :, i]]
+    else:
+        out = np.ascontiguousarray(data, dtype=np.float32)
+        if fmt not in _FLOAT_FORMATS and transfer[0] != "linear" and colour:
+            # Rare integer types (uint32, int16...) read as normalised float.
+            if transfer[0] == "srgb":
+                out[:, :, colour] = srgb_to_linear(out[:, :, colour])
+            else:
+                out[:, :, colour] = np.power(np.maximum(out[:, :, colour], 0), transfer[1])
+    return _to_display_window(out, spec, path, frame)
+
+
+def _to_display_window(pixels: np.ndarray, spec, path, frame) -> np.ndarray:
+    """Place a data window (EXR bounding box) inside the full display window."""
+    if (spec.x, spec.y, spec.width, spec.height) == (
+            spec.full_x, spec.full_y, spec.full_width, spec.full_height):
+        return pixels
+    fw, fh = spec.full_width, spec.full_height
+    if fw <= 0 or fh <= 0:
+        raise _fail(f"invalid display window {fw}x{fh}", path, frame)
+    out = np.zeros((fh, fw, pixels.shape[2]), np.float32)
+    x0, y0 = spec.x - spec.full_x, spec.y - spec.full_y
+    sx0, sy0 = max(0, -x0), max(0, -y0)
+    dx0, dy0 = max(0, x0), max(0, y0)
+    w = min(spec.width - sx0, fw - dx0)
+    h = min(spec.height - sy0, fh - dy0)
+    if w > 0 and h > 0:
+        out[dy0:dy0 + h, dx0:dx0 + w] = pixels[sy0:sy0 + h, sx0:sx0 + w]
+    return out
+
+
+def read_image(path, *, frame: int | None = None) -> tuple[np.ndarray, list[str]]:
+    """Read all channels of an image (first subimage) as linear float32.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Image file in any format OpenImageIO reads (EXR, PNG, TIFF, JPEG...).
+    frame : int, optional
+        Frame number, used in error messages only.
+
+    Returns
+    -------
+    image : (H, W, C) float32 ndarray
+        Scene-linear values.  8/16-bit colour channels are decoded from sRGB
+        (or from the linear/gamma encoding the file is tagged with); alpha
+        and depth channels are only normalised to [0, 1]; float files are
+        returned as stored.  An EXR data window is placed inside its display
+        window (zeros outside).
+    channels : list of str
+        Channel names in the order of the last axis, as the file names them
+        (OpenImageIO puts R, G, B, A first; do not rely on the file's order).
+
+    Raises
+    ------
+    SequenceError
+        The file is missing, empty, truncated or not an image.
+    """
+    inp = _open(path, frame)
+    try:
+        spec = inp.spec()
+        pixels = _read_pixels(inp, spec, os.fspath(path), frame, 0, spec.nchannels)
+        return pixels, list(spec.channelnames)
+    finally:
+        inp.close()
+
+
+def _rgb_channels(names: Sequence[str]) -> list[int] | None:
+    """Indices of the R, G, B channels (grey replicated), or None."""
+    lower = [n.lower() for n in names]
+    for triple in (("r", "g", "b"), ("red", "green", "blue")):
+        if all(c in lower for c in triple):
+            return [lower.index(c) for c in triple]
+    n = len(names)
+    if n == 1 or (n == 2 and _is_alpha(names[1])):
+        return [0, 0, 0]
+    if "y" in lower and all(c in ("y", "a", "alpha") for c in lower):
+        return [lower.index("y")] * 3
+    if n == 3 and not any(_is_alpha(x) or _is_depth(x) for x in names):
+        return [0, 1, 2]
+    if n == 4 and _is_alpha(names[3]):
+        return [0, 1, 2]
+    return None
+
+
+def read_rgb(path, *, frame: int | None = None) -> np.ndarray:
+    """Read an image as (H, W, 3) float32 scene-linear RGB.
+
+    Grey images are replicated to three channels; RGBA drops alpha; in a
+    multichannel EXR the unprefixed ``R, G, B`` channels are taken by name.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Image file.
+    frame : int, optional
+        Frame number, used in error messages only.
+
+    Returns
+    -------
+    (H, W, 3) float32 ndarray
+        Scene-linear RGB (see :func:`read_image` for the decoding rules).
+
+    Raises
+    ------
+    SequenceError
+        Unreadable file, or a channel layout that is not grey, grey+alpha,
+        RGB or RGBA (``expected 3 channels, got N``).
+    """
+    inp = _open(path, frame)
+    try:
+        spec = inp.spec()
+        names = list(spec.channelnames)
+        idx = _rgb_channels(names)
+        if idx is None:
+            raise _fail(f"expected 3 channels, got {len(names)} ({', '.join(names)})",
+                        os.fspath(path), frame)
+        lo, hi = min(idx), max(idx) + 1
+        pixels = _read_pixels(inp, spec, os.fspath(path), frame, lo, hi)
+    finally:
+        inp.close()
+    sel = [i - lo for i in idx]
+    if sel == [0, 1, 2] and pixels.shape[2] == 3:
+        return pixels
+    return np.ascontiguousarray(pixels[:, :, sel])
+
+
+# ---------------------------------------------------------------------------
+# writing
+
+
+@functools.lru_cache(maxsize=1)
+def _file_mode() -> int:
+    """Mode for new files: 0o666 less the umask (mkstemp would leave 0o600)."""
+    umask = 0o022
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    umask = int(line.split()[1], 8)
+                    break
+    except (OSError, ValueError):
+        pass
+    return 0o666 & ~umask
+
+
+def _as_hwc(image, argname: str = "image") -> np.ndarray:
+    """Validate an image argument and return it as (H, W, C) float32."""
+    arr = np.asarray(image)
+    if arr.dtype == np.bool_:
+        arr = arr.astype(np.float32)
+    elif arr.dtype == np.uint8:
+        arr = arr.astype(np.float32) / np.float32(255.0)
+    elif np.issubdtype(arr.dtype, np.floating):
+        arr = arr.astype(np.float32, copy=False)
+    else:
+        raise TypeError(f"{argname} must be float, bool or uint8, got dtype {arr.dtype}")
+    if arr.ndim == 2:
+        arr = arr[:, :, None]
+    if arr.ndim != 3 or arr.shape[0] < 1 or arr.shape[1] < 1 or arr.shape[2] < 1:
+        raise ValueError(f"{argname} must have shape (H, W) or (H, W, C), got {np.shape(image)}")
+    return np.ascontiguousarray(arr)
+
+
+def _channel_names(channels, nchannels: int, argname: str = "channels") -> list[str]:
+    if channels is None:
+        if nchannels not in _DEFAULT_NAMES:
+            raise ValueError(f"{argname} must be given for an image with {nchannels} channels")
+        return list(_DEFAULT_NAMES[nchannels])
+    if isinstance(channels, str):
+        raise TypeError(f"{argname} must be a sequence of channel names, not a string")
+    names = list(channels)
+    if len(names) != nchannels:
+        raise ValueError(f"{argname} has {len(names)} names for an image with {nchannels} channels")
+    for n in names:
+        if not isinstance(n, str) or not n or n.startswith(".") or n.endswith("."):
+            raise ValueError(f"{argname}: invalid channel name {n!r}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"{argname}: duplicate channel names in {names}")
+    return names
+
+
+def _check_compression(compression, path) -> str:
+    if not isinstance(compression, str):
+        raise InputError(f"EXR compression must be a string, got {compression!r}", path=path)
+    base, _, level = compression.lower().partition(":")
+    if base not in EXR_COMPRESSIONS or (level and not level.isdigit()):
+        raise InputError(f"unknown EXR compression {compression!r}; choose one of "
+                         f"{', '.join(EXR_COMPRESSIONS)} (optionally name:level)", path=path)
+    return compression.lower()
+
+
+def _write_atomic(path, spec: oiio.ImageSpec, pixels: np.ndarray) -> None:
+    """Write ``pixels`` with ``spec`` to a temporary name, then rename onto ``path``."""
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        raise InputError(f"output directory {directory} does not exist", path=path)
+    try:
+        with atomic_path(path) as tmp:
+            out = oiio.ImageOutput.create(tmp)
+            if out is None:
+                raise InputError(f"cannot write image: {oiio.geterror().strip()}", path=path)
+            try:
+                ok = out.open(tmp, spec)
+                ok = ok and out.write_image(pixels)
+            finally:
+                closed = out.close()
+            if not (ok and closed) or out.has_error:
+                msg = out.geterror().strip() or oiio.geterror().strip() or "unknown error"
+                raise InputError(f"cannot write image: {msg}", path=path)
+            os.chmod(tmp, _file_mode())
+    except OSError as exc:
+        raise InputError(f"cannot write image: {exc.strerror or exc}", path=path) from exc
+
+
+def _exr_spec(width: int, height: int, names: Sequence[str], *, compression: str, half: bool,
+              float_channels: Sequence[bool], colorspace: str) -> oiio.ImageSpec:
+    base = oiio.HALF if half else oiio.FLOAT
+    spec = oiio.ImageSpec(width, height, len(names), base)
+    spec.channelnames = tuple(names)
+    if half and any(float_channels):
+        spec.channelformats = tuple(oiio.FLOAT if f else oiio.HALF for f in float_channels)
+    spec.alpha_channel = names.index("A") if "A" in names else -1
+    spec.z_channel = names.index("Z") if "Z" in names else -1
+    spec.attribute("compression", compression)
+    spec.attribute("oiio:ColorSpace", colorspace)
+    return spec
+
+
+def write_exr(path, pixels: np.ndarray, names: Sequence[str], *, compression: str = "zip",
+              half: bool = True, depth_float: bool = True, colorspace: str | None = None) -> None:
+    """Write a (H, W, C) float32 array as one EXR (used by write_image and write_layers)."""
+    comp = _check_compression(compression, os.fspath(path))
+    h, w, _ = pixels.shape
+    floats = [depth_float and _is_depth(n) for n in names]
+    spec = _exr_spec(w, h, names, compression=comp, half=half, float_channels=floats,
+                     colorspace=colorspace or LINEAR_COLORSPACE)
+    _write_atomic(path, spec, pixels)
+
+
+def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
+               colorspace: str | None) -> None:
+    if bit_depth not in (8, 16):
+        raise InputError(f"PNG bit depth must be 8 or 16, got {bit_depth!r}", path=path)
+    c = pixels.shape[2]
+    if c > 4:
+        raise ValueError(f"image: PNG holds at most 4 channels, got {c}")
+    if colorspace is None:
+        # A single channel is a matte (data), not light: store it as is and
+        # tag it linear, so reading it back does not sRGB-decode it.
+        encode = c > 1
+        tag = SRGB_COLORSPACE if encode else LINEAR_COLORSPACE
+    else:
+        encode = _transfer_of(colorspace, 0.0)[0] == "srgb"
+        tag = colorspace
+    top = (1 << bit_depth) - 1
+    vals = np.nan_to_num(pixels, nan=0.0, posinf=1.0, neginf=0.0)
+    if encode:
+        colour = [i for i, n in enumerate(names) if _is_colour(n)]
+        if colour:
+            vals = vals.copy()
+            vals[:, :, colour] = linear_to_srgb(np.clip(vals[:, :, colour], 0.0, 1.0))
+    dtype = np.uint8 if bit_depth == 8 else np.uint16
+    codes = np.rint(np.clip(vals, 0.0, 1.0) * np.float32(top)).astype(dtype)
+    h, w, _ = pixels.shape
+    spec = oiio.ImageSpec(w, h, c, oiio.UINT8 if bit_depth == 8 else oiio.UINT16)
+    spec.channelnames = tuple(names)
+    spec.alpha_channel = next((i for i, n in enumerate(names) if _is_alpha(n)), -1)
+    spec.attribute("oiio:ColorSpace", tag)
+    spec.attribute("png:compressionLevel", PNG_COMPRESSION_LEVEL)
+    spec.attribute("png:filter", _PNG_FILTER_SUB)
+    _write_atomic(path, spec, codes)
+
+
+def write_image(path, image: np.ndarray, *, channels: Sequence[str] | None = None,
+                bit_depth: int = 8, compression: str = "zip", half: bool = True,
+                colorspace: str | None = None) -> None:
+    """Write one image atomically as EXR or PNG.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Target file; ``.exr`` or ``.png``.  The image is written to a
+        temporary name beside it and renamed into place.
+    image : (H, W) or (H, W, C) ndarray
+        Scene-linear float values; bool (0/1) or uint8 (0-255, divided by
+        255) are accepted for mattes.
+    channels : sequence of str, optional
+        Channel names; default ``Y`` / ``Y,A`` / ``R,G,B`` / ``R,G,B,A`` for
+        1-4 channels.  A channel named ``A`` (or ``*.A``) is alpha.
+    bit_depth : {8, 16}
+        PNG only.
+    compression : str
+        EXR only: one of :data:`EXR_COMPRESSIONS`, optionally ``name:level``.
+    half : bool
+        EXR only: half (default) or full float; channels named ``Z`` are
+        always float.
+    colorspace : str, optional
+        ``oiio:ColorSpace`` to tag the file with.  Default: ``lin_rec709_scene``
+        for EXR and single-channel PNG (mattes are data, stored unencoded),
+        ``srgb_rec709_scene`` for colour PNG, whose colour channels (not alpha)
+        are sRGB-encoded.  A PNG tagged with a non-sRGB space is written with
+        the values as given.
+
+    Raises
+    ------
+    InputError
+        Unsupported format, unknown compression or bit depth, missing or
+        unwritable directory, or a failed write (OpenImageIO's message).  No
+        target or temporary file is left behind.
+    """
+    path = os.fspath(path)
+    pixels = _as_hwc(image)
+    names = _channel_names(channels, pixels.shape[2])
+    ext = os.path.splitext(path)[1].lower()
+    if ext == ".exr":
+        write_exr(path, pixels, names, compression=compression, half=bool(half),
+                  colorspace=colorspace)
+    elif ext == ".png":
+        _write_png(path, pixels, names, bit_depth=bit_depth, colorspace=colorspace)
+    else:
+        raise InputError(f"unsupported output format {ext or '(none)'!r}; use .exr or .png",
+                         path=path)

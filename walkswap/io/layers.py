@@ -1,0 +1,149 @@
+"""Multichannel (layered) EXR files: the composite plus named passes.
+
+Channels are named ``layer.channel`` (``cleanplate.R``, ``matte.A``,
+``avatar.Z``) so Nuke, Natron and Blender show them as layers; the
+unprefixed ``R, G, B, A`` are the main image.  OpenImageIO does not keep the
+channel order of an EXR (the format stores channels sorted by name), so
+reading goes by name, never by position.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+
+import numpy as np
+
+from walkswap.errors import SequenceError
+from walkswap.io.images import _as_hwc, _open, _read_pixels, write_exr
+
+__all__ = ["write_layers", "read_layers", "order_channels"]
+
+_MAIN_ORDER = ("R", "G", "B", "A")
+
+
+def order_channels(names) -> list[str]:
+    """Channel order written by :func:`write_layers`.
+
+    Unprefixed ``R, G, B, A`` first (in that order), then other unprefixed
+    channels, then the layers in the order their first channel appears, each
+    layer's channels in the given order.
+
+    Parameters
+    ----------
+    names : iterable of str
+        Full channel names.
+
+    Returns
+    -------
+    list of str
+    """
+    names = list(names)
+    main = [n for n in _MAIN_ORDER if n in names]
+    main += [n for n in names if "." not in n and n not in _MAIN_ORDER]
+    layers: dict[str, list[str]] = {}
+    for n in names:
+        if "." in n:
+            layers.setdefault(n.rsplit(".", 1)[0], []).append(n)
+    return main + [n for chans in layers.values() for n in chans]
+
+
+def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "zip",
+                 half: bool = True, depth_channels_float: bool = True) -> None:
+    """Write several passes as one multichannel EXR, atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Target ``.exr`` file.
+    layers : mapping of str to (H, W) ndarray
+        Full channel name -> plane, e.g. ``{"R": .., "G": .., "B": .., "A": ..,
+        "cleanplate.R": .., "matte.A": .., "avatar.Z": ..}``.  Float (linear),
+        bool or uint8 (0-255) planes, all the same shape.  Alpha is written as
+        given (EXR alpha is premultiplied: premultiply before calling).
+    compression : str
+        One of :data:`walkswap.io.images.EXR_COMPRESSIONS`.
+    half : bool
+        Store channels as half (default) or float.
+    depth_channels_float : bool
+        Store ``Z`` channels (``Z``, ``*.Z``) as float32 even when ``half``;
+        depth in metres does not fit half precision.
+
+    Raises
+    ------
+    InputError
+        Unknown compression, missing/unwritable directory, failed write.
+    ValueError, TypeError
+        Empty mapping, bad channel names, planes that are not 2-D or differ
+        in shape.
+    """
+    path = os.fspath(path)
+    if not isinstance(layers, Mapping) or not layers:
+        raise ValueError("layers must be a non-empty mapping of channel name to (H, W) array")
+    shape = None
+    planes = {}
+    for name, plane in layers.items():
+        if not isinstance(name, str) or not name or name.startswith(".") or name.endswith(".") \
+                or ".." in name:
+            raise ValueError(f"layers: invalid channel name {name!r}")
+        arr = _as_hwc(plane, f"layers[{name!r}]")
+        if np.ndim(plane) != 2:
+            raise ValueError(f"layers[{name!r}] must be (H, W), got shape {np.shape(plane)}")
+        if shape is None:
+            shape = arr.shape[:2]
+        elif arr.shape[:2] != shape:
+            raise ValueError(f"layers[{name!r}] has shape {arr.shape[:2]}, expected {shape} "
+                             "like the first channel")
+        planes[name] = arr[:, :, 0]
+    names = order_channels(planes)
+    pixels = np.stack([planes[n] for n in names], axis=-1)
+    write_exr(path, pixels, names, compression=compression, half=bool(half),
+              depth_float=bool(depth_channels_float))
+
+
+def read_layers(path) -> dict[str, np.ndarray]:
+    """Read every channel of an image by name.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A (multichannel, possibly multi-part) EXR, or any image.
+
+    Returns
+    -------
+    dict of str to (H, W) float32 ndarray
+        Channel name -> plane, in the order OpenImageIO reports them.  In a
+        multi-part EXR, a channel name that repeats in a later part is
+        prefixed with that part's name.
+
+    Raises
+    ------
+    SequenceError
+        Unreadable file, or parts of different sizes.
+    """
+    path = os.fspath(path)
+    inp = _open(path, None)
+    out: dict[str, np.ndarray] = {}
+    try:
+        subimage = 0
+        size = None
+        while True:
+            spec = inp.spec()
+            pixels = _read_pixels(inp, spec, path, None, 0, spec.nchannels, subimage=subimage)
+            if size is None:
+                size = pixels.shape[:2]
+            elif pixels.shape[:2] != size:
+                raise SequenceError(f"part {subimage} is {pixels.shape[1]}x{pixels.shape[0]}, "
+                                    f"part 0 is {size[1]}x{size[0]}", path=path)
+            part = spec.get_string_attribute("oiio:subimagename", "") or f"part{subimage}"
+            for i, name in enumerate(spec.channelnames):
+                key = name if name not in out else f"{part}.{name}"
+                out[key] = np.ascontiguousarray(pixels[:, :, i])
+            subimage += 1
+            if not inp.seek_subimage(subimage, 0):
+                inp.geterror()  # seeking past the last part is how the loop ends
+                break
+    finally:
+        inp.close()
+    return out
+

@@ -1,0 +1,105 @@
+"""The matcher contract and the problem a matcher solves.
+
+A matcher plugin (entry-point group ``walkswap.matchers``) is a class with
+
+- ``name: str`` and ``api_version: int`` (this walkswap drives API 1),
+- ``options: dict[str, Option]`` — its documented options with defaults,
+- ``__init__(self, **options)`` — validated options,
+- ``fit(self, problem: MatchProblem, *, progress=None) -> MatchResult``.
+
+``fit`` gets every matte of the shot at once (whole-sequence matching) and
+returns the nine parameters per frame.  A frame that cannot be fitted is
+data — NaN parameters, score 0 and a reason — not an exception.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+from walkswap.camera import CameraSetup
+
+__all__ = ["API_VERSION", "MatchProblem", "MatchResult", "Matcher"]
+
+API_VERSION = 1
+
+
+@dataclass(frozen=True, eq=False)
+class MatchProblem:
+    """What a matcher is given.
+
+    Attributes
+    ----------
+    frames : (N,) ndarray of int
+        Plate frame numbers, ascending.
+    mattes : (N, H, W) ndarray of bool
+        The walker's matte per frame at full plate resolution (or any
+        resolution matching ``setup.camera``).
+    setup : CameraSetup
+        Camera with walking line and subject height (given or estimated).
+    """
+
+    frames: np.ndarray
+    mattes: np.ndarray
+    setup: CameraSetup
+
+    def __post_init__(self):
+        frames = np.asarray(self.frames, dtype=int)
+        mattes = np.asarray(self.mattes)
+        if mattes.ndim != 3 or len(frames) != mattes.shape[0]:
+            raise ValueError(f"mattes: expected (N, H, W) with N = {len(frames)} frames, "
+                             f"got {mattes.shape}")
+        if mattes.dtype != bool:
+            mattes = mattes > 0
+        cam = self.setup.camera
+        if (mattes.shape[2], mattes.shape[1]) != (cam.width, cam.height):
+            raise ValueError(f"mattes are {mattes.shape[2]}x{mattes.shape[1]} but the camera "
+                             f"is {cam.width}x{cam.height}")
+        if self.setup.walk is None or self.setup.height_m is None:
+            raise ValueError("setup needs a walking line and a subject height "
+                             "(estimate them first: walkswap.camera.complete_setup)")
+        object.__setattr__(self, "frames", frames)
+        object.__setattr__(self, "mattes", mattes)
+
+
+@dataclass(frozen=True, eq=False)
+class MatchResult:
+    """What a matcher returns.
+
+    Attributes
+    ----------
+    params : (N, 9) ndarray
+        Metres / degrees in ``walkswap.body.PARAM_NAMES`` order; NaN rows
+        for frames that could not be fitted.
+    scores : (N,) ndarray
+        Silhouette IoU of the fitted model with the matte, 0 where unfitted.
+    reasons : tuple of (str or None)
+        Why a frame has score 0 (``"no person"``, ...).
+    stance : tuple of (str or None)
+        ``"left"`` / ``"right"`` per frame.
+    gait : dict
+        ``period_frames`` and ``footholds`` (list of dicts with ``foot``,
+        ``frame_on``, ``frame_off``, ``position``).
+    evaluations : int
+        Silhouette evaluations spent (for the benchmarks).
+    """
+
+    params: np.ndarray
+    scores: np.ndarray
+    reasons: tuple
+    stance: tuple
+    gait: dict = field(default_factory=dict)
+    evaluations: int = 0
+    summary: dict = field(default_factory=dict)
+
+
+@runtime_checkable
+class Matcher(Protocol):
+    name: ClassVar[str]
+    api_version: ClassVar[int]
+    options: ClassVar[dict]
+
+    def fit(self, problem: MatchProblem, *,
+            progress: Callable[[int], None] | None = None) -> MatchResult: ...
