@@ -16,6 +16,7 @@ __all__ = [
     "srgb_to_linear",
     "linear_to_srgb",
     "srgb_decode_lut",
+    "linear_to_srgb_codes",
     "LINEAR_COLORSPACE",
     "SRGB_COLORSPACE",
 ]
@@ -107,3 +108,48 @@ def gamma_decode_lut(bits: int, gamma: float) -> np.ndarray:
     lut = ((np.arange(top + 1, dtype=np.float64) / top) ** gamma).astype(np.float32)
     lut.setflags(write=False)
     return lut
+
+
+_ENCODE_BINS = 1 << 16
+
+
+@functools.lru_cache(maxsize=1)
+def _srgb8_encode_tables() -> tuple[np.ndarray, np.ndarray]:
+    """8-bit codes at the two ends of each of ``_ENCODE_BINS`` bins of [0, 1]."""
+    edges = np.arange(_ENCODE_BINS + 1, dtype=np.float64) / _ENCODE_BINS
+    codes = np.rint(linear_to_srgb(edges) * 255.0).astype(np.uint8)
+    return codes[:-1], codes[1:]
+
+
+def linear_to_srgb_codes(x: np.ndarray, bits: int) -> np.ndarray:
+    """Quantise linear values to ``bits``-bit sRGB code values.
+
+    Exactly ``rint(linear_to_srgb(clip(x, 0, 1)) * (2**bits - 1))`` (NaN to
+    0), computed in float64.  For 8 bits a bin table settles almost every
+    pixel without a power function; only pixels in the bins a code boundary
+    falls into (about 0.4 %) are evaluated exactly, which makes writing a PNG
+    frame about ten times faster.
+
+    Parameters
+    ----------
+    x : ndarray
+        Linear values, any shape.
+    bits : {8, 16}
+
+    Returns
+    -------
+    ndarray of uint8 (8 bits) or uint16 (16 bits), same shape as ``x``.
+    """
+    if bits not in (8, 16):
+        raise ValueError(f"bits must be 8 or 16, got {bits!r}")
+    v = np.clip(np.nan_to_num(np.asarray(x, dtype=np.float32), nan=0.0), 0.0, 1.0)
+    if bits == 16:
+        return np.rint(linear_to_srgb(v.astype(np.float64)) * 65535.0).astype(np.uint16)
+    lo, hi = _srgb8_encode_tables()
+    idx = np.minimum((v * np.float32(_ENCODE_BINS)).astype(np.int32), _ENCODE_BINS - 1)
+    codes = lo[idx]
+    ambiguous = lo[idx] != hi[idx]
+    if ambiguous.any():
+        exact = linear_to_srgb(v[ambiguous].astype(np.float64)) * 255.0
+        codes[ambiguous] = np.rint(exact).astype(np.uint8)
+    return codes

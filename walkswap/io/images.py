@@ -27,7 +27,7 @@ from walkswap.io.color import (
     LINEAR_COLORSPACE,
     SRGB_COLORSPACE,
     gamma_decode_lut,
-    linear_to_srgb,
+    linear_to_srgb_codes,
     srgb_decode_lut,
     srgb_to_linear,
 )
@@ -110,6 +110,12 @@ def _fail(message: str, path, frame) -> SequenceError:
     return SequenceError(message, path=path, frame=frame)
 
 
+# Keep straight (unassociated) alpha as stored: OpenImageIO would otherwise
+# premultiply PNG/TIFF colour by alpha on read, changing the RGB values.
+_READ_CONFIG = oiio.ImageSpec()
+_READ_CONFIG.attribute("oiio:UnassociatedAlpha", 1)
+
+
 def _open(path, frame) -> oiio.ImageInput:
     path = os.fspath(path)
     try:
@@ -120,7 +126,7 @@ def _open(path, frame) -> oiio.ImageInput:
         raise _fail(f"cannot read file: {exc.strerror or exc}", path, frame) from None
     if size == 0:
         raise _fail("empty file (0 bytes), not an image", path, frame)
-    inp = oiio.ImageInput.open(path)
+    inp = oiio.ImageInput.open(path, _READ_CONFIG)
     if inp is None:
         msg = oiio.geterror().strip() or "unknown error"
         raise _fail(f"not a readable image: {msg}", path, frame)
@@ -162,7 +168,8 @@ def read_header(path, *, frame: int | None = None) -> dict:
         inp.close()
 
 
-def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *, subimage: int = 0) -> np.ndarray:
+def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *,
+                 subimage: int = 0) -> np.ndarray:
     """Pixels of channels ``[chbegin, chend)`` as float32 (H, W, C) linear."""
     names = list(spec.channelnames)[chbegin:chend]
     fmt = str(spec.format)
@@ -187,7 +194,10 @@ def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *, subimage: 
     colour = [i for i, n in enumerate(names) if _is_colour(n)]
     if native:
         top = float((1 << bits) - 1)
-        lut = srgb_decode_lut(bits) if transfer[0] == "srgb" else gamma_decode_lut(bits, transfer[1])
+        if transfer[0] == "srgb":
+            lut = srgb_decode_lut(bits)
+        else:
+            lut = gamma_decode_lut(bits, transfer[1])
         if len(colour) == len(names):
             out = lut[data]
         else:
@@ -411,10 +421,10 @@ def _write_atomic(path, spec: oiio.ImageSpec, pixels: np.ndarray) -> None:
 
 def _exr_spec(width: int, height: int, names: Sequence[str], *, compression: str, half: bool,
               float_channels: Sequence[bool], colorspace: str) -> oiio.ImageSpec:
-    base = oiio.HALF if half else oiio.FLOAT
+    base = oiio.HALF if half and not all(float_channels) else oiio.FLOAT
     spec = oiio.ImageSpec(width, height, len(names), base)
     spec.channelnames = tuple(names)
-    if half and any(float_channels):
+    if base == oiio.HALF and any(float_channels):
         spec.channelformats = tuple(oiio.FLOAT if f else oiio.HALF for f in float_channels)
     spec.alpha_channel = names.index("A") if "A" in names else -1
     spec.z_channel = names.index("Z") if "Z" in names else -1
@@ -450,19 +460,22 @@ def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
         encode = _transfer_of(colorspace, 0.0)[0] == "srgb"
         tag = colorspace
     top = (1 << bit_depth) - 1
-    vals = np.nan_to_num(pixels, nan=0.0, posinf=1.0, neginf=0.0)
-    if encode:
-        colour = [i for i, n in enumerate(names) if _is_colour(n)]
-        if colour:
-            vals = vals.copy()
-            vals[:, :, colour] = linear_to_srgb(np.clip(vals[:, :, colour], 0.0, 1.0))
     dtype = np.uint8 if bit_depth == 8 else np.uint16
-    codes = np.rint(np.clip(vals, 0.0, 1.0) * np.float32(top)).astype(dtype)
+    colour = [i for i, n in enumerate(names) if _is_colour(n)] if encode else []
+    if len(colour) == c:
+        codes = linear_to_srgb_codes(pixels, bit_depth)
+    else:
+        vals = np.nan_to_num(pixels, nan=0.0, posinf=1.0, neginf=0.0)
+        codes = np.rint(np.clip(vals, 0.0, 1.0) * np.float32(top)).astype(dtype)
+        for i in colour:
+            codes[:, :, i] = linear_to_srgb_codes(pixels[:, :, i], bit_depth)
     h, w, _ = pixels.shape
     spec = oiio.ImageSpec(w, h, c, oiio.UINT8 if bit_depth == 8 else oiio.UINT16)
     spec.channelnames = tuple(names)
     spec.alpha_channel = next((i for i, n in enumerate(names) if _is_alpha(n)), -1)
     spec.attribute("oiio:ColorSpace", tag)
+    # PNG alpha is straight; the values are written as given, not un-premultiplied.
+    spec.attribute("oiio:UnassociatedAlpha", 1)
     spec.attribute("png:compressionLevel", PNG_COMPRESSION_LEVEL)
     spec.attribute("png:filter", _PNG_FILTER_SUB)
     _write_atomic(path, spec, codes)

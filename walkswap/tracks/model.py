@@ -37,6 +37,8 @@ JOINT_NAMES = ("pelvis", "hip_l", "hip_r", "knee_l", "knee_r", "ankle_l", "ankle
 
 STANCES = ("left", "right")
 
+_FLEXIONS = ("elbow_l", "elbow_r", "knee_l", "knee_r")
+
 #: Segment lengths every track must give (the avatar's leg normalisation and
 #: the BVH export need them).
 REQUIRED_SEGMENTS = ("thigh", "shank", "upper_arm", "forearm")
@@ -98,7 +100,8 @@ class PoseTrack:
         Pose parameters in :data:`PARAM_NAMES` order: ``position`` in metres
         along the walking line, the eight angles in degrees (DESIGN.md §3).
         NaN where not fitted (a whole row for a frame that could not be
-        fitted).  Infinite values are rejected.
+        fitted).  Infinite values, and negative elbow or knee flexions, are
+        rejected.
     scores : (N,) array_like of float
         Fit score in [0, 1]; 0 for a frame whose row is all NaN.
     stance : sequence of {"left", "right", None}, optional
@@ -183,6 +186,12 @@ class PoseTrack:
                              f"got {params.shape}")
         if np.any(np.isinf(params)):
             raise ValueError("params: infinite values; use NaN for unfitted values")
+        for name in _FLEXIONS:
+            col = params[:, PARAM_NAMES.index(name)]
+            if np.any(col < 0):
+                i = int(np.argmax(col < 0))
+                raise ValueError(f"params: {name} is a flexion and must be >= 0, got "
+                                 f"{col[i]} at frame {frames[i]}")
         set_("params", _frozen(params))
 
         scores = np.array(self.scores, dtype=np.float64, copy=True)

@@ -1,0 +1,11 @@
+"""Fixtures for the I/O tests."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)

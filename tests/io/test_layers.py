@@ -1,0 +1,141 @@
+"""Multichannel EXR layers: names, order, depth precision, metadata, atomicity."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+from iotest_helpers import write_exr_oiio
+from numpy.testing import assert_allclose, assert_array_equal
+
+from walkswap.errors import InputError
+from walkswap.io import read_layers, write_layers
+from walkswap.io.layers import order_channels
+
+
+def _planes(rng, names, h=5, w=7):
+    return {n: rng.random((h, w), dtype=np.float32) for n in names}
+
+
+def _header(path):
+    inp = oiio.ImageInput.open(str(path))
+    try:
+        spec = inp.spec()
+        formats = [str(t) for t in spec.channelformats] or [str(spec.format)] * spec.nchannels
+        return list(spec.channelnames), formats, spec.get_string_attribute("oiio:ColorSpace")
+    finally:
+        inp.close()
+
+
+def test_layers_roundtrip_by_name(tmp_path, rng):
+    names = ["cleanplate.R", "cleanplate.G", "cleanplate.B", "R", "G", "B", "A",
+             "matte.A", "avatar.R", "avatar.G", "avatar.B", "avatar.A", "avatar.Z", "occlusion.A"]
+    layers = _planes(rng, names)
+    layers["avatar.Z"] = layers["avatar.Z"] * 250.0 + 1000.0  # metres: beyond half precision
+    layers["matte.A"] = layers["matte.A"] > 0.5  # bool matte
+    path = tmp_path / "passes.exr"
+    write_layers(path, layers)
+    back = read_layers(path)
+    assert set(back) == set(names)
+    for n in names:
+        assert back[n].shape == (5, 7) and back[n].dtype == np.float32
+        if n == "avatar.Z":
+            assert_array_equal(back[n], layers[n])  # stored as float32
+        else:
+            assert_allclose(back[n], np.asarray(layers[n], np.float32), rtol=2.0 ** -11, atol=0)
+    stored, formats, cs = _header(path)
+    assert cs == "lin_rec709_scene"
+    assert dict(zip(stored, formats))["avatar.Z"] == "float"
+    assert dict(zip(stored, formats))["R"] == "half"
+    assert stored[:4] == ["R", "G", "B", "A"]
+
+
+def test_channel_order():
+    given = ["cleanplate.R", "A", "matte.A", "cleanplate.G", "R", "G", "B", "Y", "avatar.Z"]
+    assert order_channels(given) == ["R", "G", "B", "A", "Y", "cleanplate.R", "cleanplate.G",
+                                     "matte.A", "avatar.Z"]
+
+
+def test_depth_half_when_asked(tmp_path, rng):
+    layers = _planes(rng, ["R", "G", "B", "avatar.Z"])
+    write_layers(tmp_path / "a.exr", layers, depth_channels_float=False)
+    _, formats, _ = _header(tmp_path / "a.exr")
+    assert formats == ["half"] * 4
+    write_layers(tmp_path / "b.exr", layers, half=False, compression="piz")
+    _, formats, _ = _header(tmp_path / "b.exr")
+    assert formats == ["float"] * 4
+    assert_array_equal(read_layers(tmp_path / "b.exr")["G"], layers["G"])
+
+
+def test_read_layers_of_foreign_file(tmp_path):
+    # Written by OIIO directly in an odd order: read back by name.
+    planes = np.stack([np.full((2, 3), v, np.float32) for v in (0.5, 0.25, 2.0)], axis=-1)
+    write_exr_oiio(tmp_path / "x.exr", planes, ["matte.A", "B", "avatar.Z"], fmt=oiio.FLOAT)
+    back = read_layers(tmp_path / "x.exr")
+    assert_allclose(back["matte.A"], 0.5)
+    assert_allclose(back["B"], 0.25)
+    assert_allclose(back["avatar.Z"], 2.0)
+
+
+def test_write_layers_checks(tmp_path, rng):
+    with pytest.raises(ValueError, match="non-empty mapping"):
+        write_layers(tmp_path / "a.exr", {})
+    with pytest.raises(ValueError, match=r"layers\['B'\] has shape"):
+        write_layers(tmp_path / "a.exr", {"R": np.zeros((2, 2)), "B": np.zeros((3, 2))})
+    with pytest.raises(ValueError, match=r"must be \(H, W\)"):
+        write_layers(tmp_path / "a.exr", {"R": np.zeros((2, 2, 1))})
+    with pytest.raises(ValueError, match="invalid channel name"):
+        write_layers(tmp_path / "a.exr", {"matte.": np.zeros((2, 2))})
+    with pytest.raises(InputError, match="unknown EXR compression"):
+        write_layers(tmp_path / "a.exr", {"R": np.zeros((2, 2))}, compression="gzip")
+    assert os.listdir(tmp_path) == []
+
+
+def test_write_layers_failure_is_atomic(tmp_path, monkeypatch):
+    from walkswap.io import images as images_mod
+
+    write_layers(tmp_path / "a.exr", {"R": np.zeros((2, 2))})
+    before = (tmp_path / "a.exr").read_bytes()
+
+    class Boom:
+        has_error = True
+
+        def open(self, name, spec):
+            return False
+
+        def write_image(self, pixels):  # pragma: no cover - never reached
+            return False
+
+        def close(self):
+            return True
+
+        def geterror(self):
+            return "simulated open failure"
+
+    monkeypatch.setattr(images_mod.oiio.ImageOutput, "create", staticmethod(lambda _p: Boom()))
+    with pytest.raises(InputError, match="simulated open failure"):
+        write_layers(tmp_path / "a.exr", {"R": np.ones((2, 2))})
+    assert os.listdir(tmp_path) == ["a.exr"]
+    assert (tmp_path / "a.exr").read_bytes() == before
+
+
+def test_read_layers_multipart(tmp_path):
+    # Two parts whose channels are both called R, G, B (as some writers do):
+    # the later part's channels get its part name as layer prefix.
+    path = str(tmp_path / "mp.exr")
+    first = oiio.ImageSpec(3, 2, 3, oiio.FLOAT)
+    first.attribute("oiio:subimagename", "rgba")
+    second = oiio.ImageSpec(3, 2, 3, oiio.FLOAT)
+    second.attribute("oiio:subimagename", "cleanplate")
+    out = oiio.ImageOutput.create(path)
+    assert out.open(path, (first, second))
+    assert out.write_image(np.full((2, 3, 3), 0.5, np.float32))
+    assert out.open(path, second, "AppendSubimage")
+    assert out.write_image(np.full((2, 3, 3), 0.25, np.float32))
+    assert out.close()
+    back = read_layers(path)
+    assert sorted(back) == ["B", "G", "R", "cleanplate.B", "cleanplate.G", "cleanplate.R"]
+    assert_allclose(back["G"], 0.5)
+    assert_allclose(back["cleanplate.G"], 0.25)

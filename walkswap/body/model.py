@@ -1,0 +1,165 @@
+"""The standard body model (DESIGN.md §3, docs/body-model.md).
+
+Every length is a fixed fraction of the walker's height ``H`` (Winter's
+anthropometric table, after Dempster).  The joint layout and the nine pose
+parameters are the contract in ``docs/body-model.md``; the primitive radii
+below complete it for the silhouette rasterizer.
+
+Primitives (all in world metres):
+
+- head: sphere of radius ``0.065 H`` around the head centre,
+- neck: capsule of radius ``0.030 H`` from the neck joint to the head centre,
+- torso: upright elliptic cylinder from hip height (the pelvis) to shoulder
+  height, lateral half-width ``0.090 H``, front-back half-depth ``0.060 H``,
+- upper arms, forearms, thighs, shanks: capsules (cylinders with
+  hemispherical end caps, i.e. every point within the radius of the bone
+  segment) of radius ``0.025 H``, ``0.020 H``, ``0.050 H``, ``0.035 H``.
+
+The rounded caps model the joints: a bent knee or elbow stays closed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["PARAM_NAMES", "JOINT_NAMES", "PART_NAMES", "BodyModel"]
+
+#: The nine pose parameters, in array order (docs/body-model.md).
+PARAM_NAMES = ("position", "shoulder_l", "shoulder_r", "elbow_l", "elbow_r",
+               "hip_l", "hip_r", "knee_l", "knee_r")
+
+#: Joint order of :attr:`walkswap.body.kinematics.Pose.joints`.
+JOINT_NAMES = ("pelvis", "hip_l", "hip_r", "knee_l", "knee_r", "ankle_l",
+               "ankle_r", "shoulder_l", "shoulder_r", "elbow_l", "elbow_r",
+               "wrist_l", "wrist_r", "neck", "head")
+
+#: Part groups the rasterizer can draw separately.
+PART_NAMES = ("head", "torso", "arm_l", "arm_r", "leg_l", "leg_r")
+
+# Fractions of H.  Segment lengths and joint heights: docs/body-model.md.
+_FRACTIONS = {
+    "hip_height": 0.530,
+    "shoulder_height": 0.818,
+    "knee_height": 0.285,
+    "ankle_height": 0.039,
+    "thigh_length": 0.245,
+    "shank_length": 0.246,
+    "upper_arm_length": 0.186,
+    "forearm_length": 0.146,
+    "shoulder_width": 0.259,
+    "hip_width": 0.191,
+    "hip_joint_offset": 0.050,
+    "neck_to_head": 0.117,
+    "toe_forward": 0.110,
+    # primitive radii (anthropometric estimates, see the module docstring)
+    "head_radius": 0.065,
+    "neck_radius": 0.030,
+    "torso_half_width": 0.090,
+    "torso_half_depth": 0.060,
+    "upper_arm_radius": 0.025,
+    "forearm_radius": 0.020,
+    "thigh_radius": 0.050,
+    "shank_radius": 0.035,
+}
+
+
+def _fraction_property(key: str, doc: str):
+    frac = _FRACTIONS[key]
+
+    def getter(self) -> float:
+        return frac * self.height_m
+
+    getter.__doc__ = f"{doc} (m): {frac:g} H."
+    return property(getter)
+
+
+@dataclass(frozen=True)
+class BodyModel:
+    """The standard body of a walker of height ``height_m``.
+
+    Parameters
+    ----------
+    height_m : float
+        Standing height ``H`` in metres (0.3 to 3).
+
+    Notes
+    -----
+    All dimensions are properties in metres.  ``segment_lengths()`` gives
+    the ones the tracks file records.
+    """
+
+    height_m: float
+
+    def __post_init__(self):
+        try:
+            h = float(self.height_m)
+        except (TypeError, ValueError):
+            raise ValueError(f"height_m: expected a number, got {self.height_m!r}") from None
+        if not (math.isfinite(h) and 0.3 <= h <= 3.0):
+            raise ValueError(f"height_m: {self.height_m!r} m is not a plausible height "
+                             "(expected 0.3 to 3)")
+        object.__setattr__(self, "height_m", h)
+
+    hip_height = _fraction_property("hip_height", "Hip (pelvis) height when standing")
+    shoulder_height = _fraction_property("shoulder_height", "Shoulder height when standing")
+    knee_height = _fraction_property("knee_height", "Knee height when standing")
+    ankle_height = _fraction_property("ankle_height", "Ankle height of a planted foot")
+    thigh_length = _fraction_property("thigh_length", "Thigh, hip to knee")
+    shank_length = _fraction_property("shank_length", "Shank, knee to ankle")
+    upper_arm_length = _fraction_property("upper_arm_length", "Upper arm, shoulder to elbow")
+    forearm_length = _fraction_property("forearm_length", "Forearm, elbow to wrist")
+    shoulder_width = _fraction_property("shoulder_width",
+                                        "Distance between the shoulder joints")
+    hip_width = _fraction_property("hip_width", "Outer hip width (anthropometric)")
+    hip_joint_offset = _fraction_property("hip_joint_offset",
+                                          "Lateral offset of each hip joint from the pelvis")
+    neck_to_head = _fraction_property("neck_to_head", "Neck joint to head centre")
+    toe_forward = _fraction_property("toe_forward", "Ankle to toe, forward (avatar only)")
+    head_radius = _fraction_property("head_radius", "Head sphere radius")
+    neck_radius = _fraction_property("neck_radius", "Neck capsule radius")
+    torso_half_width = _fraction_property("torso_half_width",
+                                          "Torso elliptic cylinder lateral semi-axis")
+    torso_half_depth = _fraction_property("torso_half_depth",
+                                          "Torso elliptic cylinder front-back semi-axis")
+    upper_arm_radius = _fraction_property("upper_arm_radius", "Upper-arm capsule radius")
+    forearm_radius = _fraction_property("forearm_radius", "Forearm capsule radius")
+    thigh_radius = _fraction_property("thigh_radius", "Thigh capsule radius")
+    shank_radius = _fraction_property("shank_radius", "Shank capsule radius")
+
+    @property
+    def torso_length(self) -> float:
+        """Pelvis to shoulder height (m): (0.818 − 0.530) H."""
+        return self.shoulder_height - self.hip_height
+
+    @property
+    def leg_length(self) -> float:
+        """Thigh plus shank (m), the reach of the fully extended leg."""
+        return self.thigh_length + self.shank_length
+
+    def segment_lengths(self) -> dict:
+        """Segment lengths and radii in metres, for the tracks file.
+
+        Returns
+        -------
+        dict
+            ``{name: metres}``; keys are stable (they go into files).
+        """
+        keys = ("thigh_length", "shank_length", "upper_arm_length", "forearm_length",
+                "torso_length", "shoulder_width", "hip_joint_offset", "neck_to_head",
+                "ankle_height", "hip_height", "shoulder_height", "head_radius",
+                "neck_radius", "torso_half_width", "torso_half_depth",
+                "upper_arm_radius", "forearm_radius", "thigh_radius", "shank_radius")
+        return {k: float(getattr(self, k)) for k in keys}
+
+    def to_dict(self) -> dict:
+        """``{"height_m": H, "segments": segment_lengths()}`` (metres)."""
+        return {"height_m": self.height_m, "segments": self.segment_lengths()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "BodyModel":
+        """Inverse of :meth:`to_dict`; only ``height_m`` is read (the segments
+        follow from it)."""
+        if not isinstance(d, dict) or "height_m" not in d:
+            raise ValueError("body: expected a mapping with 'height_m'")
+        return cls(height_m=d["height_m"])

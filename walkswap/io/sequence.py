@@ -1,0 +1,423 @@
+"""Frame sequences: patterns, frame ranges, discovery on disk, streaming reads.
+
+Patterns and ranges are parsed by :mod:`fileseq`, the VFX standard, with the
+``HASH1`` pad style so that every ``#`` or ``@`` stands for one digit
+(``name.####.exr`` is 4-padded, as in Nuke) and ``%04d`` is printf-style.
+Padding is the *minimum* width: frame 10000 of ``name.####.exr`` is
+``name.10000.exr``, and ``name.01001.exr`` is not part of it.
+
+A movie file is a sequence too, numbered from 1; a single image file is a
+one-frame sequence numbered by the number in its name (``plate.1001.exr`` is
+frame 1001), or 1.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+
+import fileseq
+import numpy as np
+
+from walkswap.errors import InputError, SequenceError
+from walkswap.io.images import read_header, read_rgb
+from walkswap.io.movie import MovieCursor, is_movie_path, probe_movie
+
+__all__ = [
+    "FrameSequence",
+    "open_sequence",
+    "frame_path",
+    "parse_frame_range",
+    "format_frames",
+    "has_frame_placeholder",
+]
+
+_PAD_STYLE = fileseq.PAD_STYLE_HASH1
+
+
+def _fileseq(pattern: str) -> fileseq.FileSequence:
+    try:
+        return fileseq.FileSequence(pattern, pad_style=_PAD_STYLE)
+    except (fileseq.ParseException, fileseq.FileSeqException, ValueError) as exc:
+        raise InputError(f"cannot parse the pattern: {exc}", path=pattern) from None
+
+
+def has_frame_placeholder(pattern) -> bool:
+    """True if ``pattern`` holds a frame placeholder (``####``, ``@@@@``, ``%04d``).
+
+    A concrete file name such as ``plate.1001.exr`` has none.
+    """
+    pattern = os.fspath(pattern)
+    pad = _fileseq(pattern).padding()
+    # fileseq also reports the padding of a concrete frame number; only a
+    # placeholder actually written in the name counts.
+    return bool(pad) and pad in os.path.basename(pattern)
+
+
+def frame_path(pattern, frame: int) -> str:
+    """Concrete file name of ``frame`` for an (output) pattern.
+
+    Parameters
+    ----------
+    pattern : str or os.PathLike
+        Pattern with ``#``/``@`` (one digit each) or ``%0Nd`` placeholder,
+        e.g. ``out/matte.####.png``.
+    frame : int
+        Frame number.
+
+    Returns
+    -------
+    str
+        e.g. ``out/matte.1001.png``.
+
+    Raises
+    ------
+    InputError
+        The pattern holds no frame placeholder (every frame would overwrite
+        the same file).
+    """
+    pattern = os.fspath(pattern)
+    frame = _check_frame_number(frame, "frame")
+    if not has_frame_placeholder(pattern):
+        raise InputError("output pattern has no frame number placeholder "
+                         "(use name.####.ext or name.%04d.ext)", path=pattern)
+    return _fileseq(pattern).frame(frame)
+
+
+def _check_frame_number(frame, argname: str) -> int:
+    if isinstance(frame, bool) or not isinstance(frame, (int, np.integer)):
+        raise TypeError(f"{argname} must be an int, got {frame!r}")
+    return int(frame)
+
+
+def parse_frame_range(text: str) -> list[int]:
+    """Parse a frame range such as ``1001-1120``, ``1-10x2`` or ``1,3,5-7``.
+
+    Parameters
+    ----------
+    text : str
+        fileseq frame-range syntax: comma-separated frames and ranges, with
+        ``xN`` (every N-th), ``yN`` (all but every N-th) and ``:N`` (stagger)
+        steps; spaces are ignored.
+
+    Returns
+    -------
+    list of int
+        The frames, ascending, without duplicates.
+
+    Raises
+    ------
+    InputError
+        Empty text, junk, or sub-frames (non-integer frames).
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"text must be a str, got {type(text).__name__}")
+    compact = "".join(text.split())
+    if not compact:
+        raise InputError("empty frame range")
+    try:
+        frameset = fileseq.FrameSet(compact)
+        frames = list(frameset)
+    except fileseq.MaxSizeException as exc:
+        raise InputError(f"frame range {text!r} is too large: {exc}") from None
+    except (fileseq.ParseException, ValueError, TypeError):
+        # fileseq's message is a dump of its regular expression; ours says what to type.
+        raise InputError(f"invalid frame range {text!r} (expected e.g. 1001-1120, 1-10x2, "
+                         "1,3,5-7)") from None
+    if not frames:
+        raise InputError(f"frame range {text!r} holds no frames")
+    if any(int(f) != f for f in frames):
+        raise InputError(f"frame range {text!r} holds sub-frames; frames must be whole numbers")
+    return sorted({int(f) for f in frames})
+
+
+def _runs(frames: Sequence[int]) -> list[tuple[int, int]]:
+    runs: list[tuple[int, int]] = []
+    for f in frames:
+        if runs and f == runs[-1][1] + 1:
+            runs[-1] = (runs[-1][0], f)
+        elif not runs or f > runs[-1][1]:
+            runs.append((f, f))
+    return runs
+
+
+def _format_runs(runs: Sequence[tuple[int, int]], limit: int) -> str:
+    parts = [str(a) if a == b else f"{a}-{b}" for a, b in runs[:limit]]
+    text = ", ".join(parts)
+    if len(runs) > limit:
+        total = sum(b - a + 1 for a, b in runs)
+        text += f", ... ({total} frames in {len(runs)} runs)"
+    return text
+
+
+def format_frames(frames: Sequence[int], *, limit: int = 20) -> str:
+    """Compact text for sorted frames: ``[1005, 1006, 1007, 1010]`` -> ``"1005-1007, 1010"``.
+
+    At most ``limit`` runs are listed, then a count of the rest.
+    """
+    return _format_runs(_runs(sorted(frames)), limit)
+
+
+def _missing_runs(have: Sequence[int]) -> list[tuple[int, int]]:
+    """Gaps between consecutive sorted frames, as inclusive runs (no big lists)."""
+    return [(a + 1, b - 1) for a, b in zip(have, have[1:]) if b - a > 1]
+
+
+class _Cache:
+    """Per-sequence mutable state behind the frozen dataclass (not pickled)."""
+
+    def __init__(self):
+        self.resolution: tuple[int, int] | None = None
+        self.cursor: MovieCursor | None = None
+        self.fileseq: fileseq.FileSequence | None = None
+        self.placeholder: bool | None = None
+
+    def __getstate__(self):
+        return {"resolution": self.resolution}
+
+    def __setstate__(self, state):
+        self.__init__()
+        self.resolution = state.get("resolution")
+
+
+@dataclass(frozen=True, eq=False)
+class FrameSequence:
+    """An input plate: image files on disk, one image, or a movie.
+
+    Build one with :func:`open_sequence`, which discovers the frames.
+
+    Parameters
+    ----------
+    pattern : str
+        As the user gave it: ``shot.####.exr``, ``shot.%04d.exr``, a single
+        image file, or a movie file.
+    frames : tuple of int
+        Frame numbers, strictly ascending (movies: from 1).
+    is_movie : bool
+        Frames come from a movie through OpenCV.
+
+    Notes
+    -----
+    Reads are not thread-safe for movies (one decoder cursor per sequence).
+    """
+
+    pattern: str
+    frames: tuple[int, ...]
+    is_movie: bool = False
+    _cache: _Cache = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        if not isinstance(self.pattern, str) or not self.pattern:
+            raise TypeError(f"pattern must be a non-empty str, got {self.pattern!r}")
+        try:
+            frames = tuple(_check_frame_number(f, "frames") for f in self.frames)
+        except TypeError:
+            raise TypeError(f"frames must be a sequence of ints, got {self.frames!r}") from None
+        if not frames:
+            raise ValueError("frames must not be empty")
+        if any(b <= a for a, b in zip(frames, frames[1:])):
+            raise ValueError("frames must be strictly ascending")
+        if self.is_movie and frames[0] < 1:
+            raise ValueError("movie frames are numbered from 1")
+        if not self.is_movie and not has_frame_placeholder(self.pattern) and len(frames) != 1:
+            raise ValueError(f"pattern {self.pattern!r} names a single file but "
+                             f"{len(frames)} frames were given")
+        object.__setattr__(self, "frames", frames)
+        object.__setattr__(self, "is_movie", bool(self.is_movie))
+        object.__setattr__(self, "_cache", _Cache())
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def _check_member(self, frame: int) -> int:
+        frame = _check_frame_number(frame, "frame")
+        lo, hi = 0, len(self.frames)
+        while lo < hi:  # frames are sorted: bisect instead of building a set
+            mid = (lo + hi) // 2
+            if self.frames[mid] < frame:
+                lo = mid + 1
+            else:
+                hi = mid
+        if lo == len(self.frames) or self.frames[lo] != frame:
+            raise SequenceError(f"frame is not in the sequence (frames "
+                                f"{format_frames(self.frames, limit=5)})",
+                                path=self.pattern, frame=frame)
+        return frame
+
+    def path(self, frame: int) -> str:
+        """File holding ``frame`` (for a movie or single image: that file)."""
+        frame = self._check_member(frame)
+        cache = self._cache
+        if cache.placeholder is None:
+            cache.placeholder = not self.is_movie and has_frame_placeholder(self.pattern)
+            cache.fileseq = _fileseq(self.pattern) if cache.placeholder else None
+        if not cache.placeholder:
+            return self.pattern
+        return cache.fileseq.frame(frame)
+
+    @property
+    def resolution(self) -> tuple[int, int]:
+        """``(width, height)`` in pixels of the first frame (header only)."""
+        if self._cache.resolution is None:
+            if self.is_movie:
+                _, w, h = probe_movie(self.pattern)
+            else:
+                first = self.frames[0]
+                header = read_header(self.path(first), frame=first)
+                w, h = header["width"], header["height"]
+            self._cache.resolution = (w, h)
+        return self._cache.resolution
+
+    def _check_size(self, image: np.ndarray, path: str, frame: int) -> np.ndarray:
+        w, h = self.resolution
+        if image.shape[:2] != (h, w):
+            raise SequenceError(f"resolution {image.shape[1]}x{image.shape[0]} differs from "
+                                f"{w}x{h} of the first frame ({self.frames[0]})",
+                                path=path, frame=frame)
+        return image
+
+    def read(self, frame: int) -> np.ndarray:
+        """Read one frame as (H, W, 3) float32 scene-linear RGB.
+
+        Raises
+        ------
+        SequenceError
+            The frame is not in the sequence; its file is missing, empty,
+            corrupt or not an image; it has a channel layout other than
+            grey/RGB(A); or its resolution differs from the first frame's.
+            The message names the file and the frame.
+        """
+        frame = self._check_member(frame)
+        if self.is_movie:
+            if self._cache.cursor is None:
+                self._cache.cursor = MovieCursor(self.pattern)
+            return self._check_size(self._cache.cursor.read(frame), self.pattern, frame)
+        path = self.path(frame)
+        return self._check_size(read_rgb(path, frame=frame), path, frame)
+
+    def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
+        """Stream ``(frame, image)`` in frame order; a movie is decoded sequentially."""
+        if not self.is_movie:
+            for f in self.frames:
+                yield f, self.read(f)
+            return
+        with MovieCursor(self.pattern) as cursor:
+            for f in self.frames:
+                yield f, self._check_size(cursor.read(f), self.pattern, f)
+
+
+def _requested_frames(frames, spec: str) -> list[int] | None:
+    if frames is None:
+        return None
+    if isinstance(frames, str):
+        try:
+            return parse_frame_range(frames)
+        except InputError as exc:
+            raise InputError(exc.message, path=spec) from None
+    try:
+        req = sorted({_check_frame_number(f, "frames") for f in frames})
+    except TypeError:
+        raise TypeError(f"frames must be a range string or a sequence of ints, got {frames!r}") \
+            from None
+    if not req:
+        raise InputError("the requested frame list is empty", path=spec)
+    return req
+
+
+def _select(spec: str, have: list[int], requested: list[int] | None, allow_gaps: bool,
+            what: str = "on disk") -> tuple[int, ...]:
+    """Frames to use, from those present (sorted) and those requested."""
+    first, last = have[0], have[-1]
+    if requested is None:
+        gaps = _missing_runs(have)
+        if gaps and not allow_gaps:
+            raise SequenceError(f"missing frames {_format_runs(gaps, 20)} (frames {what} span "
+                                f"{first}-{last}; pass allow_gaps to skip them)", path=spec)
+        return tuple(have)
+    outside = [f for f in requested if f < first or f > last]
+    if outside:
+        raise SequenceError(f"requested frames {format_frames(outside)} are outside the frames "
+                            f"{what} ({first}-{last})", path=spec)
+    present = set(have)
+    missing = [f for f in requested if f not in present]
+    if missing and not allow_gaps:
+        raise SequenceError(f"missing frames {format_frames(missing)} "
+                            "(pass allow_gaps to skip them)", path=spec)
+    return tuple(f for f in requested if f in present)
+
+
+def _discover(spec: str, seq: fileseq.FileSequence) -> list[int]:
+    bare = f"{seq.dirname()}{seq.basename()}{seq.padding()}{seq.extension()}"
+    try:
+        found = fileseq.findSequenceOnDisk(bare, strictPadding=True, pad_style=_PAD_STYLE)
+    except fileseq.FileSeqException as exc:
+        if "no sequence found" in str(exc).lower():
+            raise InputError("no file matches the pattern", path=spec) from None
+        raise InputError(f"cannot list the sequence: {exc}", path=spec) from None
+    frameset = found.frameSet()
+    frames = sorted(int(f) for f in frameset) if frameset is not None else []
+    if not frames:
+        raise InputError("no file matches the pattern", path=spec)
+    return frames
+
+
+def open_sequence(spec, *, frames: str | Sequence[int] | None = None,
+                  allow_gaps: bool = False) -> FrameSequence:
+    """Find the frames of a plate on disk.
+
+    Parameters
+    ----------
+    spec : str or os.PathLike
+        ``name.####.ext`` / ``name.@@@@.ext`` (one digit per character),
+        ``name.%04d.ext``, optionally with a fileseq range in it
+        (``name.1001-1120####.exr``); a movie file (.mp4 .avi .mov .mkv,
+        frames numbered from 1); or a single image file.
+    frames : str or sequence of int, optional
+        Frames to use (``"1001-1120"``, ``"1-10x2"``, a list); default all
+        frames found.
+    allow_gaps : bool
+        Skip missing frames instead of failing.
+
+    Returns
+    -------
+    FrameSequence
+
+    Raises
+    ------
+    InputError
+        No file matches; the movie cannot be opened; bad range text.
+    SequenceError
+        Missing frames (``missing frames 1005-1007, 1010``) unless
+        ``allow_gaps``; requested frames outside the frames on disk.
+    """
+    spec = os.fspath(spec)
+    if not isinstance(spec, str) or not spec:
+        raise TypeError(f"spec must be a non-empty path or pattern, got {spec!r}")
+    requested = _requested_frames(frames, spec)
+
+    if is_movie_path(spec) and not has_frame_placeholder(spec):
+        n, w, h = probe_movie(spec)
+        chosen = _select(spec, list(range(1, n + 1)), requested, allow_gaps, "in the movie")
+        seq = FrameSequence(pattern=spec, frames=chosen, is_movie=True)
+        seq._cache.resolution = (w, h)
+        return seq
+
+    if has_frame_placeholder(spec):
+        fs = _fileseq(spec)
+        embedded = fs.frameSet()
+        if embedded is not None:
+            if requested is not None:
+                raise InputError("give the frame range either in the pattern or as frames, "
+                                 "not both", path=spec)
+            requested = parse_frame_range(str(embedded))
+        have = _discover(spec, fs)
+        return FrameSequence(pattern=spec, frames=_select(spec, have, requested, allow_gaps))
+
+    if not os.path.isfile(spec):
+        raise InputError("no such file (and no frame placeholder such as #### or %04d "
+                         "in the name)", path=spec)
+    number = _fileseq(spec).frameSet()
+    frame = int(number[0]) if number is not None and len(number) == 1 else 1
+    chosen = _select(spec, [frame], requested, allow_gaps, "in the file name")
+    return FrameSequence(pattern=spec, frames=chosen)

@@ -1,0 +1,126 @@
+"""The global baseline matcher: all nine parameters per frame, jointly.
+
+This is the comparison the stepwise matcher must beat (DESIGN.md §6): the
+same silhouette energy, no walking constraints.  Each frame is searched by
+layered annealing (Deutscher-style: a cloud of candidate poses around the
+current best, shrinking layer by layer), started from the previous frame's
+result; the first frame starts from a standing pose placed on the matte.
+Without the walking constraints nothing ties the left leg to the left leg of
+the previous frame once the legs cross, which is why it swaps them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from walkswap.body.model import PARAM_NAMES, BodyModel
+from walkswap.body.raster import SilhouetteRasterizer
+from walkswap.match.base import API_VERSION, MatchProblem, MatchResult
+from walkswap.options import Option, validate_options
+
+__all__ = ["GlobalMatcher"]
+
+#: Initial spread of the candidate cloud per parameter (m / deg).
+_SPREAD = np.array([0.12, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 25.0, 25.0])
+_LOWER = np.array([-np.inf, -90.0, -90.0, 0.0, 0.0, -60.0, -60.0, 0.0, 0.0])
+_UPPER = np.array([np.inf, 90.0, 90.0, 150.0, 150.0, 80.0, 80.0, 130.0, 130.0])
+
+class GlobalMatcher:
+    """Per-frame joint search of the nine parameters (baseline)."""
+
+    name = "global"
+    api_version = API_VERSION
+    options = {
+        "layers": Option(8, int, "annealing layers per frame", min=1, max=100),
+        "particles": Option(120, int, "candidate poses per layer", min=4, max=100000),
+        "shrink": Option(0.6, float, "spread factor from one layer to the next",
+                         min=0.05, max=1.0),
+        "target_height_px": Option(110, int, "walker height in processing pixels",
+                                   min=40, max=600),
+        "seed": Option(0, int, "random seed"),
+        "min_area_frac": Option(0.25, float, "matte area below this fraction of the "
+                                "median is 'no person'", min=0.0, max=1.0),
+    }
+
+    def __init__(self, **options):
+        self.config = validate_options(self.options, options, plugin=self.name)
+
+    def fit(self, problem: MatchProblem, *, progress=None) -> MatchResult:
+        cfg = self.config
+        rng = np.random.default_rng(cfg["seed"])
+        setup = problem.setup
+        body = BodyModel(setup.height_m)
+        mattes = problem.mattes
+        n = len(problem.frames)
+        heights = [np.ptp(np.flatnonzero(m.any(axis=1))) + 1 for m in mattes if m.any()]
+        px_h = float(np.median(heights)) if heights else setup.camera.height / 2
+        scale = float(np.clip(cfg["target_height_px"] / max(px_h, 1.0), 0.05, 1.0))
+        raster = SilhouetteRasterizer(setup.camera, body, setup.walk, scale=scale)
+        small = [raster.downscale_matte(m) for m in mattes]
+        area = np.array([s.sum() for s in small])
+        med = np.median(area[area > 0]) if np.any(area > 0) else 0
+        params = np.full((n, 9), np.nan)
+        scores = np.zeros(n)
+        reasons = [None] * n
+        prev = None
+        for i in range(n):
+            if area[i] < max(10, cfg["min_area_frac"] * med):
+                reasons[i] = "no person"
+                prev = None
+                if progress is not None:
+                    progress(1)
+                continue
+            start = prev if prev is not None else self._initial(raster, body, small[i])
+            best, best_e = start, self._energy(raster, start[None], small[i])[0]
+            spread = _SPREAD.copy()
+            for _layer in range(cfg["layers"]):
+                cand = best + rng.normal(size=(cfg["particles"], 9)) * spread
+                cand = np.clip(cand, _LOWER, _UPPER)
+                e = self._energy(raster, cand, small[i])
+                j = int(np.argmax(e))
+                if e[j] > best_e:
+                    best, best_e = cand[j], e[j]
+                spread = spread * cfg["shrink"]
+            params[i] = best
+            a, s, m = raster.score(best[None], small[i])[0]
+            scores[i] = a / max(s + m - a, 1)
+            prev = best
+            if progress is not None:
+                progress(1)
+        stance = []
+        for p in params:
+            if not np.all(np.isfinite(p)):
+                stance.append(None)
+                continue
+            # the lower ankle is the stance leg (docs/body-model.md)
+            ext = [np.cos(np.radians(p[5 + j])) * body.thigh_length
+                   + np.cos(np.radians(p[5 + j] - p[7 + j])) * body.shank_length
+                   for j in (0, 1)]
+            stance.append("left" if ext[0] >= ext[1] else "right")
+        return MatchResult(params=params, scores=scores, reasons=tuple(reasons),
+                           stance=tuple(stance), gait={"period_frames": None, "footholds": []},
+                           evaluations=int(raster.evaluations),
+                           summary={"frames": n, "fitted": int(np.isfinite(params[:, 0]).sum()),
+                                    "mean_score": float(scores[scores > 0].mean())
+                                    if np.any(scores > 0) else 0.0,
+                                    "processing_scale": scale, "notes": []})
+
+    @staticmethod
+    def _energy(raster, cand, matte):
+        counts = raster.score(cand, matte)
+        a, s, m = counts[:, 0], counts[:, 1], counts[:, 2]
+        return (4 * a - s - m).astype(float)
+
+    def _initial(self, raster, body, matte):
+        """A standing pose slid along the walking line onto the matte."""
+        qs = np.linspace(-15.0, 15.0, 301)
+        cand = np.zeros((len(qs), 9))
+        cand[:, 0] = qs
+        e = self._energy(raster, cand, matte)
+        q = qs[int(np.argmax(e))]
+        fine = np.zeros((41, 9))
+        fine[:, 0] = q + np.linspace(-0.1, 0.1, 41)
+        e = self._energy(raster, fine, matte)
+        return fine[int(np.argmax(e))].copy()
+
+assert len(PARAM_NAMES) == 9

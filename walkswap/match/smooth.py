@@ -1,0 +1,75 @@
+"""Smoothing of per-frame estimates: the Whittaker smoother with robust weights.
+
+A Whittaker smoother (penalised least squares with a second-difference
+penalty) is the discrete form of the smoothing spline of DESIGN.md §4: it
+minimises ``Σ w_t (q_t − z_t)² + λ Σ (Δ² q_t)²``.  Zero weights (frames
+with no person) are bridged by the penalty, so gaps interpolate smoothly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+from scipy.sparse.linalg import spsolve
+
+__all__ = ["whittaker", "robust_whittaker", "cutoff_to_lambda"]
+
+
+def cutoff_to_lambda(period_frames: float) -> float:
+    """λ whose smoother halves a sinusoid of ``period_frames`` (frames).
+
+    The Whittaker smoother's gain at frequency ω is ``1 / (1 + λ (2 − 2 cos ω)²)``;
+    the half-gain point is where ``λ (2 − 2 cos ω)² = 1``.
+    """
+    w = 2 * np.pi / max(float(period_frames), 2.0)
+    return float(1.0 / (2 - 2 * np.cos(w)) ** 2)
+
+
+def whittaker(z, w=None, *, lam: float) -> np.ndarray:
+    """Smooth ``z`` (N,) with weights ``w`` (N,) and penalty ``lam``.
+
+    NaN entries of ``z`` get zero weight.  Returns (N,) floats; all NaN if
+    no entry has weight.
+    """
+    z = np.asarray(z, dtype=float)
+    n = z.shape[0]
+    w = np.ones(n) if w is None else np.asarray(w, dtype=float).copy()
+    bad = ~np.isfinite(z)
+    w[bad] = 0.0
+    zz = np.where(bad, 0.0, z)
+    if n == 0 or w.sum() <= 0:
+        return np.full(n, np.nan)
+    if n < 3:
+        return np.full(n, float(np.sum(w * zz) / np.sum(w)))
+    d = sparse.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n))
+    a = sparse.diags(w) + lam * (d.T @ d)
+    if np.count_nonzero(w) < 2:  # underdetermined: constant
+        return np.full(n, float(np.sum(w * zz) / np.sum(w)))
+    return spsolve(a.tocsc(), w * zz)
+
+
+def robust_whittaker(z, w=None, *, lam: float, iterations: int = 4,
+                     k: float = 2.5) -> tuple[np.ndarray, np.ndarray]:
+    """Whittaker smoothing with Huber reweighting against outlier frames.
+
+    Returns
+    -------
+    smooth : (N,) ndarray
+    weights : (N,) ndarray
+        Final weights (small for frames treated as outliers).
+    """
+    z = np.asarray(z, dtype=float)
+    w0 = np.ones(len(z)) if w is None else np.asarray(w, dtype=float)
+    w0 = np.where(np.isfinite(z), w0, 0.0)
+    wt = w0.copy()
+    s = whittaker(z, wt, lam=lam)
+    for _ in range(iterations):
+        r = np.where(w0 > 0, z - s, 0.0)
+        used = np.abs(r[w0 > 0])
+        if used.size == 0:
+            break
+        sigma = 1.4826 * np.median(used) + 1e-9
+        u = np.abs(r) / (k * sigma)
+        wt = w0 * np.where(u <= 1, 1.0, 1.0 / np.maximum(u, 1e-9))
+        s = whittaker(z, wt, lam=lam)
+    return s, wt

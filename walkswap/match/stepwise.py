@@ -1,0 +1,719 @@
+"""Stepwise model matching (Kusachi 1997, thesis §3.6; DESIGN.md §6).
+
+The full search space — nine parameters in each of N frames — is split into
+partial search spaces searched one after another, in the order in which the
+parameters determine each other:
+
+1. **Body position** ``q0`` per frame, from the torso and head against the
+   matte (1-D searches), smoothed over the sequence into a near
+   constant-speed curve; the **gait period** from the oscillation of the
+   legs' silhouette width.
+2. **Legs**: footholds and step timing.  Planted feet show in the matte as
+   ground contact that stays put; the footholds found there (regularised
+   to a constant step length) are refined against the silhouette.  Given
+   the pelvis position and a planted foot, the stance leg follows by
+   two-link inverse kinematics; the swing foot follows the swing-foot
+   position function from its last foothold to its next.  Left and right
+   follow from the alternation of the footholds, never from the image, so
+   the legs crossing cannot swap them.
+3. **Shoulders**: amplitude, offset and lag of the periodic arm swing, tied
+   to the gait phase (anti-phase to the leg of the same side), fitted over
+   the whole sequence.
+4. **Elbows**: mean flexion and swing amplitude, likewise.
+5. **Local refinement** (optional): per frame, the stance knee, the swing
+   foot and the four arm angles within small ranges, with the full energy
+   (matching term plus the smoothness term of DESIGN.md §4), the planted
+   foot kept on its foothold.
+
+Every step counts its silhouette evaluations (:attr:`MatchResult.evaluations`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from walkswap.body.gait import estimate_gait_period
+from walkswap.body.kinematics import leg_ik
+from walkswap.body.model import PARAM_NAMES, BodyModel
+from walkswap.body.raster import SilhouetteRasterizer
+from walkswap.match.base import API_VERSION, MatchProblem, MatchResult
+from walkswap.options import Option, validate_options
+from walkswap.match.smooth import cutoff_to_lambda, robust_whittaker, whittaker
+
+__all__ = ["StepwiseMatcher", "LegPlan", "plan_legs"]
+
+P = {name: i for i, name in enumerate(PARAM_NAMES)}
+LEFT, RIGHT = 0, 1
+FOOT_NAMES = ("left", "right")
+
+
+# -- the leg plan: footholds, timing, swing-foot position function -------------
+
+@dataclass
+class LegPlan:
+    """Footholds and contact times of a walk (sagittal coordinates).
+
+    Attributes
+    ----------
+    positions : (K,) ndarray
+        Forward position of each foothold's ankle along the walking line (m).
+    feet : (K,) ndarray of int
+        0 (left) or 1 (right), alternating.
+    t_on : (K,) ndarray
+        Frame (fractional, plate numbering) at which each foot lands.
+    clearance : float
+        Peak height of the swing ankle above its planted height (m).
+    """
+
+    positions: np.ndarray
+    feet: np.ndarray
+    t_on: np.ndarray
+    clearance: float
+
+    def stance_index(self, t) -> np.ndarray:
+        """Index of the foothold in stance at frames ``t`` (N,)."""
+        return np.clip(np.searchsorted(self.t_on, t, side="right") - 1, 0,
+                       len(self.t_on) - 2)
+
+    def footholds(self, frames) -> list[dict]:
+        """Footholds as dicts for the tracks file (frames inside the shot)."""
+        out = []
+        f0, f1 = int(frames[0]), int(frames[-1])
+        for k in range(len(self.positions)):
+            on = self.t_on[k]
+            off = self.t_on[k + 1] if k + 1 < len(self.t_on) else np.inf
+            if off < f0 or on > f1:
+                continue
+            out.append({"foot": FOOT_NAMES[int(self.feet[k])],
+                        "frame_on": int(max(math.ceil(on), f0)),
+                        "frame_off": int(min(math.floor(off), f1)),
+                        "position": float(self.positions[k])})
+        return out
+
+
+def _min_jerk(s):
+    return s * s * s * (10 - 15 * s + 6 * s * s)
+
+
+def swing_ankle(plan: LegPlan, t, ankle_h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sagittal position (forward, height) of the swing ankle at frames ``t``.
+
+    The swing foot of stance interval k travels from foothold k−1 to
+    foothold k+1 while foot k is planted: minimum-jerk along the line, and a
+    lift that rises fast after toe-off and lowers gently onto the next
+    foothold (peak at 35 % of the swing).
+    """
+    k = plan.stance_index(t)
+    t0, t1 = plan.t_on[k], plan.t_on[k + 1]
+    s = np.clip((t - t0) / np.maximum(t1 - t0, 1e-6), 0.0, 1.0)
+    prev = plan.positions[np.maximum(k - 1, 0)]
+    nxt = plan.positions[k + 1]
+    fwd = prev + (nxt - prev) * _min_jerk(s)
+    # lift: a skewed bump, 0 at both ends, max 1 at s = 0.35
+    a = 0.35
+    u = np.where(s < a, s / a, (1 - s) / (1 - a))
+    bump = np.sin(0.5 * np.pi * np.clip(u, 0, 1)) ** 2
+    return fwd, ankle_h + plan.clearance * bump
+
+
+def plan_legs(body: BodyModel, plan: LegPlan, t, q0, *, stance_knee,
+              swing_offset=None) -> tuple[np.ndarray, np.ndarray]:
+    """Hip and knee angles of both legs from the plan (degrees).
+
+    Parameters
+    ----------
+    body : BodyModel
+    plan : LegPlan
+    t : (N,) frames
+    q0 : (N,) pelvis position along the line (m)
+    stance_knee : (N,) knee flexion of the stance leg (deg)
+    swing_offset : (N, 2), optional
+        Per-frame correction of the swing ankle (forward, height) in metres.
+
+    Returns
+    -------
+    legs : (N, 4) ndarray
+        ``hip_l, hip_r, knee_l, knee_r`` in degrees.
+    stance_foot : (N,) ndarray of int
+        0 left / 1 right.
+    """
+    t = np.asarray(t, dtype=float)
+    q0 = np.asarray(q0, dtype=float)
+    k = plan.stance_index(t)
+    foot = plan.feet[k]
+    ankle_h = body.ankle_height
+    a, b = body.thigh_length, body.shank_length
+    phi = np.radians(np.clip(stance_knee, 0.0, 90.0))
+    reach = np.sqrt(a * a + b * b + 2 * a * b * np.cos(phi))
+    dx = plan.positions[k] - q0
+    dx = np.clip(dx, -0.98 * reach, 0.98 * reach)
+    alpha = np.arcsin(dx / reach)
+    gamma = np.arccos(np.clip((a * a + reach * reach - b * b) / (2 * a * reach), -1, 1))
+    hip_s = np.degrees(alpha + gamma)
+    knee_s = np.degrees(phi)
+    y_pelvis = ankle_h + reach * np.cos(alpha)
+    fwd, up = swing_ankle(plan, t, ankle_h)
+    if swing_offset is not None:
+        fwd = fwd + swing_offset[:, 0]
+        up = up + swing_offset[:, 1]
+    # The swing foot never goes below the planted one (pelvis-height rule).
+    up = np.maximum(up, ankle_h + 1e-4)
+    ik = leg_ik(body, np.stack([q0, y_pelvis], -1), np.stack([fwd, up], -1))
+    legs = np.empty((len(t), 4))
+    is_left = foot == LEFT
+    legs[:, 0] = np.where(is_left, hip_s, ik.hip)
+    legs[:, 1] = np.where(is_left, ik.hip, hip_s)
+    legs[:, 2] = np.where(is_left, knee_s, ik.knee)
+    legs[:, 3] = np.where(is_left, ik.knee, knee_s)
+    return legs, foot
+
+
+def gait_phase(plan: LegPlan, t) -> np.ndarray:
+    """Gait phase (radians) at frames ``t``: 0 at each left heel strike."""
+    k = plan.stance_index(t)
+    t0, t1 = plan.t_on[k], plan.t_on[k + 1]
+    s = np.clip((t - t0) / np.maximum(t1 - t0, 1e-6), 0.0, 1.0)
+    half = np.where(plan.feet[k] == LEFT, 0.0, np.pi)
+    return half + np.pi * s
+
+
+def stance_knee_template(plan: LegPlan, t, amplitude: float, base: float) -> np.ndarray:
+    """Stance-knee flexion (deg): a loading-response bump early in stance."""
+    k = plan.stance_index(t)
+    t0, t1 = plan.t_on[k], plan.t_on[k + 1]
+    s = np.clip((t - t0) / np.maximum(t1 - t0, 1e-6), 0.0, 1.0)
+    return base + amplitude * np.sin(np.pi * s)
+
+
+# -- the matcher ------------------------------------------------------------------
+
+@dataclass
+class _State:
+    """Everything the steps share."""
+
+    frames: np.ndarray                 # (N,) int
+    t: np.ndarray                      # (N,) float frames
+    small: np.ndarray                  # (N, h, w) bool mattes at processing scale
+    valid: np.ndarray                  # (N,) bool frames with a person to fit
+    reasons: list                      # (N,) str | None
+    raster: SilhouetteRasterizer
+    body: BodyModel
+    fps: float
+    params: np.ndarray = None          # (N, 9) current estimate
+    q0: np.ndarray = None
+    cycle: float = None                # gait cycle, frames
+    plan: LegPlan = None
+    stance_knee: np.ndarray = None
+    swing_offset: np.ndarray = None
+    stance_foot: np.ndarray = None
+    step_len: float = None
+    arm_shoulder: tuple = None
+    arm_elbow: tuple = None
+    notes: list = field(default_factory=list)
+
+
+class StepwiseMatcher:
+    """The stepwise model matcher (default).
+
+    Options are validated on construction; see :attr:`options`.
+    """
+
+    name = "stepwise"
+    api_version = API_VERSION
+    options = {
+        "target_height_px": Option(110, int, "walker height in processing pixels "
+                                   "(sets the processing scale)", min=40, max=600),
+        "refine": Option(True, bool, "run the local refinement step (step 5)"),
+        "refine_sweeps": Option(2, int, "sweeps of the local refinement", min=0, max=10),
+        "w_model": Option(1.0, float, "weight W_m of the matching term", min=0.0),
+        "w_spline": Option(0.02, float, "weight W_s of the smoothness term", min=0.0),
+        "min_area_frac": Option(0.25, float, "a frame whose matte is smaller than this "
+                                "fraction of the median matte area has 'no person'",
+                                min=0.0, max=1.0),
+    }
+
+    def __init__(self, **options):
+        self.config = validate_options(self.options, options, plugin=self.name)
+
+    # The steps are methods so that a subclass can replace one of them.
+    def fit(self, problem: MatchProblem, *, progress=None) -> MatchResult:
+        st = self._prepare(problem)
+        steps = [self._step_position, self._step_legs, self._step_shoulders,
+                 self._step_elbows]
+        if self.config["refine"] and self.config["refine_sweeps"] > 0:
+            steps.append(self._step_refine)
+        evals = []
+        for step in steps:
+            if st.valid.sum() >= 3:
+                before = st.raster.evaluations
+                step(st)
+                evals.append((step.__name__.removeprefix("_step_"),
+                              st.raster.evaluations - before))
+            if progress is not None:
+                progress(1)
+        return self._result(st, evals)
+
+    # -- step 0 ---------------------------------------------------------------
+    def _prepare(self, problem: MatchProblem) -> _State:
+        setup = problem.setup
+        body = BodyModel(setup.height_m)
+        cam = setup.camera
+        mattes = problem.mattes
+        n = len(problem.frames)
+        area = mattes.reshape(n, -1).sum(axis=1)
+        # processing scale from the walker's pixel height
+        heights = []
+        for i in np.flatnonzero(area > 0)[:: max(1, n // 40)]:
+            rows = np.flatnonzero(mattes[i].any(axis=1))
+            heights.append(rows[-1] - rows[0] + 1)
+        px_h = float(np.median(heights)) if heights else cam.height / 2
+        scale = float(np.clip(self.config["target_height_px"] / max(px_h, 1.0), 0.05, 1.0))
+        raster = SilhouetteRasterizer(cam, body, setup.walk, scale=scale)
+        small = np.stack([raster.downscale_matte(m) for m in mattes]) if n else \
+            np.zeros((0,) + raster.shape, bool)
+        sarea = small.reshape(n, -1).sum(axis=1)
+        reasons = [None] * n
+        med = np.median(sarea[sarea > 0]) if np.any(sarea > 0) else 0
+        valid = np.zeros(n, bool)
+        h, w = raster.shape
+        for i in range(n):
+            if sarea[i] < max(10, self.config["min_area_frac"] * med):
+                reasons[i] = "no person"
+                continue
+            valid[i] = True
+            m = small[i]
+            if m[:, 0].any() or m[:, -1].any() or m[0].any() or m[-1].any():
+                reasons[i] = "person partly outside the frame"
+        st = _State(frames=problem.frames, t=problem.frames.astype(float), small=small,
+                    valid=valid, reasons=reasons, raster=raster, body=body,
+                    fps=float(setup.fps))
+        st.params = np.zeros((n, 9))
+        st.params[~valid] = np.nan
+        return st
+
+    # -- evaluation helpers ----------------------------------------------------
+    def _energies(self, st: _State, cand: np.ndarray, idx: np.ndarray, *, parts=None):
+        """E_model / |S| of candidates ``cand`` (C, len(idx), 9) at frames ``idx``."""
+        c = cand.shape[0]
+        e = np.zeros((c, len(idx)))
+        for j, i in enumerate(idx):
+            counts = st.raster.score(cand[:, j], st.small[i], parts=parts)
+            a, s, m = counts[:, 0], counts[:, 1], counts[:, 2]
+            e[:, j] = (4 * a - s - m) / np.maximum(s, 1)
+        return e
+
+    # -- step 1: position and gait period ---------------------------------------
+    def _step_position(self, st: _State) -> None:
+        body, walk, cam = st.body, st.raster.walk, st.raster.camera
+        idx = np.flatnonzero(st.valid)
+        # Initial guess: the column centroid of the torso band.
+        u_c = np.full(len(st.t), np.nan)
+        for i in idx:
+            m = st.small[i]
+            rows = np.flatnonzero(m.any(axis=1))
+            top, bot = rows[0], rows[-1]
+            band = m[top + int(0.2 * (bot - top)):top + int(0.45 * (bot - top)) + 1]
+            xs = np.nonzero(band)[1]
+            u_c[i] = xs.mean() if xs.size else np.nan
+        grid = np.linspace(-30.0, 30.0, 6001)
+        torso_mid = 0.5 * (body.hip_height + body.shoulder_height)
+        pts = walk.point_at(grid) + np.array([0.0, torso_mid, 0.0])
+        uv = cam.project(pts)
+        ok = np.isfinite(uv[:, 0]) & (cam.depth(pts) > 0.3)
+        ug, qg = uv[ok, 0], grid[ok]
+        order = np.argsort(ug)
+        q_init = np.interp(u_c, ug[order], qg[order])
+        base = np.zeros(9)
+        # A standing pose: the torso and head do not depend on the limbs.
+        q_meas = np.full(len(st.t), np.nan)
+        for span, step in ((0.36, 0.06), (0.06, 0.015)):
+            offs = np.arange(-span, span + 1e-9, step)
+            cand = np.tile(base, (len(offs), len(idx), 1))
+            centre = np.where(np.isfinite(q_meas[idx]), q_meas[idx], q_init[idx])
+            cand[:, :, 0] = centre[None, :] + offs[:, None]
+            e = self._energies(st, cand, idx, parts=("torso", "head"))
+            best = np.argmax(e, axis=0)
+            q_meas[idx] = cand[best, np.arange(len(idx)), 0]
+        # Smooth, near constant-speed curve; frames without a person are
+        # bridged by the smoother but stay unfitted.
+        lam = cutoff_to_lambda(1.5 * st.fps)
+        q_s, _ = robust_whittaker(q_meas, lam=lam)
+        st.q0 = q_s
+        # Gait period from the legs' silhouette width.
+        spread = np.full(len(st.t), np.nan)
+        for i in idx:
+            m = st.small[i]
+            rows = np.flatnonzero(m.any(axis=1))
+            top, bot = rows[0], rows[-1]
+            legs = m[top + int(0.75 * (bot - top)):bot + 1]
+            cols = np.flatnonzero(legs.any(axis=0))
+            if cols.size:
+                spread[i] = (cols[-1] - cols[0] + 1) / max(bot - top + 1, 1)
+        try:
+            cycle, conf = estimate_gait_period(spread, fps=st.fps)
+        except Exception:  # too short or aperiodic: a typical cadence
+            cycle, conf = 1.1 * st.fps, 0.0
+        if not np.isfinite(cycle) or conf < 0.1:
+            st.notes.append("gait period uncertain; assumed a typical cadence")
+            cycle = 1.1 * st.fps if not np.isfinite(cycle) else cycle
+        st.cycle = float(cycle)
+        st.params[:, 0] = np.where(st.valid, q_s, np.nan)
+
+    # -- step 2: legs ----------------------------------------------------------
+    def _contact_evidence(self, st: _State):
+        """Histogram over forward position of the matte's ground contact.
+
+        The lowest matte pixel of each column is unprojected to the floor.
+        A planted foot lands near the walking line; a raised foot or a knee
+        unprojects behind it (farther from the camera), so a depth window
+        around the line keeps the contacts.  Planted feet then show as peaks
+        that persist over the frames of their stance.
+        """
+        cam, walk = st.raster.camera, st.raster.walk
+        edges = np.arange(-30.0, 30.0 + 1e-9, 0.01)
+        hist = np.zeros(len(edges) - 1)
+        away = -1.0 if (cam.position - walk.origin) @ walk.left > 0 else 1.0
+        for i in np.flatnonzero(st.valid):
+            m = st.small[i]
+            cols = np.flatnonzero(m.any(axis=0))
+            if cols.size == 0:
+                continue
+            low = m.shape[0] - 1 - np.argmax(m[::-1, cols], axis=0)
+            px = np.stack([cols.astype(float), low + 0.5], -1)
+            g = cam.unproject_to_plane(px, 0.0)
+            rel = g - walk.origin
+            depth = away * (rel @ walk.left)      # + farther from the camera
+            fwd = rel @ walk.forward
+            # the ground footprint of one pixel row widens the window
+            g2 = cam.unproject_to_plane(px + [0.0, -1.0], 0.0)
+            row_fp = float(np.nanmedian(np.linalg.norm(g2 - g, axis=1)))
+            tol = max(0.08, 1.2 * row_fp) if np.isfinite(row_fp) else 0.12
+            ok = np.isfinite(fwd) & (depth > -0.25) & (depth < tol)
+            if ok.any():
+                hist += np.histogram(fwd[ok], bins=edges)[0]
+        return edges[:-1] + 0.005, hist
+
+    def _step_legs(self, st: _State) -> None:
+        body = st.body
+        idx = np.flatnonzero(st.valid)
+        t = st.t
+        v = np.polyfit(t[idx], st.q0[idx], 1)[0]          # m per frame
+        step_len = abs(v) * st.cycle / 2.0
+        if step_len < 0.05:
+            st.notes.append("the walker barely moves; legs fitted as standing")
+            step_len = 0.3
+        bins, hist = self._contact_evidence(st)
+        # Smooth the evidence over a few cm and take peaks a step apart.
+        from scipy.ndimage import gaussian_filter1d
+        from scipy.signal import find_peaks
+
+        hs = gaussian_filter1d(hist.astype(float), sigma=4)
+        peaks, _ = find_peaks(hs, distance=max(1, int(0.6 * step_len / 0.01)),
+                              height=0.15 * hs.max() if hs.max() > 0 else None)
+        q_lo, q_hi = np.nanmin(st.q0[idx]), np.nanmax(st.q0[idx])
+        sole = bins[peaks] if peaks.size else np.array([])
+        # ankle sits behind the sole's centre
+        ankle = sole - 0.03 * body.height_m
+        ankle = ankle[(ankle > q_lo - step_len) & (ankle < q_hi + step_len)]
+        # Regularise to a constant step length: index each foothold.
+        if ankle.size >= 2:
+            k_idx = np.round((ankle - ankle[0]) / step_len).astype(int)
+            fit = np.polyfit(k_idx, ankle, 1)
+            step_len = float(fit[0])
+            phase0 = float(fit[1])
+        else:
+            phase0 = float(q_lo)
+        k_first = int(math.floor((q_lo - phase0) / step_len)) - 1
+        k_last = int(math.ceil((q_hi - phase0) / step_len)) + 2
+        ks = np.arange(k_first, k_last + 1)
+        pos = phase0 + ks * step_len
+        # Keep the measured footholds where the evidence saw them.
+        for a in ankle:
+            j = np.argmin(np.abs(pos - a))
+            if abs(pos[j] - a) < 0.3 * step_len:
+                pos[j] = a
+        if v < 0:
+            pos = pos[::-1]
+        st.step_len = step_len
+        # contact times: the swing foot lands when the pelvis is past the
+        # midpoint of the two footholds by e (searched)
+        best = None
+        clearance0 = 0.08 * body.height_m
+        for first in (LEFT, RIGHT):
+            for e in np.arange(-0.15, 0.151, 0.05) * step_len:
+                plan = self._make_plan(st, pos, first, e, clearance0)
+                if plan is None:
+                    continue
+                score = self._plan_energy(st, plan, idx, None)
+                if best is None or score > best[0]:
+                    best = (score, first, e)
+        if best is None:
+            raise RuntimeError("no leg plan")
+        _, first, e = best
+        # refine each foothold position against the silhouette
+        plan = self._make_plan(st, pos, first, e, clearance0)
+        for sweep in range(1):
+            for k in range(1, len(plan.positions) - 1):
+                t_lo, t_hi = plan.t_on[k - 1], plan.t_on[k + 2] if k + 2 < len(plan.t_on) \
+                    else plan.t_on[-1]
+                sel = idx[(t[idx] >= t_lo) & (t[idx] <= t_hi)]
+                if sel.size == 0:
+                    continue
+                offs = np.arange(-0.12, 0.121, 0.03)
+                scores = []
+                for o in offs:
+                    pos2 = plan.positions.copy()
+                    pos2[k] += o
+                    p2 = self._make_plan(st, pos2, first, e, clearance0, feet=plan.feet)
+                    scores.append(self._plan_energy(st, p2, sel, None) if p2 else -np.inf)
+                plan.positions[k] += offs[int(np.argmax(scores))]
+                plan = self._make_plan(st, plan.positions, first, e, clearance0,
+                                       feet=plan.feet)
+        # clearance and stance knee, whole sequence
+        best = None
+        for clr in np.array([0.05, 0.08, 0.11]) * body.height_m:
+            plan.clearance = clr
+            for amp in (0.0, 10.0, 20.0):
+                sc = self._plan_energy(st, plan, idx, (amp, 3.0))
+                if best is None or sc > best[0]:
+                    best = (sc, clr, amp)
+        plan.clearance = best[1]
+        st.plan = plan
+        st.stance_knee = stance_knee_template(plan, t, best[2], 3.0)
+        st.swing_offset = np.zeros((len(t), 2))
+        self._apply_legs(st)
+
+    def _make_plan(self, st, pos, first, e, clearance, feet=None):
+        """Contact times from the smoothed pelvis curve."""
+        idx = np.flatnonzero(st.valid)
+        q, t = st.q0[idx], st.t[idx]
+        sign = 1.0 if q[-1] >= q[0] else -1.0
+        qq = sign * q
+        order = np.argsort(qq)
+        qq, tt = qq[order], t[order]
+        if feet is None:
+            feet = (first + np.arange(len(pos))) % 2
+        # landing of foothold k: pelvis at midpoint of k-1 and k, plus e
+        mids = np.empty(len(pos))
+        mids[1:] = 0.5 * (pos[1:] + pos[:-1]) + sign * e
+        mids[0] = pos[0] - sign * (0.5 * abs(pos[1] - pos[0]) - e) if len(pos) > 1 else pos[0]
+        speed = np.polyfit(tt, qq, 1)[0]
+        t_on = np.interp(sign * mids, qq, tt, left=np.nan, right=np.nan)
+        # extrapolate outside the observed pelvis range at constant speed
+        lo = np.isnan(t_on) & (sign * mids < qq[0])
+        hi = np.isnan(t_on) & (sign * mids > qq[-1])
+        t_on[lo] = tt[0] - (qq[0] - sign * mids[lo]) / max(speed, 1e-6)
+        t_on[hi] = tt[-1] + (sign * mids[hi] - qq[-1]) / max(speed, 1e-6)
+        if np.any(np.diff(t_on) <= 0):
+            return None
+        return LegPlan(positions=np.asarray(pos, float).copy(), feet=np.asarray(feet),
+                       t_on=t_on, clearance=float(clearance))
+
+    def _legs_params(self, st, plan, stance_knee, swing_offset=None, base=None):
+        legs, foot = plan_legs(st.body, plan, st.t, st.q0, stance_knee=stance_knee,
+                               swing_offset=swing_offset)
+        p = (st.params if base is None else base).copy()
+        p[:, 0] = st.q0
+        p[:, [P["hip_l"], P["hip_r"], P["knee_l"], P["knee_r"]]] = legs
+        return p, foot
+
+    def _plan_energy(self, st, plan, idx, knee):
+        if knee is None:
+            sk = np.full(len(st.t), 8.0)
+        else:
+            sk = stance_knee_template(plan, st.t, knee[0], knee[1])
+        p, _ = self._legs_params(st, plan, sk)
+        e = self._energies(st, p[idx][None], idx, parts=("torso", "head", "leg_l", "leg_r"))
+        return float(e.sum())
+
+    def _apply_legs(self, st):
+        p, foot = self._legs_params(st, st.plan, st.stance_knee, st.swing_offset)
+        p[~st.valid] = np.nan
+        keep = ~np.isnan(p[:, 0])
+        st.params[keep] = np.where(np.isnan(st.params[keep]), 0.0, st.params[keep])
+        st.params[:, [0, 5, 6, 7, 8]] = p[:, [0, 5, 6, 7, 8]]
+        st.stance_foot = foot
+
+    # -- steps 3 and 4: arms ----------------------------------------------------
+    def _arm_params(self, st, phase, sh, el):
+        """Arm angles from the gait phase: (amp, offset, lag) and (mean, amp)."""
+        amp, off, lag = sh
+        # The left arm swings back while the left leg swings forward: the
+        # left hip is most forward at phase 0, so the left arm is most back.
+        s_l = off - amp * np.cos(phase - np.radians(lag))
+        s_r = off + amp * np.cos(phase - np.radians(lag))
+        e_mean, e_amp = el
+        e_l = e_mean - e_amp * np.cos(phase - np.radians(lag))
+        e_r = e_mean + e_amp * np.cos(phase - np.radians(lag))
+        return s_l, s_r, np.maximum(e_l, 0), np.maximum(e_r, 0)
+
+    def _arm_search(self, st, grid_sh, grid_el):
+        idx = np.flatnonzero(st.valid)
+        phase = gait_phase(st.plan, st.t)
+        cands = []
+        for sh in grid_sh:
+            for el in grid_el:
+                p = st.params.copy()
+                s_l, s_r, e_l, e_r = self._arm_params(st, phase, sh, el)
+                p[:, P["shoulder_l"]], p[:, P["shoulder_r"]] = s_l, s_r
+                p[:, P["elbow_l"]], p[:, P["elbow_r"]] = e_l, e_r
+                cands.append(p[idx])
+        e = self._energies(st, np.stack(cands), idx).sum(axis=1)
+        return int(np.argmax(e))
+
+    def _step_shoulders(self, st: _State) -> None:
+        el = (15.0, 5.0)
+        sh = (15.0, 0.0, 0.0)
+        for name, values in (("amp", (0.0, 8.0, 16.0, 24.0, 32.0)),
+                             ("lag", (-30.0, -15.0, 0.0, 15.0, 30.0)),
+                             ("off", (-6.0, -2.0, 2.0, 6.0)),
+                             ("amp", (-4.0, 0.0, 4.0))):
+            if name == "amp" and values[0] < 0:
+                grid = [(max(sh[0] + d, 0.0), sh[1], sh[2]) for d in values]
+            elif name == "amp":
+                grid = [(a, sh[1], sh[2]) for a in values]
+            elif name == "lag":
+                grid = [(sh[0], sh[1], lg) for lg in values]
+            else:
+                grid = [(sh[0], o, sh[2]) for o in values]
+            sh = grid[self._arm_search(st, grid, [el])]
+        st.arm_shoulder = sh
+        st.arm_elbow = el
+        self._apply_arms(st)
+
+    def _step_elbows(self, st: _State) -> None:
+        sh = st.arm_shoulder
+        el = st.arm_elbow
+        for grid in ([(m, el[1]) for m in (5.0, 15.0, 25.0, 35.0)],
+                     None):
+            if grid is None:
+                grid = [(el[0], a) for a in (0.0, 6.0, 12.0, 18.0)]
+            el = grid[self._arm_search(st, [sh], grid)]
+        st.arm_elbow = el
+        self._apply_arms(st)
+
+    def _apply_arms(self, st):
+        phase = gait_phase(st.plan, st.t)
+        s_l, s_r, e_l, e_r = self._arm_params(st, phase, st.arm_shoulder, st.arm_elbow)
+        v = st.valid
+        st.params[v, P["shoulder_l"]], st.params[v, P["shoulder_r"]] = s_l[v], s_r[v]
+        st.params[v, P["elbow_l"]], st.params[v, P["elbow_r"]] = e_l[v], e_r[v]
+
+    # -- step 5: local refinement ----------------------------------------------
+    def _step_refine(self, st: _State) -> None:
+        """ICM over frames: each frame's free variables against its matte and
+        the smoothness of the result with its neighbours."""
+        idx = np.flatnonzero(st.valid)
+        w_s = self.config["w_spline"]
+        n = len(st.t)
+        arm_cols = [P["shoulder_l"], P["shoulder_r"], P["elbow_l"], P["elbow_r"]]
+        # variables per frame: stance knee, swing dx, swing dy, 4 arm angles
+        steps = [("knee", 4.0), ("dx", 0.03), ("dy", 0.02)] + [(c, 5.0) for c in arm_cols]
+        scale = {"knee": 5.0, "dx": 0.02, "dy": 0.02}
+        for sweep in range(self.config["refine_sweeps"]):
+            shrink = 0.5 ** sweep
+            for var, step in steps:
+                delta = step * shrink
+                offs = np.array([-delta, 0.0, delta])
+                base_knee = st.stance_knee.copy()
+                base_off = st.swing_offset.copy()
+                cands = []
+                for o in offs:
+                    sk, so = base_knee, base_off
+                    if var == "knee":
+                        sk = np.clip(base_knee + o, 0.0, 60.0)
+                    elif var == "dx":
+                        so = base_off.copy()
+                        so[:, 0] += o
+                    elif var == "dy":
+                        so = base_off.copy()
+                        so[:, 1] += o
+                    p, _ = self._legs_params(st, st.plan, sk, so)
+                    if not isinstance(var, str):
+                        p[:, var] += o
+                        if var in (P["elbow_l"], P["elbow_r"]):
+                            p[:, var] = np.maximum(p[:, var], 0.0)
+                    cands.append(p)
+                cands = np.stack(cands)                      # (3, N, 9)
+                e = self._energies(st, cands[:, idx], idx)   # (3, len(idx))
+                # smoothness of the changed variable with the current neighbours
+                if isinstance(var, str):
+                    cur = {"knee": base_knee, "dx": base_off[:, 0], "dy": base_off[:, 1]}[var]
+                    sc = scale[var]
+                else:
+                    cur = st.params[:, var]
+                    sc = 5.0
+                nb = _neighbour_mean(cur, st.valid)
+                for ci, o in enumerate(offs):
+                    e[ci] -= w_s * ((cur[idx] + o - nb[idx]) / sc) ** 2
+                best = np.argmax(e, axis=0)
+                chosen = offs[best]
+                full = np.zeros(n)
+                full[idx] = chosen
+                if var == "knee":
+                    st.stance_knee = np.clip(base_knee + full, 0.0, 60.0)
+                elif var == "dx":
+                    st.swing_offset[:, 0] += full
+                elif var == "dy":
+                    st.swing_offset[:, 1] += full
+                else:
+                    st.params[:, var] = np.where(st.valid, st.params[:, var] + full, np.nan)
+                    if var in (P["elbow_l"], P["elbow_r"]):
+                        st.params[:, var] = np.maximum(st.params[:, var], 0.0)
+                self._apply_legs(st)
+        # final light smoothing of the per-frame corrections
+        lam = cutoff_to_lambda(0.2 * st.fps)
+        st.stance_knee = whittaker(st.stance_knee, st.valid.astype(float), lam=lam)
+        for j in range(2):
+            st.swing_offset[:, j] = whittaker(st.swing_offset[:, j], st.valid.astype(float),
+                                              lam=lam)
+        for c in arm_cols:
+            sm = whittaker(st.params[:, c], st.valid.astype(float), lam=lam)
+            st.params[:, c] = np.where(st.valid, sm, np.nan)
+        self._apply_legs(st)
+
+    # -- result -------------------------------------------------------------------
+    def _result(self, st: _State, evals) -> MatchResult:
+        n = len(st.t)
+        scores = np.zeros(n)
+        idx = np.flatnonzero(st.valid & np.all(np.isfinite(st.params), axis=1))
+        for i in idx:
+            a, s, m = st.raster.score(st.params[i][None], st.small[i])[0]
+            union = s + m - a
+            scores[i] = a / union if union else 0.0
+        params = st.params.copy()
+        params[~st.valid] = np.nan
+        foot = getattr(st, "stance_foot", np.zeros(n, int))
+        stance = tuple(FOOT_NAMES[int(f)] if st.valid[i] else None for i, f in enumerate(foot))
+        gait = {"period_frames": st.cycle,
+                "footholds": st.plan.footholds(st.frames) if st.plan is not None else []}
+        fitted = int(st.valid.sum())
+        summary = {"frames": n, "fitted": fitted,
+                   "mean_score": float(scores[st.valid].mean()) if fitted else 0.0,
+                   "evaluations_by_step": dict(evals),
+                   "processing_scale": st.raster.scale,
+                   "notes": list(st.notes)}
+        if fitted < 3:
+            summary["notes"].append("fewer than 3 frames with a person: nothing fitted")
+            params[:] = np.nan
+            scores[:] = 0.0
+        return MatchResult(params=params, scores=scores, reasons=tuple(st.reasons),
+                           stance=stance, gait=gait,
+                           evaluations=int(st.raster.evaluations), summary=summary)
+
+
+def _neighbour_mean(x, valid):
+    """Mean of each frame's valid neighbours (itself where it has none)."""
+    x = np.asarray(x, float)
+    left = np.roll(x, 1)
+    right = np.roll(x, -1)
+    vl = np.roll(valid, 1)
+    vr = np.roll(valid, -1)
+    vl[0] = False
+    vr[-1] = False
+    num = np.where(vl, left, 0) + np.where(vr, right, 0)
+    den = vl.astype(int) + vr.astype(int)
+    return np.where(den > 0, num / np.maximum(den, 1), x)
