@@ -19,6 +19,7 @@ from walkswap.tracks import (AXES, JOINT_NAMES, PARAM_NAMES, SCHEMA_NAME, SCHEMA
                              UNITS, UPGRADES, PoseTrack, dumps_tracks, load_schema,
                              read_tracks, upgrade_tracks_dict, validate_tracks_dict,
                              write_tracks)
+from walkswap.tracks.io import _json_path
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 GOLDEN_V1 = GOLDEN / "tracks-v1.json"
@@ -141,6 +142,7 @@ def test_golden_v1_reads_known_values():
     assert t.body["height_m"] == 1.75
     assert_allclose(t.body["segments"]["thigh"], 0.42875)
     assert_allclose(t.body["segments"]["shank"], 0.4305)
+    assert_allclose(t.body["radii"]["thigh_radius"], 0.0875)
     assert t.gait["period_frames"] == 32.5
     assert [(f["foot"], f["frame_on"], f["frame_off"]) for f in t.gait["footholds"]] == \
         [("left", 1001, 1002), ("right", 1002, 1003)]
@@ -614,3 +616,83 @@ def test_dumps_tracks_is_strict_json():
     strict_loads(text)
     with pytest.raises(ValueError):
         dumps_tracks({"x": float("nan")})
+
+
+@pytest.mark.parametrize("edit", [
+    lambda d: d["frames"][1]["params"].__setitem__("hip_l", "x"),
+    lambda d: d["frames"][0]["joints3d"].__setitem__("head", [1.0, 2.0]),
+    lambda d: d["camera"]["camera"].__setitem__("principal", [1.0]),
+    lambda d: d["gait"]["footholds"][0].__setitem__("foot", "L"),
+])
+def test_reader_agrees_with_the_shipped_schema_file(edit):
+    import jsonschema
+
+    d = golden_dict()
+    edit(d)
+    raw = jsonschema.Draft202012Validator(load_schema(1))
+    expected = {tuple(e.absolute_path) for e in raw.iter_errors(d)}
+    assert expected
+    with pytest.raises(InputError) as info:
+        validate_tracks_dict(d)
+    assert any(f": {_json_path(p)}: " in f": {info.value}" for p in expected)
+
+
+def test_load_schema_returns_a_fresh_copy():
+    load_schema()["properties"].clear()
+    assert "frames" in load_schema()["properties"]
+    with pytest.raises(ValueError, match="no schema file for tracks version 0"):
+        load_schema(0)
+
+
+def test_the_documented_example_is_a_valid_file():
+    doc = Path(__file__).resolve().parents[2] / "docs" / "tracks-schema.md"
+    if not doc.exists():
+        pytest.skip("docs/tracks-schema.md is not in this tree")
+    text = doc.read_text(encoding="utf-8")
+    example = text.split("```json\n", 1)[1].split("```", 1)[0]
+    t = PoseTrack.from_json_dict(strict_loads(example), path="docs example")
+    assert_array_equal(t.frames, [1001, 1003])
+    assert t.reasons[1] == "person leaving the frame"
+
+
+def test_names_and_summary_entries_are_checked_at_construction():
+    t = make_track(2)
+    with pytest.raises(ValueError, match="joints3d joint name: 'left hand' is not a valid name"):
+        make_track(2, joints3d={"left hand": t.joints3d["head"]})
+    with pytest.raises(ValueError, match=r"summary\['warnings'\]: expected a list of str"):
+        make_track(2, summary={"warnings": "oops"})
+
+
+def test_a_track_the_format_refuses_is_not_written(tmp_path):
+    t = make_track(2)
+    # CameraSetup does not check fps itself; the format does
+    object.__setattr__(t.setup, "fps", 0.0)
+    p = tmp_path / "t.json"
+    with pytest.raises(ValueError, match=r"t\.json: the track does not make a valid tracks "
+                                         r"file: camera\.fps: must be > 0"):
+        write_tracks(p, t)
+    assert not p.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_golden_joints_match_the_body_module():
+    # The golden joints were computed independently from docs/body-model.md;
+    # walkswap.body's kinematics must give the same skeleton.
+    body = pytest.importorskip("walkswap.body")
+    if not all(hasattr(body, n) for n in ("BodyModel", "forward_kinematics", "JOINT_NAMES")):
+        pytest.skip("walkswap.body has no BodyModel/forward_kinematics yet")
+    assert tuple(body.JOINT_NAMES) == JOINT_NAMES
+    t = read_tracks(GOLDEN_V1)
+    model = body.BodyModel(t.body["height_m"])
+    pose = body.forward_kinematics(model, t.setup.walk, t.params[:2])
+    for k, name in enumerate(JOINT_NAMES):
+        assert_allclose(pose.joints[:, k], t.joints3d[name][:2], atol=2e-6)
+    segments = model.segment_lengths()
+    for ours, theirs in (("thigh", "thigh_length"), ("shank", "shank_length"),
+                         ("upper_arm", "upper_arm_length"), ("forearm", "forearm_length")):
+        assert_allclose(t.body["segments"][ours], segments[theirs], atol=1e-6)
+
+
+def test_unwritable_target_is_an_input_error(tmp_path):
+    p = tmp_path / "no" / "such" / "dir" / "t.json"
+    with pytest.raises(InputError, match=r"t\.json: cannot write tracks file"):
+        write_tracks(p, make_track(2))

@@ -1,0 +1,29 @@
+"""Background models: the clean plate of a fixed-camera shot.
+
+The contract (:class:`BackgroundModel`, :class:`Option`,
+:func:`validate_options`) and the driver :func:`build_plate` live in
+:mod:`walkswap.background.base`; the built-in models are
+:class:`HistogramModeBackground` (``"histogram-mode"``, the default) and
+:class:`MedianBackground` (``"median"``).  Plugins find them through the
+``walkswap.background_models`` entry-point group like any other model.
+"""
+
+from walkswap.background.base import (
+    API_VERSION,
+    BackgroundModel,
+    Option,
+    build_plate,
+    validate_options,
+)
+from walkswap.background.histogram import HistogramModeBackground
+from walkswap.background.median import MedianBackground
+
+__all__ = [
+    "API_VERSION",
+    "BackgroundModel",
+    "Option",
+    "build_plate",
+    "validate_options",
+    "HistogramModeBackground",
+    "MedianBackground",
+]

@@ -183,7 +183,7 @@ def _model_name(model) -> str:
     return str(getattr(model, "name", type(model).__name__))
 
 
-def _check_frame(frame, number, shape, name) -> np.ndarray:
+def _check_frame(frame, number, shape) -> np.ndarray:
     arr = np.asarray(frame)
     if arr.ndim != 3 or arr.shape[2] != 3:
         raise SequenceError(f"expected an (H, W, 3) frame, got shape {arr.shape}", frame=number)
@@ -191,7 +191,8 @@ def _check_frame(frame, number, shape, name) -> np.ndarray:
         raise SequenceError(f"frame size {arr.shape[1]}x{arr.shape[0]} differs from the first "
                             f"frame's {shape[1]}x{shape[0]}", frame=number)
     if arr.dtype != np.float32:
-        if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        if not np.issubdtype(arr.dtype, np.floating):
+            # Integer code values are sRGB-encoded, not linear: decoding is io's job.
             raise SequenceError(f"expected float32 scene-linear pixels, got dtype {arr.dtype}",
                                 frame=number)
         arr = arr.astype(np.float32)
@@ -255,7 +256,7 @@ def build_plate(model, frames: Callable[[], Iterable[tuple[int, np.ndarray]]], *
             _call(model, f"begin_pass({index})", begin, index)
         count = 0
         for number, frame in frames():
-            arr = _check_frame(frame, number, shape, name)
+            arr = _check_frame(frame, number, shape)
             shape = arr.shape
             _call(model, "update", model.update, arr, frame=number)
             count += 1

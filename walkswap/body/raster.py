@@ -208,7 +208,7 @@ class SilhouetteRasterizer:
         beta = np.arccos(np.clip(s, -1.0, 1.0))[..., None]
         m = self._arc
         t = self._t
-        out = np.empty(beta.shape[:-1] + (2 * m, 2))
+        out = np.empty(beta.shape[:-1] + (2, 2 * m))  # planar: contiguous writes
         # arc on end b: −β..β around +u; arc on end a: β..2π−β around −u.
         # Tangent points are exact; only arc interiors get the chord-area fix.
         for sl, centre, r, th, span in (
@@ -218,10 +218,10 @@ class SilhouetteRasterizer:
             g = r[..., None] * (1.0 + self._inner * (_chord_scale(span / (m - 1)) - 1.0))
             gc = g * np.cos(th)
             gs = g * np.sin(th)
-            out[..., sl, 0] = centre[..., 0:1] + gc * ux - gs * uy
-            out[..., sl, 1] = centre[..., 1:2] + gc * uy + gs * ux
+            out[..., 0, sl] = centre[..., 0:1] + gc * ux - gs * uy
+            out[..., 1, sl] = centre[..., 1:2] + gc * uy + gs * ux
         valid = (za > _MIN_DEPTH) & (zb > _MIN_DEPTH)
-        return out, valid
+        return out.swapaxes(-1, -2), valid
 
     def _head_poly(self, joints):
         r = self.body.head_radius
@@ -338,22 +338,21 @@ class SilhouetteRasterizer:
         return polys, valid, names
 
     def _fixed_point(self, polys, valid):
-        """Fixed-point int32 polygons and (x0, y0, x1, y1) bounding boxes.
-
-        Works in place on ``polys``.
-        """
+        """Fixed-point int32 polygons and (x0, y0, x1, y1) bounding boxes."""
         h, w = self.shape
         k = polys.shape[0]
-        flat = polys.reshape(k, -1, 2)
+        flat = np.array(polys, dtype=float, order="C").reshape(k, -1, 2)
         if not valid.all():
             flat[~valid] = 0.0
         np.clip(flat, -_COORD_LIMIT, _COORD_LIMIT, out=flat)
         # OpenCV may paint up to a pixel beyond the vertices (edge lines)
-        lo = np.floor(flat.min(axis=1)).astype(int) - 2
-        hi = np.ceil(flat.max(axis=1)).astype(int) + 3
+        # (reducing over a middle axis with an inner axis of 2 is ten times slower)
+        planar = np.ascontiguousarray(flat.transpose(0, 2, 1))
+        lo = np.floor(planar.min(axis=2)).astype(int) - 2
+        hi = np.ceil(planar.max(axis=2)).astype(int) + 3
         np.multiply(flat, _ONE, out=flat)
         np.rint(flat, out=flat)
-        fixed = polys.astype(np.int32)
+        fixed = flat.astype(np.int32).reshape(polys.shape)
         box = np.empty((k, 4), int)
         box[:, 0] = np.clip(lo[:, 0], 0, w)
         box[:, 1] = np.clip(lo[:, 1], 0, h)

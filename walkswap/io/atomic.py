@@ -30,6 +30,11 @@ def atomic_path(path, *, suffix: str | None = None):
     ext = suffix if suffix is not None else os.path.splitext(base)[1]
     fd, tmp = tempfile.mkstemp(prefix=f".{base}{TMP_MARK}", suffix=ext, dir=directory)
     os.close(fd)
+    # mkstemp makes the file private (0600); outputs are for other accounts
+    # too (compositors, render farm), so give them the umask's usual mode.
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
     try:
         yield tmp
         os.replace(tmp, path)

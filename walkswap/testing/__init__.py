@@ -1,0 +1,30 @@
+"""Test support: synthetic walker shots with ground truth, and their motion sources."""
+
+from walkswap.testing.motion import (
+    JOINT_NAMES,
+    PARAM_NAMES,
+    BvhMotion,
+    dominant_period,
+    footholds_from_joints,
+    forward_kinematics,
+    mocap_motion,
+    position_from_angles,
+    read_bvh,
+    stance_from_params,
+    walking_curves,
+)
+from walkswap.testing.synthetic import (
+    DEFAULT_CLOTHING,
+    SyntheticShot,
+    default_camera,
+    default_mocap_path,
+    synthetic_walker,
+)
+
+__all__ = [
+    "SyntheticShot", "synthetic_walker", "default_camera", "default_mocap_path",
+    "DEFAULT_CLOTHING",
+    "walking_curves", "mocap_motion", "read_bvh", "BvhMotion", "forward_kinematics",
+    "stance_from_params", "footholds_from_joints", "position_from_angles",
+    "dominant_period", "PARAM_NAMES", "JOINT_NAMES",
+]

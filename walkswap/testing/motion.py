@@ -66,13 +66,16 @@ _UP = np.array([0.0, 1.0, 0.0])
 # at the same-side heel strike (after Winter, "Biomechanics and motor control
 # of human movement", and Perry, "Gait analysis", rounded).  Hip: thigh from
 # vertical, flexion +25 at heel strike, peak extension -10 at 55 %.  Knee: a
-# loading-response peak of 18 at 15 % and the swing peak of 62 at 75 %.
+# loading-response peak of 16 at 15 %, a mid-stance minimum of 9.5 (kept
+# above the textbook 5 so the shank keeps rolling over the planted foot and
+# the walker's speed varies by +-25 %, not +-50 %) and the swing peak of 62
+# at 75 %.
 # Shoulder: the arm swings against the same-side leg, back at the same-side
 # heel strike.  Elbow: flexes more while the arm is forward.
 _PCT = np.arange(0, 100, 5) / 100.0
 _GAIT_TABLE = {
     "hip": [25, 24, 21, 17, 13, 9, 5, 1, -3, -6, -9, -10, -7, -1, 6, 13, 19, 24, 26, 26],
-    "knee": [3, 10, 16, 18, 16, 12, 8, 5, 4, 6, 11, 20, 33, 47, 58, 62, 58, 45, 27, 10],
+    "knee": [3, 8, 13.5, 16, 15.5, 14, 12, 10.5, 9.5, 10, 13, 21, 33, 47, 58, 62, 58, 45, 27, 10],
     "shoulder": [-16, -15, -13, -10, -6, -2, 2, 6, 10, 13, 14, 14, 12, 8, 3, -2, -7, -11,
                  -14, -16],
     "elbow": [12, 12, 13, 15, 17, 20, 23, 26, 29, 30, 30, 29, 27, 24, 21, 18, 15, 13, 12, 12],
@@ -176,6 +179,7 @@ def stance_from_params(params, *, height_m) -> tuple:
         Body height H in metres.
     """
     p = _check_params(params)
+    height_m = _check_height(height_m)
     _, down_l = _leg_offsets(p[:, 5], p[:, 7], height_m)
     _, down_r = _leg_offsets(p[:, 6], p[:, 8], height_m)
     return tuple("left" if dl >= dr else "right" for dl, dr in zip(down_l, down_r))
@@ -283,8 +287,9 @@ def footholds_from_joints(joints3d, stance, frame_numbers) -> list:
 def dominant_period(signal, *, min_samples=2) -> float:
     """Period of a roughly periodic signal in samples, from its autocorrelation.
 
-    The first autocorrelation peak after the first zero crossing, refined by
-    a parabola through the peak and its neighbours.
+    The first autocorrelation peak after the first zero crossing that is at
+    least 80 % of the highest one (not a multiple of the period), refined by a
+    parabola through the peak and its neighbours.
 
     Parameters
     ----------
@@ -312,7 +317,13 @@ def dominant_period(signal, *, min_samples=2) -> float:
     hi = int(n * 0.75)
     if hi <= lo + 1:
         return float("nan")
-    k = lo + int(np.argmax(ac[lo:hi]))
+    seg = ac[lo:hi]
+    peaks = [i for i in range(1, len(seg) - 1) if seg[i] >= seg[i - 1] and seg[i] > seg[i + 1]]
+    if not peaks:
+        return float("nan")
+    # the first strong peak: later multiples of the period score about as high
+    best = max(seg[i] for i in peaks)
+    k = lo + next(i for i in peaks if seg[i] >= 0.8 * best)
     if 0 < k < n - 1:
         a, b, c = ac[k - 1], ac[k], ac[k + 1]
         den = a - 2 * b + c
@@ -364,7 +375,7 @@ def walking_curves(n_frames, *, fps, cadence_spm=110.0, stride_m=None, height_m,
     """The nine parameters of a normal straight walk from analytic gait curves.
 
     The angles are six-harmonic Fourier series fitted to textbook sagittal
-    gait angles (hip +25/-10 deg, knee with an 18 deg loading-response peak
+    gait angles (hip +25/-10 deg, knee with a 16 deg loading-response peak
     and a 62 deg swing peak, shoulders +-15 deg against the same-side leg,
     elbows 12-30 deg); the right side runs half a cycle behind the left.
     The position q0 follows from the planted stance foot

@@ -5,7 +5,8 @@ Schema ``walkswap/tracks/schemas/tracks-<version>.json`` shipped with the
 package.  Reading goes: parse strict JSON, check the ``schema`` name, reject
 a newer ``version``, run the registered :data:`UPGRADES` from older versions,
 validate against the schema and a few rules a schema cannot express (frames
-increasing, footholds ordered, joint names equal in every frame), then build
+increasing, a foot lifting off after it touches down, the same joint names
+in every frame), then build
 a :class:`~walkswap.tracks.model.PoseTrack`.
 """
 
@@ -19,6 +20,7 @@ import numbers
 import os
 from collections.abc import Callable
 from importlib import resources
+from types import MappingProxyType
 
 import numpy as np
 
@@ -31,10 +33,11 @@ __all__ = ["read_tracks", "write_tracks", "validate_tracks_dict", "upgrade_track
            "track_to_dict", "track_from_dict"]
 
 #: Units stated in every file.
-UNITS = {"length": "metre", "angle": "degree", "image": "pixel", "time": "frame"}
+UNITS = MappingProxyType({"length": "metre", "angle": "degree", "image": "pixel",
+                          "time": "frame"})
 
 #: Axes and angle conventions stated in every file (DESIGN.md §3, §10).
-AXES = {
+AXES = MappingProxyType({
     "world": "right-handed",
     "up": "+y",
     "ground": "y = 0",
@@ -45,26 +48,46 @@ AXES = {
     "angles": ("about the walker's left axis; shoulder and hip: limb from vertical, "
                "forward positive; elbow and knee: flexion >= 0, knee bends the shank back, "
                "elbow bends the forearm forward"),
-}
+})
 
 #: Decimal places the writer keeps: 1e-6 m for lengths, 1e-4 deg for angles,
 #: 1e-3 px for image positions, 1e-6 for scores, 1e-4 frames for the period.
 #: Far below what a silhouette fit can resolve, and short enough to diff.
-DECIMALS = {"length": 6, "angle": 4, "pixel": 3, "score": 6, "period": 4}
+DECIMALS = MappingProxyType({"length": 6, "angle": 4, "pixel": 3, "score": 6, "period": 4})
 
 _INDENT = " "
 
 
 # -- schema -------------------------------------------------------------------
 @functools.cache
+def _schema_text(version: int) -> str:
+    return (resources.files("walkswap.tracks") / "schemas" / f"tracks-{version}.json"
+            ).read_text(encoding="utf-8")
+
+
 def load_schema(version: int = SCHEMA_VERSION) -> dict:
-    """The JSON Schema (draft 2020-12) of tracks-file ``version``, as a dict."""
-    if not isinstance(version, int) or version < 1 or version > SCHEMA_VERSION:
+    """The JSON Schema (draft 2020-12) of tracks-file ``version``, as a new dict.
+
+    Version 0 (the pre-release layout) has no schema file.
+    """
+    if isinstance(version, bool) or not isinstance(version, int) or not (
+            1 <= version <= SCHEMA_VERSION):
         raise ValueError(f"version: no schema file for tracks version {version!r} "
                          f"(have 1 to {SCHEMA_VERSION})")
-    text = (resources.files("walkswap.tracks") / "schemas" / f"tracks-{version}.json"
-            ).read_text(encoding="utf-8")
-    return json.loads(text)
+    return json.loads(_schema_text(version))
+
+
+def _inline_refs(node, defs):
+    # jsonschema resolves every "$ref" on every visit; with one frame object
+    # per plate frame that doubles the validation time.  The schema's refs are
+    # all plain local ones without siblings, so substituting them is exact.
+    if isinstance(node, dict):
+        if set(node) == {"$ref"} and node["$ref"].startswith("#/$defs/"):
+            return _inline_refs(defs[node["$ref"][len("#/$defs/"):]], defs)
+        return {k: _inline_refs(v, defs) for k, v in node.items() if k != "$defs"}
+    if isinstance(node, list):
+        return [_inline_refs(v, defs) for v in node]
+    return node
 
 
 @functools.cache
@@ -73,7 +96,7 @@ def _validator():
 
     schema = load_schema(SCHEMA_VERSION)
     cls = jsonschema.validators.validator_for(schema)
-    return cls(schema)
+    return cls(_inline_refs(schema, schema.get("$defs", {})))
 
 
 # -- upgrades -----------------------------------------------------------------
@@ -604,6 +627,11 @@ def write_tracks(path, track: PoseTrack) -> None:
     TypeError
         ``track.extensions``/``summary``/``matcher.options``/``extra`` hold
         something JSON cannot represent; the message names where.
+    ValueError
+        The track breaks a rule of the format that ``PoseTrack`` does not
+        check itself (e.g. a camera ``fps`` of 0); nothing is written.
+    InputError
+        The file cannot be written (missing folder, no permission).
     """
     from walkswap.io.atomic import atomic_write_text
 
@@ -611,9 +639,18 @@ def write_tracks(path, track: PoseTrack) -> None:
         raise TypeError(f"track: expected a PoseTrack, got {type(track).__name__}")
     path = os.fspath(path)
     d = track_to_dict(track)
-    # A file this walkswap writes must be one it reads back.
-    validate_tracks_dict(d, path=path)
-    atomic_write_text(path, dumps_tracks(d))
+    # A file this walkswap writes must be one it reads back; a track that
+    # does not make one is a programming error, not bad input.
+    try:
+        validate_tracks_dict(d)
+    except InputError as exc:
+        raise ValueError(f"{path}: the track does not make a valid tracks file: "
+                         f"{exc}") from None
+    text = dumps_tracks(d)
+    try:
+        atomic_write_text(path, text)
+    except OSError as exc:
+        raise InputError(f"cannot write tracks file: {exc.strerror or exc}", path=path) from None
 
 
 def read_tracks(path) -> PoseTrack:

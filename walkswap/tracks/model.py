@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import math
 import numbers
+import re
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -118,8 +119,8 @@ class PoseTrack:
         Default: ``setup.estimated``; ``setup`` is stored with this flag.
     body : dict
         ``{"height_m": float, "segments": {name: metres}, "radii": {name: metres}}``;
-        ``segments`` must contain :data:`REQUIRED_SEGMENTS`, ``radii`` is
-        optional.
+        ``segments`` (lengths and widths) must contain :data:`REQUIRED_SEGMENTS`,
+        ``radii`` (primitive radii and half-widths) is optional.
     gait : dict
         ``{"period_frames": float or None, "footholds": [{"foot": "left" | "right",
         "frame_on": int, "frame_off": int, "position": [x, y, z]}, ...]}``;
@@ -253,9 +254,7 @@ class PoseTrack:
                 raise ValueError(f"{name}: expected a dict of joint name to array or None")
             checked = {}
             for jname, pts in joints.items():
-                if not isinstance(jname, str) or not jname:
-                    raise ValueError(f"{name}: joint names must be non-empty strings, "
-                                     f"got {jname!r}")
+                _check_name(jname, f"{name} joint name")
                 checked[jname] = _points(pts, n, width, f"{name}[{jname!r}]")
             set_(name, checked)
 
@@ -264,6 +263,13 @@ class PoseTrack:
             if not isinstance(value, dict):
                 raise ValueError(f"{name}: expected a dict, got {type(value).__name__}")
             set_(name, copy.deepcopy(value))
+        warnings = self.summary.get("warnings", [])
+        if not isinstance(warnings, list) or not all(isinstance(w, str) for w in warnings):
+            raise ValueError("summary['warnings']: expected a list of str")
+        if not isinstance(self.summary.get("message", ""), str):
+            raise ValueError("summary['message']: expected a str")
+        if not all(isinstance(k, str) and k for k in self.extra):
+            raise ValueError("extra: keys must be non-empty str")
         clash = sorted(set(self.extra) & _KNOWN_TOP)
         if clash:
             raise ValueError(f"extra: keys {clash} are fields of the tracks file")
@@ -328,6 +334,17 @@ class PoseTrack:
 
 
 # -- field checks (ValueError naming the field) -----------------------------
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*")
+
+
+def _check_name(name, what):
+    # the schema's "name" pattern: safe as a BVH joint, a Nuke knob, a key
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise ValueError(f"{what}: {name!r} is not a valid name (a letter or '_', then "
+                         f"letters, digits, '_', '.', '-')")
+    return name
+
+
 def _check_body(body) -> dict:
     if not isinstance(body, dict):
         raise ValueError(f"body: expected a dict, got {type(body).__name__}")
@@ -337,16 +354,18 @@ def _check_body(body) -> dict:
     out = {"height_m": _positive(body.get("height_m"), "body.height_m")}
     segments = body.get("segments")
     if not isinstance(segments, dict):
-        raise ValueError("body.segments: expected a dict of segment name to metres")
+        raise ValueError("body.segments: expected a dict of name to metres")
     missing = [s for s in REQUIRED_SEGMENTS if s not in segments]
     if missing:
         raise ValueError(f"body.segments: missing {missing}")
-    out["segments"] = {str(k): _positive(v, f"body.segments.{k}") for k, v in segments.items()}
+    out["segments"] = {_check_name(k, "body.segments"): _positive(v, f"body.segments.{k}")
+                       for k, v in segments.items()}
     if body.get("radii") is not None:
         radii = body["radii"]
         if not isinstance(radii, dict):
             raise ValueError("body.radii: expected a dict of part name to metres")
-        out["radii"] = {str(k): _positive(v, f"body.radii.{k}") for k, v in radii.items()}
+        out["radii"] = {_check_name(k, "body.radii"): _positive(v, f"body.radii.{k}")
+                        for k, v in radii.items()}
     return out
 
 

@@ -1,0 +1,229 @@
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from walkswap.body import (PART_NAMES, BodyModel, SilhouetteRasterizer, forward_kinematics,
+                           joint_index)
+from walkswap.camera import Camera, WalkLine
+
+BODY = BodyModel(1.75)
+PLATE = Camera(1280, 720, 1100.0, [640.0, 360.0], [0.0, 1.4, 6.0], [0.0, 0.9, 0.0])
+SIDE = WalkLine([-3.0, 0.0, 0.0], [1.0, 0.0, 0.0])
+DIAG = WalkLine([-2.0, 0.0, -1.5], [1.0, 0.0, 0.6])
+
+POSES = np.array([
+    [3.0, 0, 0, 0, 0, 0, 0, 0, 0],
+    [3.0, 20, -20, 30, 10, 25, -15, 5, 40],
+    [2.6, -25, 30, 60, 5, -20, 30, 50, 10],
+    [3.4, 10, -35, 0, 80, 40, -5, 70, 0],
+])
+
+
+# -- an independent reference: one ray per pixel centre against each primitive ------
+def _ray_segment_distance(origin, d, a, b):
+    # distance between the line origin + t d and the segment a..b
+    def perp(x):
+        return x - np.sum(x * d, axis=-1, keepdims=True) * d
+    ap = perp(a - origin)
+    e = perp(np.broadcast_to(b - a, d.shape))
+    ee = np.sum(e * e, axis=-1)
+    s = np.clip(-np.sum(ap * e, axis=-1) / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
+    return np.linalg.norm(ap + s[..., None] * e, axis=-1)
+
+
+def _reference_mask(camera, body, walk, q, *, margin=12):
+    """Per-pixel ray test, evaluated inside the joints' bounding box (+ margin)."""
+    pose = forward_kinematics(body, walk, q)
+    jt = pose.joints[0]
+    uv = camera.project(jt)
+    pad = margin + camera.focal_px * body.head_radius / camera.depth(jt).min()
+    c0, r0 = (int(v) for v in np.maximum(np.floor(uv.min(axis=0) - pad), 0))
+    c1 = int(min(np.ceil(uv[:, 0].max() + pad), camera.width))
+    r1 = int(min(np.ceil(uv[:, 1].max() + pad), camera.height))
+    v, u = np.mgrid[r0:r1, c0:c1]
+    d = camera.ray(np.stack([u, v], axis=-1).astype(float))
+    o = camera.position
+    inside = np.zeros(d.shape[:2], bool)
+    caps = [("neck", "head", body.neck_radius),
+            ("shoulder_l", "elbow_l", body.upper_arm_radius),
+            ("elbow_l", "wrist_l", body.forearm_radius),
+            ("shoulder_r", "elbow_r", body.upper_arm_radius),
+            ("elbow_r", "wrist_r", body.forearm_radius),
+            ("hip_l", "knee_l", body.thigh_radius), ("knee_l", "ankle_l", body.shank_radius),
+            ("hip_r", "knee_r", body.thigh_radius), ("knee_r", "ankle_r", body.shank_radius)]
+    for a, b, r in caps:
+        inside |= _ray_segment_distance(o, d, jt[joint_index(a)], jt[joint_index(b)]) <= r
+    c = jt[joint_index("head")]
+    inside |= _ray_segment_distance(o, d, c, c) <= body.head_radius
+    # torso: ray against an upright elliptic cylinder with flat caps
+    p = jt[joint_index("pelvis")]
+    lat, fwd = walk.left, walk.forward
+    a_, b_ = body.torso_half_width, body.torso_half_depth
+    ol, of = (o - p) @ lat / a_, (o - p) @ fwd / b_
+    dl, df = d @ lat / a_, d @ fwd / b_
+    qa = dl * dl + df * df
+    qb = 2 * (ol * dl + of * df)
+    qc = ol * ol + of * of - 1.0
+    disc = qb * qb - 4 * qa * qc
+    ok = disc >= 0
+    sq = np.sqrt(np.where(ok, disc, 0.0))
+    t1, t2 = (-qb - sq) / (2 * qa), (-qb + sq) / (2 * qa)
+    y0, y1 = pose.pelvis_height[0], pose.pelvis_height[0] + body.torso_length
+    dy = d[..., 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta, tb = (y0 - o[1]) / dy, (y1 - o[1]) / dy
+    lo = np.where(dy != 0, np.minimum(ta, tb), -np.inf)
+    hi = np.where(dy != 0, np.maximum(ta, tb), np.inf)
+    inside |= ok & (np.maximum(t1, lo) <= np.minimum(t2, hi)) & (np.minimum(t2, hi) > 0)
+    # the crop must hold the whole silhouette
+    assert not (inside[0].any() or inside[-1].any() or inside[:, 0].any()
+                or inside[:, -1].any())
+    full = np.zeros((camera.height, camera.width), bool)
+    full[r0:r1, c0:c1] = inside
+    return full
+
+
+def _iou(a, b):
+    a, b = a.astype(bool), b.astype(bool)
+    return np.count_nonzero(a & b) / np.count_nonzero(a | b)
+
+
+@pytest.mark.parametrize("walk", [SIDE, DIAG], ids=["side", "diagonal"])
+def test_render_matches_per_pixel_ray_test(walk):
+    ras = SilhouetteRasterizer(PLATE, BODY, walk, scale=1.0)
+    for q in POSES:
+        ref = _reference_mask(ras.camera, BODY, walk, q)
+        got = ras.render(q)
+        assert got.dtype == np.uint8 and set(np.unique(got)) <= {0, 1}
+        assert _iou(got, ref) >= 0.985, (q, _iou(got, ref))
+        # and no systematic growth or shrinkage
+        assert abs(int(got.sum()) - int(ref.sum())) <= 0.015 * ref.sum()
+
+
+@pytest.mark.parametrize("scale", [0.5, 0.25])
+def test_render_at_processing_scale_matches_ray_test_there(scale):
+    # limbs are 4-8 px wide at 320x180: pixel quantisation alone costs a few %
+    ras = SilhouetteRasterizer(PLATE, BODY, DIAG, scale=scale)
+    for q in POSES:
+        ref = _reference_mask(ras.camera, BODY, DIAG, q)
+        assert _iou(ras.render(q), ref) >= 0.96
+
+
+def test_standing_silhouette_has_the_expected_pixel_height():
+    # level camera at 0.5 H looking along -z at a walker 8 m away
+    cam = Camera(1280, 720, 1000.0, [639.5, 359.5], [0.0, 0.875, 8.0], [0.0, 0.875, 0.0])
+    walk = WalkLine([-2.0, 0.0, 0.0], [1.0, 0.0, 0.0])
+    for scale in (0.25, 0.5):
+        ras = SilhouetteRasterizer(cam, BODY, walk, scale=scale)
+        rows = np.nonzero(ras.render(np.r_[2.0, np.zeros(8)]).any(axis=1))[0]
+        height_px = rows[-1] - rows[0] + 1
+        # the model spans from the shank caps (0.004 H) to the head top (H)
+        expected = cam.focal_px * scale * 0.996 * BODY.height_m / 8.0
+        assert abs(height_px - expected) <= 0.03 * expected
+
+
+def test_silhouette_of_a_frontal_symmetric_pose_is_mirror_symmetric():
+    # walking straight at the camera, the optical axis on the walking line
+    cam = Camera(320, 240, 300.0, [159.5, 119.5], [0.0, 1.2, 8.0], [0.0, 0.9, 0.0])
+    walk = WalkLine([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    ras = SilhouetteRasterizer(cam, BODY, walk, scale=1.0)
+    q = np.array([1.0, 15, 15, 30, 30, 10, 10, 20, 20])
+    m = ras.render(q).astype(bool)
+    assert m.sum() > 500
+    assert _iou(m, m[:, ::-1]) >= 0.99
+    # an asymmetric pose is not
+    q2 = q.copy()
+    q2[[1, 3]] = [80, 90]
+    m2 = ras.render(q2).astype(bool)
+    assert _iou(m2, m2[:, ::-1]) < 0.95
+
+
+def test_score_counts_equal_numpy_recomputation():
+    rng = np.random.default_rng(3)
+    ras = SilhouetteRasterizer(PLATE, BODY, DIAG, scale=0.25)
+    k = 40
+    params = np.tile(POSES[1], (k, 1))
+    params[:, 0] += rng.uniform(-1.5, 1.5, k)
+    params[:, 1:] += rng.normal(0, 15, (k, 8))
+    params[:, [3, 4, 7, 8]] = np.abs(params[:, [3, 4, 7, 8]])
+    for density in (0.1, 0.5):
+        matte = rng.random(ras.shape) < density
+        ras.evaluations = 0
+        counts = ras.score(params, matte)
+        assert counts.shape == (k, 3) and ras.evaluations == k
+        for i in range(k):
+            m = ras.render(params[i]).astype(bool)
+            assert counts[i, 0] == np.count_nonzero(m & matte)
+            assert counts[i, 1] == np.count_nonzero(matte)
+            assert counts[i, 2] == np.count_nonzero(m)
+    # the reused buffer is left clean
+    assert not ras._buf.any()
+
+
+def test_score_with_parts_draws_only_those_parts():
+    ras = SilhouetteRasterizer(PLATE, BODY, SIDE, scale=0.25)
+    q = POSES[1]
+    parts = ras.render_parts(q)
+    assert set(parts) == set(PART_NAMES)
+    full = ras.render(q).astype(bool)
+    union = np.zeros_like(full)
+    for m in parts.values():
+        union |= m
+    assert np.array_equal(union, full)
+    matte = np.ones(ras.shape, bool)
+    got = ras.score(q, matte, parts=("torso", "head"))
+    expected = parts["torso"] | parts["head"]
+    assert got[0, 2] == np.count_nonzero(expected)
+    assert got[0, 0] == np.count_nonzero(expected)
+    with pytest.raises(ValueError, match="parts"):
+        ras.score(q, matte, parts=("tail",))
+
+
+def test_candidates_outside_or_behind_the_camera_draw_nothing():
+    ras = SilhouetteRasterizer(PLATE, BODY, SIDE, scale=0.25)
+    matte = np.zeros(ras.shape, bool)
+    matte[10:20, 10:20] = True
+    far = np.array([[60.0, 0, 0, 0, 0, 0, 0, 0, 0],          # off to the side
+                    [3.0, 0, 0, 0, 0, 0, 0, 0, 0]])
+    c = ras.score(far, matte)
+    assert c[0].tolist() == [0, 100, 0]
+    behind = WalkLine([-3.0, 0.0, 8.0], [1.0, 0.0, 0.0])     # behind the camera (z = 6)
+    ras_b = SilhouetteRasterizer(PLATE, BODY, behind, scale=0.25)
+    assert ras_b.score(far[1:], matte)[0].tolist() == [0, 100, 0]
+    assert not ras_b.render(far[1]).any()
+
+
+def test_downscale_matte_is_area_average_with_half_threshold():
+    ras = SilhouetteRasterizer(PLATE, BODY, SIDE, scale=0.25)
+    big = np.zeros((720, 1280), bool)
+    big[0:4, 0:4] = True          # full block
+    big[0:4, 4:6] = True          # half block -> in
+    big[0:4, 8:9] = True          # quarter block -> out
+    small = ras.downscale_matte(big)
+    assert small.shape == (180, 320) and small.dtype == bool
+    assert small[0, :3].tolist() == [True, True, False]
+    assert small.sum() == 2
+    with pytest.raises(ValueError, match="matte"):
+        ras.downscale_matte(np.zeros((10, 10), bool))
+
+
+def test_downscaled_matte_of_a_rendered_pose_matches_the_small_render():
+    full = SilhouetteRasterizer(PLATE, BODY, DIAG, scale=1.0)
+    small = SilhouetteRasterizer(PLATE, BODY, DIAG, target_width=320)
+    assert small.shape == (180, 320)
+    for q in POSES:
+        a = small.downscale_matte(full.render(q).astype(bool))
+        assert _iou(a, small.render(q)) >= 0.9
+
+
+def test_arguments_are_checked():
+    with pytest.raises(ValueError, match="scale"):
+        SilhouetteRasterizer(PLATE, BODY, SIDE, scale=0.0)
+    with pytest.raises(TypeError, match="camera"):
+        SilhouetteRasterizer("cam", BODY, SIDE)
+    ras = SilhouetteRasterizer(PLATE, BODY, SIDE)
+    with pytest.raises(ValueError, match="matte"):
+        ras.score(POSES, np.zeros((720, 1280), bool))
+    with pytest.raises(ValueError, match="params_row"):
+        ras.render(POSES)
+    assert_allclose(ras.camera.focal_px, 275.0)

@@ -1,0 +1,373 @@
+"""Histogram-mode clean plate: the most frequent value of every pixel over time.
+
+For each pixel and channel the model keeps a histogram of the values it took
+over the shot.  The background is what the pixel shows most of the time, so
+the peak bin (the mode) is the background bin; a second pass over the shot
+then replaces the bin by the mean of the samples that fell into it, which
+gives sub-bin accuracy without keeping any samples.  A walker that never
+stands still covers a pixel for a few frames only, so it never wins the vote;
+one who lingers at a spot for more than the time the background is visible
+there does, and leaves a ghost in the plate (use a shot where the walker
+keeps moving, or a longer one).
+
+Binning
+-------
+Values are binned per channel in a gamma-2 domain, which is close to how
+8-bit sRGB spends its codes, so one bin count suits EXR and PNG plates
+alike: with ``bins`` = B and ``range_max`` = M, bin ``k`` holds linear values
+in ``[M (k/B)^2, M ((k+1)/B)^2)``.  Values below 0 fall into bin 0, values
+above M (HDR highlights) into the top bin; the refinement averages the
+original linear samples, so a highlight's true value survives.  NaN samples
+land in the top bin; a pixel whose refined mean comes out non-finite falls
+back to its bin centre.
+
+Ties between bins (a pixel that shows two values equally often) go to the
+lower bin.
+
+Speed and memory
+----------------
+The histogram is a ``(H*W*3, bins)`` uint16 array (~800 MB at 1080p with 64
+bins; at most 65535 frames per shot).  Incrementing it per sample would
+touch a cache line per value per frame, so two "hot" bins per value are
+counted in small dense arrays instead (a compare and an add per frame);
+only samples outside both hot bins (walker, noise tails) are scattered into
+the histogram.  Every 16 frames, values whose hot bins caught fewer than
+half of the recent samples get the two fullest bins of their histogram as
+new hot bins.  The counts are exact whatever the hot bins are: hot bins
+only decide how fast a sample is counted.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import cv2
+import numpy as np
+
+from walkswap.background.base import API_VERSION, Option, validate_options
+from walkswap.errors import InputError, PluginError
+
+__all__ = ["HistogramModeBackground", "bin_edges", "bin_centres"]
+
+# Frames between hot-bin checks; must keep 2 * _WINDOW within uint8.
+_WINDOW = 16
+# Values re-heated or resolved per numpy call, to bound temporary memory.
+_CHUNK = 1 << 18
+_MAX_FRAMES = int(np.iinfo(np.uint16).max)
+
+
+def bin_edges(bins: int, range_max: float = 1.0) -> np.ndarray:
+    """Lower linear edges of the histogram bins.
+
+    Parameters
+    ----------
+    bins : int
+        Number of bins B.
+    range_max : float
+        Linear value at the top of the binned range.
+
+    Returns
+    -------
+    edges : (B + 1,) ndarray of float64
+        ``edges[k]`` is the lowest linear value of bin ``k``; bin 0 also takes
+        everything below 0 and bin B-1 everything from ``edges[B-1]`` up
+        (``edges[B]`` = ``range_max`` only closes the nominal range).
+    """
+    k = np.arange(bins + 1, dtype=np.float64)
+    return range_max * (k / bins) ** 2
+
+
+def bin_centres(bins: int, range_max: float = 1.0) -> np.ndarray:
+    """Linear value at the middle (in the gamma-2 domain) of each bin, (B,) float64."""
+    k = np.arange(bins, dtype=np.float64) + 0.5
+    return range_max * (k / bins) ** 2
+
+
+class _TemporalHistogramModel:
+    """Shared engine of the histogram-mode and median models.
+
+    Subclasses set ``name`` and implement :meth:`_select_bins`, which turns
+    the finished histogram into one bin per value.
+    """
+
+    name: ClassVar[str] = "histogram"
+    api_version: ClassVar[int] = API_VERSION
+    options: ClassVar[dict[str, Option]] = {
+        "bins": Option(64, int, "histogram bins per channel (memory: H*W*3*bins*2 bytes)",
+                       min=8, max=255),
+        "range_max": Option(1.0, float, "linear value at the top bin; brighter values share it",
+                            min=1e-6),
+        "refine": Option("mean", str, "'mean': second pass averaging the samples in the chosen "
+                         "bin; 'center': one pass, bin centre", choices=("mean", "center")),
+    }
+
+    def __init__(self, **options) -> None:
+        opts = validate_options(type(self), options, self.name)
+        self.bins: int = opts["bins"]
+        self.range_max: float = opts["range_max"]
+        self.refine: str = opts["refine"]
+        self.passes: int = 2 if self.refine == "mean" else 1
+        # q = round(sqrt(x) * alpha - 0.5) = floor(B * sqrt(x / M)), see _quantize.
+        self._alpha = self.bins / np.sqrt(self.range_max)
+        self._centres = bin_centres(self.bins, self.range_max).astype(np.float32)
+        self._reset()
+
+    # -- state -------------------------------------------------------------
+    def _reset(self) -> None:
+        self._pass = 0
+        self._shape = None
+        self._n = [0, 0]
+        self._winner = None
+        self._plate = None
+
+    def _allocate(self, shape) -> None:
+        h, w, _ = shape
+        self._shape = shape
+        rows, cols = h, w * 3
+        n = rows * cols
+        # np.zeros maps untouched pages lazily: only bins that ever receive a
+        # scattered sample cost resident memory.
+        self._counts = np.zeros((n, self.bins), np.uint16)
+        self._counts_flat = self._counts.reshape(-1)
+        self._hot1 = np.empty((rows, cols), np.uint8)
+        self._hot2 = np.empty((rows, cols), np.uint8)
+        self._pend1 = np.zeros((rows, cols), np.uint8)
+        self._pend2 = np.zeros((rows, cols), np.uint8)
+        self._held1 = np.zeros(n, np.uint16)
+        self._held2 = np.zeros(n, np.uint16)
+        self._q = np.empty((rows, cols), np.uint8)
+        self._tmp = np.empty((rows, cols), np.float32)
+        self._hit1 = np.empty((rows, cols), np.bool_)
+        self._hit2 = np.empty((rows, cols), np.bool_)
+
+    def _as_rows(self, frame: np.ndarray) -> np.ndarray:
+        frame = np.asarray(frame)
+        if frame.ndim != 3 or frame.shape[2] != 3:
+            raise InputError(f"expected an (H, W, 3) frame, got shape {frame.shape}",
+                             plugin=self.name)
+        if self._shape is not None and frame.shape != self._shape:
+            raise InputError(f"frame shape {frame.shape} differs from the first frame's "
+                             f"{self._shape}", plugin=self.name)
+        frame = np.ascontiguousarray(frame, dtype=np.float32)
+        return frame.reshape(frame.shape[0], frame.shape[1] * 3)
+
+    def _codes(self, x: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Raw bin codes of ``x`` (rows, W*3) float32 into ``out`` uint8.
+
+        A code below B is the bin; 255 marks a negative or non-finite value
+        (sqrt gives NaN, which saturates) and codes from B up mark values
+        above ``range_max``.  :meth:`_fix_codes` maps those few to bins.
+        """
+        t = cv2.sqrt(x, dst=self._tmp)
+        cv2.convertScaleAbs(t, dst=out, alpha=self._alpha, beta=-0.5)
+        return out
+
+    def _fix_codes(self, codes: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """Bins of values whose raw code is out of range: below 0 -> 0, else the top bin."""
+        return np.where(values < 0, 0, np.minimum(codes, self.bins - 1)).astype(np.uint8)
+
+    def _quantize(self, x: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Bin of every value of ``x`` (rows, W*3) float32 into ``out`` uint8."""
+        # Same bins as _codes + _fix_codes: max() keeps NaN (-> 255 -> top bin)
+        # and sends negatives to 0.
+        t = cv2.max(x, 0.0, dst=self._tmp)
+        cv2.sqrt(t, dst=t)
+        cv2.convertScaleAbs(t, dst=out, alpha=self._alpha, beta=-0.5)
+        cv2.min(out, self.bins - 1, dst=out)
+        return out
+
+    # -- protocol ----------------------------------------------------------
+    def begin_pass(self, index: int) -> None:
+        """Start pass ``index``: 0 resets the model, 1 fixes the bins and starts refining."""
+        if index == 0:
+            self._reset()
+            return
+        if index != 1 or self.passes < 2:
+            raise PluginError(f"has no pass {index}", plugin=self.name)
+        if self._pass != 0 or self._n[0] == 0:
+            raise PluginError("begin_pass(1) needs a finished first pass", plugin=self.name)
+        self._finish_counting()
+        rows, cols = self._q.shape
+        self._sums = np.zeros((rows, cols), np.float32)
+        self._taken = np.zeros((rows, cols), np.uint16)
+        self._pass = 1
+
+    def update(self, frame: np.ndarray) -> None:
+        """Count (pass 0) or average (pass 1) one (H, W, 3) float32 linear frame."""
+        if self._shape is None:
+            self._allocate(np.shape(frame))
+        x = self._as_rows(frame)
+        if self._pass == 0:
+            self._count(x)
+        else:
+            self._accumulate(x)
+        self._n[self._pass] += 1
+
+    def background(self) -> np.ndarray:
+        """The (H, W, 3) float32 linear clean plate, after the last pass."""
+        if self._plate is not None:
+            return self._plate
+        if self._n[0] == 0:
+            raise PluginError("background() called before any frame", plugin=self.name)
+        if self.passes == 1:
+            self._finish_counting()
+            plate = self._centres[self._winner]
+        else:
+            if self._pass != 1:
+                raise PluginError("needs its second pass before background() "
+                                  "(run it with build_plate)", plugin=self.name)
+            if self._n[1] != self._n[0]:
+                raise InputError(f"second pass saw {self._n[1]} frames, the first {self._n[0]}",
+                                 plugin=self.name)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                plate = self._sums / self._taken
+            fallback = ~np.isfinite(plate)
+            plate[fallback] = self._centres[self._winner[fallback]]
+            del self._sums, self._taken
+        self._plate = plate.reshape(self._shape).astype(np.float32, copy=False)
+        return self._plate
+
+    # -- pass 0: counting --------------------------------------------------
+    def _count(self, x: np.ndarray) -> None:
+        if self._n[0] >= _MAX_FRAMES:
+            raise InputError(f"shots longer than {_MAX_FRAMES} frames are not supported",
+                             plugin=self.name)
+        # Hot-bin tests need no clean-up of the raw codes: out-of-range codes
+        # never equal a hot bin, so those values take the (rare) miss path.
+        q = self._codes(x, self._q)
+        if self._n[0] == 0:
+            self._init_hot(x, self._quantize(x, np.empty_like(q)))
+        np.equal(q, self._hot1, out=self._hit1)
+        np.add(self._pend1, self._hit1.view(np.uint8), out=self._pend1)
+        np.equal(q, self._hot2, out=self._hit2)
+        np.add(self._pend2, self._hit2.view(np.uint8), out=self._pend2)
+        np.logical_or(self._hit1, self._hit2, out=self._hit1)
+        np.logical_not(self._hit1, out=self._hit1)
+        miss = np.flatnonzero(self._hit1)
+        if miss.size:
+            qm = q.reshape(-1)[miss]
+            odd = qm >= self.bins
+            if odd.any():
+                qm[odd] = self._fix_codes(qm[odd], x.reshape(-1)[miss[odd]])
+            # flatnonzero is sorted and each value owns a row, so the indices
+            # are unique (plain fancy += is exact) and walk memory forward.
+            self._counts_flat[miss * self.bins + qm] += 1
+        if (self._n[0] + 1) % _WINDOW == 0:
+            self._end_window(check=True)
+
+    def _init_hot(self, x: np.ndarray, q: np.ndarray) -> None:
+        # Second hot bin: the neighbour on the side the first sample leans to,
+        # where sensor noise will spill.
+        pos = np.sqrt(np.maximum(x, 0.0)) * np.float32(self._alpha)
+        up = (pos - q) >= 0.5
+        hot2 = q.astype(np.int16) + np.where(up, 1, -1).astype(np.int16)
+        hot2[hot2 < 0] = 1
+        hot2[hot2 > self.bins - 1] = self.bins - 2
+        self._hot1[...] = q
+        self._hot2[...] = hot2
+
+    def _end_window(self, *, check: bool) -> None:
+        pend1 = self._pend1.reshape(-1)
+        pend2 = self._pend2.reshape(-1)
+        self._held1 += pend1
+        self._held2 += pend2
+        if check:
+            window = (self._n[0] % _WINDOW) + 1
+            # Hot bins catching under a quarter of the window were picked on
+            # the walker or have drifted; noise spread over a few bins stays.
+            stale = np.flatnonzero((pend1 + pend2) * 4 < window)
+        self._pend1.fill(0)
+        self._pend2.fill(0)
+        if check:
+            for start in range(0, stale.size, _CHUNK):
+                self._reheat(stale[start:start + _CHUNK])
+
+    def _full_rows(self, idx: np.ndarray) -> np.ndarray:
+        """Complete histograms (hot counts added back) of values ``idx``, (k, B) int32."""
+        rows = self._counts[idx].astype(np.int32)
+        r = np.arange(idx.size)
+        rows[r, self._hot1.reshape(-1)[idx]] += self._held1[idx]
+        rows[r, self._hot2.reshape(-1)[idx]] += self._held2[idx]
+        return rows
+
+    def _reheat(self, idx: np.ndarray) -> None:
+        rows = self._full_rows(idx)
+        r = np.arange(idx.size)
+        new1 = np.argmax(rows, axis=1)
+        count1 = rows[r, new1].copy()
+        rows[r, new1] = -1
+        new2 = np.argmax(rows, axis=1)
+        count2 = rows[r, new2].copy()
+        lonely = count2 <= 0
+        if lonely.any():
+            nb = new1[lonely] + 1
+            nb[nb > self.bins - 1] = self.bins - 2
+            new2[lonely] = nb
+            count2[lonely] = 0
+        rows[r, new1] = 0
+        rows[r, new2] = 0
+        self._counts[idx] = rows.astype(np.uint16)
+        self._hot1.reshape(-1)[idx] = new1
+        self._hot2.reshape(-1)[idx] = new2
+        self._held1[idx] = count1
+        self._held2[idx] = count2
+
+    def _finish_counting(self) -> None:
+        if self._winner is not None:
+            return
+        self._end_window(check=False)
+        self._winner = self._select_bins(self._n[0]).reshape(self._hot1.shape)
+        # The histogram is no longer needed: free ~all of the model's memory.
+        del self._counts, self._counts_flat, self._pend1, self._pend2, self._hit1, self._hit2
+        del self._held1, self._held2, self._hot1, self._hot2
+
+    def _select_bins(self, total: int) -> np.ndarray:
+        """One bin per value from the finished histogram, (H*W*3,) uint8."""
+        raise NotImplementedError
+
+    # -- pass 1: refining --------------------------------------------------
+    def _accumulate(self, x: np.ndarray) -> None:
+        q = self._quantize(x, self._q)
+        inbin = cv2.compare(q, self._winner, cv2.CMP_EQ)
+        cv2.accumulate(x, self._sums, mask=inbin)
+        cv2.add(self._taken, 1, dst=self._taken, mask=inbin)
+
+
+class HistogramModeBackground(_TemporalHistogramModel):
+    """Clean plate from the per-pixel temporal histogram mode (walkswap's default).
+
+    Options
+    -------
+    bins : int, default 64
+        Histogram bins per channel, 8..255.
+    range_max : float, default 1.0
+        Linear value at the top of the binned range; brighter values share
+        the top bin (the refined plate keeps their real value).
+    refine : {"mean", "center"}, default "mean"
+        ``"mean"``: a second pass replaces the peak bin by the mean of the
+        samples in it.  ``"center"``: one pass, the bin centre.
+
+    Examples
+    --------
+    >>> model = HistogramModeBackground(bins=64)
+    >>> plate = build_plate(model, lambda: sequence.frames())  # doctest: +SKIP
+    """
+
+    name: ClassVar[str] = "histogram-mode"
+
+    def _select_bins(self, total: int) -> np.ndarray:
+        held1 = self._held1.astype(np.int32)
+        held2 = self._held2.astype(np.int32)
+        hot1 = self._hot1.reshape(-1)
+        hot2 = self._hot2.reshape(-1)
+        best = np.maximum(held1, held2)
+        winner = np.where(held1 > held2, hot1, np.where(held2 > held1, hot2,
+                                                        np.minimum(hot1, hot2)))
+        # A hot bin holding more than all other samples together is the mode
+        # without looking at the rest of the row.
+        unsure = np.flatnonzero(best <= total - held1 - held2)
+        del held1, held2, best
+        for start in range(0, unsure.size, _CHUNK):
+            idx = unsure[start:start + _CHUNK]
+            winner[idx] = np.argmax(self._full_rows(idx), axis=1)
+        return winner.astype(np.uint8, copy=False)
