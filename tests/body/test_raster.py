@@ -36,7 +36,8 @@ def _reference_mask(camera, body, walk, q, *, margin=12):
     pose = forward_kinematics(body, walk, q)
     jt = pose.joints[0]
     uv = camera.project(jt)
-    pad = margin + camera.focal_px * body.head_radius / camera.depth(jt).min()
+    # the toe reaches past the joints' box
+    pad = margin + camera.focal_px * (body.head_radius + body.toe_reach) / camera.depth(jt).min()
     c0, r0 = (int(v) for v in np.maximum(np.floor(uv.min(axis=0) - pad), 0))
     c1 = int(min(np.ceil(uv[:, 0].max() + pad), camera.width))
     r1 = int(min(np.ceil(uv[:, 1].max() + pad), camera.height))
@@ -46,13 +47,24 @@ def _reference_mask(camera, body, walk, q, *, margin=12):
     inside = np.zeros(d.shape[:2], bool)
     caps = [("neck", "head", body.neck_radius),
             ("shoulder_l", "elbow_l", body.upper_arm_radius),
-            ("elbow_l", "wrist_l", body.forearm_radius),
+            ("elbow_l", "hand_l", body.forearm_radius),
             ("shoulder_r", "elbow_r", body.upper_arm_radius),
-            ("elbow_r", "wrist_r", body.forearm_radius),
+            ("elbow_r", "hand_r", body.forearm_radius),
             ("hip_l", "knee_l", body.thigh_radius), ("knee_l", "ankle_l", body.shank_radius),
             ("hip_r", "knee_r", body.thigh_radius), ("knee_r", "ankle_r", body.shank_radius)]
+    def point(name):
+        if name.startswith("hand_"):  # the hand's centre, on past the wrist
+            e, w = jt[joint_index("elbow" + name[4:])], jt[joint_index("wrist" + name[4:])]
+            return w + (w - e) * body.hand_reach / body.forearm_length
+        return jt[joint_index(name)]
+
     for a, b, r in caps:
-        inside |= _ray_segment_distance(o, d, jt[joint_index(a)], jt[joint_index(b)]) <= r
+        inside |= _ray_segment_distance(o, d, point(a), point(b)) <= r
+    # flat feet: the axis from behind the ankle to the toe, below the ankle
+    for ankle in ("ankle_l", "ankle_r"):
+        a = jt[joint_index(ankle)] - [0.0, body.foot_drop, 0.0]
+        heel, toe = a - body.heel_back * walk.forward, a + body.toe_reach * walk.forward
+        inside |= _ray_segment_distance(o, d, heel, toe) <= body.foot_radius
     c = jt[joint_index("head")]
     inside |= _ray_segment_distance(o, d, c, c) <= body.head_radius
     # torso: ray against an upright elliptic cylinder with flat caps

@@ -183,8 +183,9 @@ def test_cadence_and_speed(cadence):
     assert_allclose(120.0 / period_s, cadence, rtol=0.01)
     speed = np.diff(p[:, 0]) * fps
     assert speed.min() > 0.5 * speed.mean()  # never stands still
-    # ~0.62 H per stride at 110 spm is ~1.1 m/s for a 1.75 m walker
-    assert_allclose(speed.mean(), 0.62 * H * cadence / 120.0, rtol=0.1)
+    # the textbook angles give a stride of ~0.68 H: 1.09 m/s at 110 spm for 1.75 m
+    assert_allclose(speed.mean(), 0.68 * H * cadence / 120.0, rtol=0.05)
+    assert 0.8 < speed.mean() / (cadence / 110.0) < 1.4
 
 
 def test_stride_is_reached():
@@ -218,7 +219,8 @@ def test_curves_keep_the_stance_foot_planted():
         assert a["foot"] != b["foot"]
         assert b["position"][0] > a["position"][0] + 0.3  # steps forward
     for fh in footholds:
-        ankle = j["ankle_l" if fh["foot"] == "left" else "ankle_r"][fh["frame_on"]:fh["frame_off"] + 1]
+        side = "ankle_l" if fh["foot"] == "left" else "ankle_r"
+        ankle = j[side][fh["frame_on"]:fh["frame_off"] + 1]
         assert np.abs(ankle[:, [0, 2]] - ankle[0, [0, 2]]).max() < 0.01
         assert_allclose(ankle[:, 1], 0.039 * H, atol=1e-9)
 
@@ -324,7 +326,8 @@ def test_mocap_position_keeps_feet_planted_and_matches_the_take():
     j = M.forward_kinematics(stance_q, height_m=H, walk=WALK_X)
     stance = M.stance_from_params(stance_q, height_m=H)
     for fh in M.footholds_from_joints(j, stance, range(len(stance))):
-        ankle = j["ankle_l" if fh["foot"] == "left" else "ankle_r"][fh["frame_on"]:fh["frame_off"] + 1]
+        side = "ankle_l" if fh["foot"] == "left" else "ankle_r"
+        ankle = j[side][fh["frame_on"]:fh["frame_off"] + 1]
         assert np.abs(ankle[:, [0, 2]] - ankle[0, [0, 2]]).max() < 0.01
 
 

@@ -49,8 +49,13 @@ from walkswap.errors import InputError, PluginError
 
 __all__ = ["HistogramModeBackground", "bin_edges", "bin_centres"]
 
-# Frames between hot-bin checks; must keep 2 * _WINDOW within uint8.
-_WINDOW = 16
+# Codes of this many bytes are buffered before counting (per shot, at most
+# _MAX_BATCH frames): counting stripe by stripe over a batch keeps a stripe's
+# histogram rows in cache while the batch's misses land in them.
+_BATCH_BYTES = 64 << 20
+_MAX_BATCH = 32
+# Histogram bytes per stripe (about the L2 cache of one core).
+_STRIPE_BYTES = 2 << 20
 # Values re-heated or resolved per numpy call, to bound temporary memory.
 _CHUNK = 1 << 18
 _MAX_FRAMES = int(np.iinfo(np.uint16).max)
@@ -93,12 +98,13 @@ class _TemporalHistogramModel:
     name: ClassVar[str] = "histogram"
     api_version: ClassVar[int] = API_VERSION
     options: ClassVar[dict[str, Option]] = {
-        "bins": Option(64, int, "histogram bins per channel (memory: H*W*3*bins*2 bytes)",
+        "bins": Option(32, int, "histogram bins per channel (memory: H*W*3*bins*2 bytes)",
                        min=8, max=255),
         "range_max": Option(1.0, float, "linear value at the top bin; brighter values share it",
                             min=1e-6),
         "refine": Option("mean", str, "'mean': second pass averaging the samples in the chosen "
                          "bin; 'center': one pass, bin centre", choices=("mean", "center")),
+        "threads": Option(1, int, "worker threads for counting and refining", min=1, max=64),
     }
 
     def __init__(self, **options) -> None:
@@ -106,10 +112,12 @@ class _TemporalHistogramModel:
         self.bins: int = opts["bins"]
         self.range_max: float = opts["range_max"]
         self.refine: str = opts["refine"]
+        self.threads: int = opts["threads"]
         self.passes: int = 2 if self.refine == "mean" else 1
         # q = round(sqrt(x) * alpha - 0.5) = floor(B * sqrt(x / M)), see _quantize.
         self._alpha = self.bins / np.sqrt(self.range_max)
         self._centres = bin_centres(self.bins, self.range_max).astype(np.float32)
+        self._pool = None
         self._reset()
 
     # -- state -------------------------------------------------------------
@@ -135,10 +143,36 @@ class _TemporalHistogramModel:
         self._pend2 = np.zeros((rows, cols), np.uint8)
         self._held1 = np.zeros(n, np.uint16)
         self._held2 = np.zeros(n, np.uint16)
-        self._q = np.empty((rows, cols), np.uint8)
+        batch = int(np.clip(_BATCH_BYTES // n, 1, _MAX_BATCH))
+        self._batch = np.empty((batch, rows, cols), np.uint8)
+        self._nbatch = 0
         self._tmp = np.empty((rows, cols), np.float32)
-        self._hit1 = np.empty((rows, cols), np.bool_)
-        self._hit2 = np.empty((rows, cols), np.bool_)
+        self._q = np.empty((rows, cols), np.uint8)
+        step = max(1, _STRIPE_BYTES // (cols * self.bins * 2))
+        self._stripes = [(r, min(r + step, rows)) for r in range(0, rows, step)]
+        # Refining streams through each value once per frame: whole bands, one per thread.
+        cuts = np.linspace(0, rows, min(self.threads, rows) + 1).astype(int)
+        self._bands = list(zip(cuts[:-1].tolist(), cuts[1:].tolist()))
+        if self.threads > 1 and len(self._stripes) > 1:
+            from concurrent.futures import ThreadPoolExecutor  # noqa: PLC0415
+
+            self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix=self.name)
+
+    def _map_stripes(self, fn, stripes) -> None:
+        if self._pool is None:
+            for r0, r1 in stripes:
+                fn(r0, r1)
+            return
+        # numpy and cv2 drop the GIL inside these calls, so stripes run in
+        # parallel; list() re-raises a worker's exception here.
+        groups = [stripes[i::self.threads] for i in range(self.threads)]
+        groups = [g for g in groups if g]
+        list(self._pool.map(lambda group: [fn(r0, r1) for r0, r1 in group], groups))
+
+    def _close_pool(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
 
     def _as_rows(self, frame: np.ndarray) -> np.ndarray:
         frame = np.asarray(frame)
@@ -151,28 +185,14 @@ class _TemporalHistogramModel:
         frame = np.ascontiguousarray(frame, dtype=np.float32)
         return frame.reshape(frame.shape[0], frame.shape[1] * 3)
 
-    def _codes(self, x: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """Raw bin codes of ``x`` (rows, W*3) float32 into ``out`` uint8.
-
-        A code below B is the bin; 255 marks a negative or non-finite value
-        (sqrt gives NaN, which saturates) and codes from B up mark values
-        above ``range_max``.  :meth:`_fix_codes` maps those few to bins.
-        """
-        t = cv2.sqrt(x, dst=self._tmp)
-        cv2.convertScaleAbs(t, dst=out, alpha=self._alpha, beta=-0.5)
-        return out
-
-    def _fix_codes(self, codes: np.ndarray, values: np.ndarray) -> np.ndarray:
-        """Bins of values whose raw code is out of range: below 0 -> 0, else the top bin."""
-        return np.where(values < 0, 0, np.minimum(codes, self.bins - 1)).astype(np.uint8)
-
-    def _quantize(self, x: np.ndarray, out: np.ndarray) -> np.ndarray:
+    def _quantize(self, x: np.ndarray, out: np.ndarray, tmp: np.ndarray) -> np.ndarray:
         """Bin of every value of ``x`` (rows, W*3) float32 into ``out`` uint8."""
-        # Same bins as _codes + _fix_codes: max() keeps NaN (-> 255 -> top bin)
-        # and sends negatives to 0.
-        t = cv2.max(x, 0.0, dst=self._tmp)
-        cv2.sqrt(t, dst=t)
-        cv2.convertScaleAbs(t, dst=out, alpha=self._alpha, beta=-0.5)
+        # Four vectorised cv2 passes.  max() sends negatives to 0 and keeps
+        # NaN, which sqrt keeps and convertScaleAbs saturates to 255, so
+        # min() puts NaN (like everything above range_max) in the top bin.
+        cv2.max(x, 0.0, dst=tmp)
+        cv2.sqrt(tmp, dst=tmp)
+        cv2.convertScaleAbs(tmp, dst=out, alpha=self._alpha, beta=-0.5)
         cv2.min(out, self.bins - 1, dst=out)
         return out
 
@@ -180,6 +200,7 @@ class _TemporalHistogramModel:
     def begin_pass(self, index: int) -> None:
         """Start pass ``index``: 0 resets the model, 1 fixes the bins and starts refining."""
         if index == 0:
+            self._close_pool()
             self._reset()
             return
         if index != 1 or self.passes < 2:
@@ -187,9 +208,16 @@ class _TemporalHistogramModel:
         if self._pass != 0 or self._n[0] == 0:
             raise PluginError("begin_pass(1) needs a finished first pass", plugin=self.name)
         self._finish_counting()
-        rows, cols = self._q.shape
+        rows, cols = self._winner.shape
+        # The refining pass tests each value against its chosen bin's linear
+        # interval with one inRange (cheaper than re-quantising); the end
+        # bins are open so that negatives and highlights stay in them.
+        lower, upper = self._bin_bounds()
+        self._lower = lower[self._winner]
+        self._upper = upper[self._winner]
         self._sums = np.zeros((rows, cols), np.float32)
         self._taken = np.zeros((rows, cols), np.uint16)
+        self._mask = np.empty((rows, cols), np.uint8)
         self._pass = 1
 
     def update(self, frame: np.ndarray) -> None:
@@ -200,7 +228,7 @@ class _TemporalHistogramModel:
         if self._pass == 0:
             self._count(x)
         else:
-            self._accumulate(x)
+            self._map_stripes(lambda r0, r1: self._accumulate(x, r0, r1), self._bands)
         self._n[self._pass] += 1
 
     def background(self) -> np.ndarray:
@@ -223,7 +251,8 @@ class _TemporalHistogramModel:
                 plate = self._sums / self._taken
             fallback = ~np.isfinite(plate)
             plate[fallback] = self._centres[self._winner[fallback]]
-            del self._sums, self._taken
+            del self._sums, self._taken, self._lower, self._upper, self._mask
+        self._close_pool()
         self._plate = plate.reshape(self._shape).astype(np.float32, copy=False)
         return self._plate
 
@@ -232,28 +261,12 @@ class _TemporalHistogramModel:
         if self._n[0] >= _MAX_FRAMES:
             raise InputError(f"shots longer than {_MAX_FRAMES} frames are not supported",
                              plugin=self.name)
-        # Hot-bin tests need no clean-up of the raw codes: out-of-range codes
-        # never equal a hot bin, so those values take the (rare) miss path.
-        q = self._codes(x, self._q)
+        q = self._quantize(x, self._batch[self._nbatch], self._tmp)
         if self._n[0] == 0:
-            self._init_hot(x, self._quantize(x, np.empty_like(q)))
-        np.equal(q, self._hot1, out=self._hit1)
-        np.add(self._pend1, self._hit1.view(np.uint8), out=self._pend1)
-        np.equal(q, self._hot2, out=self._hit2)
-        np.add(self._pend2, self._hit2.view(np.uint8), out=self._pend2)
-        np.logical_or(self._hit1, self._hit2, out=self._hit1)
-        np.logical_not(self._hit1, out=self._hit1)
-        miss = np.flatnonzero(self._hit1)
-        if miss.size:
-            qm = q.reshape(-1)[miss]
-            odd = qm >= self.bins
-            if odd.any():
-                qm[odd] = self._fix_codes(qm[odd], x.reshape(-1)[miss[odd]])
-            # flatnonzero is sorted and each value owns a row, so the indices
-            # are unique (plain fancy += is exact) and walk memory forward.
-            self._counts_flat[miss * self.bins + qm] += 1
-        if (self._n[0] + 1) % _WINDOW == 0:
-            self._end_window(check=True)
+            self._init_hot(x, q)
+        self._nbatch += 1
+        if self._nbatch == len(self._batch):
+            self._count_batch(check=True)
 
     def _init_hot(self, x: np.ndarray, q: np.ndarray) -> None:
         # Second hot bin: the neighbour on the side the first sample leans to,
@@ -266,18 +279,40 @@ class _TemporalHistogramModel:
         self._hot1[...] = q
         self._hot2[...] = hot2
 
-    def _end_window(self, *, check: bool) -> None:
+    def _count_stripe(self, r0: int, r1: int) -> None:
+        hot1, hot2 = self._hot1[r0:r1], self._hot2[r0:r1]
+        pend1, pend2 = self._pend1[r0:r1], self._pend2[r0:r1]
+        hit1 = np.empty(hot1.shape, np.bool_)
+        hit2 = np.empty(hot1.shape, np.bool_)
+        base = r0 * hot1.shape[1]
+        for q in self._batch[:self._nbatch, r0:r1]:
+            np.equal(q, hot1, out=hit1)
+            np.add(pend1, hit1.view(np.uint8), out=pend1)
+            np.equal(q, hot2, out=hit2)
+            np.add(pend2, hit2.view(np.uint8), out=pend2)
+            np.logical_or(hit1, hit2, out=hit1)
+            np.logical_not(hit1, out=hit1)
+            miss = np.flatnonzero(hit1)
+            if miss.size:
+                # flatnonzero is sorted and each value owns a histogram row,
+                # so the indices are unique and plain fancy += is exact.
+                self._counts_flat[(miss + base) * self.bins + q.reshape(-1)[miss]] += 1
+
+    def _count_batch(self, *, check: bool) -> None:
+        if self._nbatch == 0:
+            return
+        self._map_stripes(self._count_stripe, self._stripes)
         pend1 = self._pend1.reshape(-1)
         pend2 = self._pend2.reshape(-1)
         self._held1 += pend1
         self._held2 += pend2
         if check:
-            window = (self._n[0] % _WINDOW) + 1
-            # Hot bins catching under a quarter of the window were picked on
+            # Hot bins catching under a quarter of the batch were picked on
             # the walker or have drifted; noise spread over a few bins stays.
-            stale = np.flatnonzero((pend1 + pend2) * 4 < window)
+            stale = np.flatnonzero((pend1 + pend2).astype(np.int32) * 4 < self._nbatch)
         self._pend1.fill(0)
         self._pend2.fill(0)
+        self._nbatch = 0
         if check:
             for start in range(0, stale.size, _CHUNK):
                 self._reheat(stale[start:start + _CHUNK])
@@ -315,10 +350,10 @@ class _TemporalHistogramModel:
     def _finish_counting(self) -> None:
         if self._winner is not None:
             return
-        self._end_window(check=False)
+        self._count_batch(check=False)
         self._winner = self._select_bins(self._n[0]).reshape(self._hot1.shape)
         # The histogram is no longer needed: free ~all of the model's memory.
-        del self._counts, self._counts_flat, self._pend1, self._pend2, self._hit1, self._hit2
+        del self._counts, self._counts_flat, self._batch, self._pend1, self._pend2
         del self._held1, self._held2, self._hot1, self._hot2
 
     def _select_bins(self, total: int) -> np.ndarray:
@@ -326,11 +361,20 @@ class _TemporalHistogramModel:
         raise NotImplementedError
 
     # -- pass 1: refining --------------------------------------------------
-    def _accumulate(self, x: np.ndarray) -> None:
-        q = self._quantize(x, self._q)
-        inbin = cv2.compare(q, self._winner, cv2.CMP_EQ)
-        cv2.accumulate(x, self._sums, mask=inbin)
-        cv2.add(self._taken, 1, dst=self._taken, mask=inbin)
+    def _bin_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Inclusive float32 bounds ``(lower, upper)`` of every bin, for cv2.inRange."""
+        edges = bin_edges(self.bins, self.range_max).astype(np.float32)
+        lower = edges[:-1].copy()
+        upper = np.nextafter(edges[1:], np.float32(-np.inf))
+        lower[0] = -np.inf
+        upper[-1] = np.inf
+        return lower, upper
+
+    def _accumulate(self, x: np.ndarray, r0: int, r1: int) -> None:
+        xs = x[r0:r1]
+        inbin = cv2.inRange(xs, self._lower[r0:r1], self._upper[r0:r1], dst=self._mask[r0:r1])
+        cv2.accumulate(xs, self._sums[r0:r1], mask=inbin)
+        cv2.add(self._taken[r0:r1], 1, dst=self._taken[r0:r1], mask=inbin)
 
 
 class HistogramModeBackground(_TemporalHistogramModel):

@@ -61,16 +61,35 @@ _FRACTIONS = {
     "forearm_radius": 0.020,
     "thigh_radius": 0.050,
     "shank_radius": 0.035,
+    # the flat foot: a capsule from behind the ankle to the toe, its underside
+    # on the floor when the foot is planted
+    "foot_radius": 0.020,
+    "foot_drop": 0.019,
+    "heel_back": 0.030,
+    "toe_reach": 0.100,
+    # the hand: the forearm capsule continues this far past the wrist
+    "hand_reach": 0.060,
 }
+
+#: Keys of _FRACTIONS that are girths: scaled by ``BodyModel.girth``.
+_GIRTHS = frozenset({"head_radius", "neck_radius", "torso_half_width", "torso_half_depth",
+                     "upper_arm_radius", "forearm_radius", "thigh_radius", "shank_radius",
+                     "foot_radius"})
 
 
 def _fraction_property(key: str, doc: str):
     frac = _FRACTIONS[key]
 
-    def getter(self) -> float:
-        return frac * self.height_m
+    if key in _GIRTHS:
+        def getter(self) -> float:
+            return frac * self.height_m * self.girth
 
-    getter.__doc__ = f"{doc} (m): {frac:g} H."
+        getter.__doc__ = f"{doc} (m): {frac:g} H × girth."
+    else:
+        def getter(self) -> float:
+            return frac * self.height_m
+
+        getter.__doc__ = f"{doc} (m): {frac:g} H."
     return property(getter)
 
 
@@ -82,6 +101,11 @@ class BodyModel:
     ----------
     height_m : float
         Standing height ``H`` in metres (0.3 to 3).
+    girth : float
+        Scale of every radius (limbs, torso, head) against the standard
+        anthropometric one: clothing and build make silhouettes wider or
+        narrower than the tables (0.5 to 2; default 1).  Lengths do not
+        change.
 
     Notes
     -----
@@ -90,6 +114,7 @@ class BodyModel:
     """
 
     height_m: float
+    girth: float = 1.0
 
     def __post_init__(self):
         try:
@@ -100,6 +125,13 @@ class BodyModel:
             raise ValueError(f"height_m: {self.height_m!r} m is not a plausible height "
                              "(expected 0.3 to 3)")
         object.__setattr__(self, "height_m", h)
+        try:
+            g = float(self.girth)
+        except (TypeError, ValueError):
+            raise ValueError(f"girth: expected a number, got {self.girth!r}") from None
+        if not (math.isfinite(g) and 0.5 <= g <= 2.0):
+            raise ValueError(f"girth: {self.girth!r} is not plausible (expected 0.5 to 2)")
+        object.__setattr__(self, "girth", g)
 
     hip_height = _fraction_property("hip_height", "Hip (pelvis) height when standing")
     shoulder_height = _fraction_property("shoulder_height", "Shoulder height when standing")
@@ -126,6 +158,11 @@ class BodyModel:
     forearm_radius = _fraction_property("forearm_radius", "Forearm capsule radius")
     thigh_radius = _fraction_property("thigh_radius", "Thigh capsule radius")
     shank_radius = _fraction_property("shank_radius", "Shank capsule radius")
+    foot_radius = _fraction_property("foot_radius", "Foot capsule radius")
+    foot_drop = _fraction_property("foot_drop", "Ankle to the foot capsule's axis, downwards")
+    heel_back = _fraction_property("heel_back", "Ankle to the heel end of the foot axis")
+    toe_reach = _fraction_property("toe_reach", "Ankle to the toe end of the foot axis")
+    hand_reach = _fraction_property("hand_reach", "Wrist to the hand's centre, along the forearm")
 
     @property
     def torso_length(self) -> float:
@@ -153,8 +190,9 @@ class BodyModel:
         return {k: float(getattr(self, k)) for k in keys}
 
     def to_dict(self) -> dict:
-        """``{"height_m": H, "segments": segment_lengths()}`` (metres)."""
-        return {"height_m": self.height_m, "segments": self.segment_lengths()}
+        """``{"height_m": H, "girth": g, "segments": segment_lengths()}`` (metres)."""
+        return {"height_m": self.height_m, "girth": self.girth,
+                "segments": self.segment_lengths()}
 
     @classmethod
     def from_dict(cls, d: dict) -> "BodyModel":
@@ -162,4 +200,4 @@ class BodyModel:
         follow from it)."""
         if not isinstance(d, dict) or "height_m" not in d:
             raise ValueError("body: expected a mapping with 'height_m'")
-        return cls(height_m=d["height_m"])
+        return cls(height_m=d["height_m"], girth=d.get("girth", 1.0))

@@ -41,14 +41,14 @@ import cv2
 import numpy as np
 
 from walkswap.body.kinematics import _as_params, forward_kinematics, joint_index
-from walkswap.body.model import PART_NAMES, BodyModel
+from walkswap.body.model import JOINT_NAMES, PART_NAMES, BodyModel
 from walkswap.camera import WORLD_UP, Camera, WalkLine
 
 __all__ = ["SilhouetteRasterizer", "PRIMITIVE_NAMES", "PART_PRIMITIVES"]
 
 #: Primitive order inside the rasterizer.
 PRIMITIVE_NAMES = ("head", "neck", "torso", "upper_arm_l", "forearm_l", "upper_arm_r",
-                   "forearm_r", "thigh_l", "shank_l", "thigh_r", "shank_r")
+                   "forearm_r", "thigh_l", "shank_l", "foot_l", "thigh_r", "shank_r", "foot_r")
 
 #: Primitives of each part group.
 PART_PRIMITIVES = {
@@ -56,22 +56,34 @@ PART_PRIMITIVES = {
     "torso": ("torso",),
     "arm_l": ("upper_arm_l", "forearm_l"),
     "arm_r": ("upper_arm_r", "forearm_r"),
-    "leg_l": ("thigh_l", "shank_l"),
-    "leg_r": ("thigh_r", "shank_r"),
+    "leg_l": ("thigh_l", "shank_l", "foot_l"),
+    "leg_r": ("thigh_r", "shank_r", "foot_r"),
 }
+
+#: Points the feet hang from, appended after the skeleton's joints: the flat
+#: foot's axis runs from the heel point to the toe point (docs/body-model.md).
+_FOOT_POINTS = ("heel_l", "toe_l", "heel_r", "toe_r", "hand_l", "hand_r")
 
 # (primitive, joint a, joint b, radius attribute)
 _CAPSULES = (
     ("neck", "neck", "head", "neck_radius"),
     ("upper_arm_l", "shoulder_l", "elbow_l", "upper_arm_radius"),
-    ("forearm_l", "elbow_l", "wrist_l", "forearm_radius"),
+    ("forearm_l", "elbow_l", "hand_l", "forearm_radius"),
     ("upper_arm_r", "shoulder_r", "elbow_r", "upper_arm_radius"),
-    ("forearm_r", "elbow_r", "wrist_r", "forearm_radius"),
+    ("forearm_r", "elbow_r", "hand_r", "forearm_radius"),
     ("thigh_l", "hip_l", "knee_l", "thigh_radius"),
     ("shank_l", "knee_l", "ankle_l", "shank_radius"),
+    ("foot_l", "heel_l", "toe_l", "foot_radius"),
     ("thigh_r", "hip_r", "knee_r", "thigh_radius"),
     ("shank_r", "knee_r", "ankle_r", "shank_radius"),
+    ("foot_r", "heel_r", "toe_r", "foot_radius"),
 )
+
+
+def _point_index(name: str) -> int:
+    if name in _FOOT_POINTS:
+        return len(JOINT_NAMES) + _FOOT_POINTS.index(name)
+    return joint_index(name)
 
 _SHIFT = 8                       # fixed-point fraction bits for OpenCV
 _ONE = float(1 << _SHIFT)
@@ -163,7 +175,7 @@ class SilhouetteRasterizer:
         th = np.arange(self._head_n) * (2.0 * np.pi / self._head_n)
         self._head_cos, self._head_sin = np.cos(th), np.sin(th)
         self._cap_index = {name: i for i, (name, *_rest) in enumerate(_CAPSULES)}
-        self._cap_joints = np.array([[joint_index(a), joint_index(b)]
+        self._cap_joints = np.array([[_point_index(a), _point_index(b)]
                                      for _n, a, b, _r in _CAPSULES])
         self._cap_radius = np.array([getattr(body, r) for *_x, r in _CAPSULES])
 
@@ -188,6 +200,25 @@ class SilhouetteRasterizer:
         with np.errstate(divide="ignore", invalid="ignore"):
             uv = pc[..., :2] / z[..., None] * self._f + self._c
         return uv, z
+
+    def _with_feet(self, joints):
+        """Append the feet's heel and toe points and the hands' centres.
+
+        The forearm capsule runs on past the wrist to the middle of the hand,
+        so a hanging hand is part of the arm's silhouette.
+        """
+        b = self.body
+        f = self.walk.forward
+        down = -b.foot_drop * WORLD_UP
+        extra = []
+        for ankle in ("ankle_l", "ankle_r"):
+            a = joints[:, joint_index(ankle)]
+            extra.append(a + down - b.heel_back * f)
+            extra.append(a + down + b.toe_reach * f)
+        for elbow, wrist in (("elbow_l", "wrist_l"), ("elbow_r", "wrist_r")):
+            e, w = joints[:, joint_index(elbow)], joints[:, joint_index(wrist)]
+            extra.append(w + (w - e) * (b.hand_reach / b.forearm_length))
+        return np.concatenate([joints, np.stack(extra, axis=1)], axis=1)
 
     def _capsule_polys(self, joints, names):
         idx = np.array([self._cap_index[n] for n in names])
@@ -318,7 +349,7 @@ class SilhouetteRasterizer:
         q = _as_params(params)
         names = self._parts(parts)
         pose = forward_kinematics(self.body, self.walk, q, degrees=degrees)
-        joints = pose.joints
+        joints = self._with_feet(pose.joints)
         valid = np.all(np.isfinite(q), axis=1)
         by_name = {}
         cap_names = [n for n in names if n in self._cap_index]

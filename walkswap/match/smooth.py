@@ -25,11 +25,13 @@ def cutoff_to_lambda(period_frames: float) -> float:
     return float(1.0 / (2 - 2 * np.cos(w)) ** 2)
 
 
-def whittaker(z, w=None, *, lam: float) -> np.ndarray:
+def whittaker(z, w=None, *, lam: float, prior=None, rho: float = 0.0) -> np.ndarray:
     """Smooth ``z`` (N,) with weights ``w`` (N,) and penalty ``lam``.
 
-    NaN entries of ``z`` get zero weight.  Returns (N,) floats; all NaN if
-    no entry has weight.
+    With ``prior`` (N,) and ``rho`` > 0 the result is also pulled towards the
+    prior: ``+ rho Σ (q_t − prior_t)²`` (a walking function the per-frame
+    values refine).  NaN entries of ``z`` get zero weight.  Returns (N,)
+    floats; all NaN if no entry has weight.
     """
     z = np.asarray(z, dtype=float)
     n = z.shape[0]
@@ -42,10 +44,17 @@ def whittaker(z, w=None, *, lam: float) -> np.ndarray:
     if n < 3:
         return np.full(n, float(np.sum(w * zz) / np.sum(w)))
     d = sparse.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n))
-    a = sparse.diags(w) + lam * (d.T @ d)
-    if np.count_nonzero(w) < 2:  # underdetermined: constant
+    rhs = w * zz
+    diag = w
+    if prior is not None and rho > 0:
+        pr = np.asarray(prior, dtype=float)
+        ok = np.isfinite(pr)
+        diag = w + rho * ok
+        rhs = rhs + rho * np.where(ok, pr, 0.0)
+    elif np.count_nonzero(w) < 2:  # underdetermined: constant
         return np.full(n, float(np.sum(w * zz) / np.sum(w)))
-    return spsolve(a.tocsc(), w * zz)
+    a = sparse.diags(diag) + lam * (d.T @ d)
+    return spsolve(a.tocsc(), rhs)
 
 
 def robust_whittaker(z, w=None, *, lam: float, iterations: int = 4,

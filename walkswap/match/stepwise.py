@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from walkswap.body.gait import estimate_gait_period
+from walkswap.body.gait import estimate_gait_period, min_jerk
 from walkswap.body.kinematics import leg_ik
 from walkswap.body.model import PARAM_NAMES, BodyModel
 from walkswap.body.raster import SilhouetteRasterizer
@@ -66,12 +66,19 @@ class LegPlan:
         Frame (fractional, plate numbering) at which each foot lands.
     clearance : float
         Peak height of the swing ankle above its planted height (m).
+    peak : float
+        When in the swing (0..1) the ankle is highest.
+    warp : float
+        Time warp of the forward travel: ``progress = min_jerk(s ** warp)``;
+        above 1 the foot leaves slowly and arrives fast.
     """
 
     positions: np.ndarray
     feet: np.ndarray
     t_on: np.ndarray
     clearance: float
+    peak: float = 0.35
+    warp: float = 1.0
 
     def stance_index(self, t) -> np.ndarray:
         """Index of the foothold in stance at frames ``t`` (N,)."""
@@ -94,26 +101,22 @@ class LegPlan:
         return out
 
 
-def _min_jerk(s):
-    return s * s * s * (10 - 15 * s + 6 * s * s)
-
-
 def swing_ankle(plan: LegPlan, t, ankle_h: float) -> tuple[np.ndarray, np.ndarray]:
     """Sagittal position (forward, height) of the swing ankle at frames ``t``.
 
     The swing foot of stance interval k travels from foothold k−1 to
-    foothold k+1 while foot k is planted: minimum-jerk along the line, and a
-    lift that rises fast after toe-off and lowers gently onto the next
-    foothold (peak at 35 % of the swing).
+    foothold k+1 while foot k is planted: minimum-jerk along the line (with
+    the plan's time warp), and a lift that rises after toe-off and lowers
+    onto the next foothold, highest at the plan's ``peak`` of the swing.
     """
     k = plan.stance_index(t)
     t0, t1 = plan.t_on[k], plan.t_on[k + 1]
     s = np.clip((t - t0) / np.maximum(t1 - t0, 1e-6), 0.0, 1.0)
     prev = plan.positions[np.maximum(k - 1, 0)]
     nxt = plan.positions[k + 1]
-    fwd = prev + (nxt - prev) * _min_jerk(s)
-    # lift: a skewed bump, 0 at both ends, max 1 at s = 0.35
-    a = 0.35
+    fwd = prev + (nxt - prev) * min_jerk(s ** plan.warp)
+    # lift: a skewed bump, 0 at both ends, 1 at s = peak
+    a = float(np.clip(plan.peak, 0.1, 0.9))
     u = np.where(s < a, s / a, (1 - s) / (1 - a))
     bump = np.sin(0.5 * np.pi * np.clip(u, 0, 1)) ** 2
     return fwd, ankle_h + plan.clearance * bump
@@ -180,12 +183,19 @@ def gait_phase(plan: LegPlan, t) -> np.ndarray:
     return half + np.pi * s
 
 
-def stance_knee_template(plan: LegPlan, t, amplitude: float, base: float) -> np.ndarray:
-    """Stance-knee flexion (deg): a loading-response bump early in stance."""
+def stance_knee_template(plan: LegPlan, t, amplitude: float, base: float,
+                         late: float = 0.0) -> np.ndarray:
+    """Stance-knee flexion (deg) over the single-support phase.
+
+    ``base`` plus a loading-response bump of ``amplitude`` early in stance
+    (highest at 35 %), plus a rise of ``late`` towards push-off.
+    """
     k = plan.stance_index(t)
     t0, t1 = plan.t_on[k], plan.t_on[k + 1]
     s = np.clip((t - t0) / np.maximum(t1 - t0, 1e-6), 0.0, 1.0)
-    return base + amplitude * np.sin(np.pi * s)
+    a = 0.35
+    u = np.where(s < a, s / a, (1 - s) / (1 - a))
+    return base + amplitude * np.sin(0.5 * np.pi * u) ** 2 + late * s ** 3
 
 
 # -- the matcher ------------------------------------------------------------------
@@ -212,6 +222,7 @@ class _State:
     step_len: float = None
     arm_shoulder: tuple = None
     arm_elbow: tuple = None
+    walk_shape: dict = None
     notes: list = field(default_factory=list)
 
 
@@ -226,10 +237,14 @@ class StepwiseMatcher:
     options = {
         "target_height_px": Option(110, int, "walker height in processing pixels "
                                    "(sets the processing scale)", min=40, max=600),
+        "position_cutoff_s": Option(0.3, float, "smoothing of the body position: "
+                                    "shortest period kept (s)", min=0.04, max=10.0),
         "refine": Option(True, bool, "run the local refinement step (step 5)"),
         "refine_sweeps": Option(2, int, "sweeps of the local refinement", min=0, max=10),
         "w_model": Option(1.0, float, "weight W_m of the matching term", min=0.0),
         "w_spline": Option(0.02, float, "weight W_s of the smoothness term", min=0.0),
+        "prior": Option(0.3, float, "pull of the refinement towards the walking functions",
+                        min=0.0),
         "min_area_frac": Option(0.25, float, "a frame whose matte is smaller than this "
                                 "fraction of the median matte area has 'no person'",
                                 min=0.0, max=1.0),
@@ -241,8 +256,8 @@ class StepwiseMatcher:
     # The steps are methods so that a subclass can replace one of them.
     def fit(self, problem: MatchProblem, *, progress=None) -> MatchResult:
         st = self._prepare(problem)
-        steps = [self._step_position, self._step_legs, self._step_shoulders,
-                 self._step_elbows]
+        steps = [self._step_position, self._step_legs, self._step_shape,
+                 self._step_shoulders, self._step_elbows]
         if self.config["refine"] and self.config["refine_sweeps"] > 0:
             steps.append(self._step_refine)
         evals = []
@@ -339,7 +354,7 @@ class StepwiseMatcher:
             q_meas[idx] = cand[best, np.arange(len(idx)), 0]
         # Smooth, near constant-speed curve; frames without a person are
         # bridged by the smoother but stay unfitted.
-        lam = cutoff_to_lambda(1.5 * st.fps)
+        lam = cutoff_to_lambda(self.config["position_cutoff_s"] * st.fps)
         q_s, _ = robust_whittaker(q_meas, lam=lam)
         st.q0 = q_s
         # Gait period from the legs' silhouette width.
@@ -472,19 +487,42 @@ class StepwiseMatcher:
                 plan.positions[k] += offs[int(np.argmax(scores))]
                 plan = self._make_plan(st, plan.positions, first, e, clearance0,
                                        feet=plan.feet)
-        # clearance and stance knee, whole sequence
-        best = None
-        for clr in np.array([0.05, 0.08, 0.11]) * body.height_m:
-            plan.clearance = clr
-            for amp in (0.0, 10.0, 20.0):
-                sc = self._plan_energy(st, plan, idx, (amp, 3.0))
-                if best is None or sc > best[0]:
-                    best = (sc, clr, amp)
-        plan.clearance = best[1]
+        # The walking functions' shape, whole sequence, one parameter at a
+        # time: swing-foot clearance, peak time and time warp, stance knee.
+        H = body.height_m
+        shape = {"clearance": clearance0, "peak": 0.35, "warp": 1.0, "amp": 8.0,
+                 "late": 0.0, "base": 5.0}
+        rounds = [("clearance", (0.05 * H, 0.08 * H, 0.11 * H)), ("peak", (0.25, 0.35, 0.45)),
+                  ("warp", (0.8, 1.0, 1.25)), ("base", (0.0, 5.0, 10.0, 15.0)),
+                  ("amp", (0.0, 6.0, 12.0, 18.0)), ("late", (0.0, 10.0, 20.0)),
+                  ("clearance", (-0.015 * H, 0.0, 0.015 * H)), ("peak", (-0.05, 0.0, 0.05)),
+                  ("warp", (-0.1, 0.0, 0.1)), ("base", (-2.5, 0.0, 2.5)),
+                  ("amp", (-3.0, 0.0, 3.0))]
+        for i_round, (name, values) in enumerate(rounds):
+            relative = i_round >= 6
+            cands, shapes = [], []
+            for v in values:
+                trial = dict(shape)
+                trial[name] = shape[name] + v if relative else v
+                shapes.append(trial)
+                cands.append(self._shape_params(st, plan, trial)[idx])
+            e = self._energies(st, np.stack(cands), idx,
+                               parts=("torso", "head", "leg_l", "leg_r")).sum(axis=1)
+            shape = shapes[int(np.argmax(e))]
+        plan.clearance, plan.peak, plan.warp = shape["clearance"], shape["peak"], shape["warp"]
         st.plan = plan
-        st.stance_knee = stance_knee_template(plan, t, best[2], 3.0)
+        st.walk_shape = shape
+        st.stance_knee = stance_knee_template(plan, t, shape["amp"], shape["base"],
+                                              shape["late"])
         st.swing_offset = np.zeros((len(t), 2))
         self._apply_legs(st)
+
+    def _shape_params(self, st, plan, shape):
+        trial = LegPlan(plan.positions, plan.feet, plan.t_on, shape["clearance"],
+                        shape["peak"], shape["warp"])
+        sk = stance_knee_template(trial, st.t, shape["amp"], shape["base"], shape["late"])
+        p, _ = self._legs_params(st, trial, sk)
+        return p
 
     def _make_plan(self, st, pos, first, e, clearance, feet=None):
         """Contact times from the smoothed pelvis curve."""
@@ -512,11 +550,12 @@ class StepwiseMatcher:
         return LegPlan(positions=np.asarray(pos, float).copy(), feet=np.asarray(feet),
                        t_on=t_on, clearance=float(clearance))
 
-    def _legs_params(self, st, plan, stance_knee, swing_offset=None, base=None):
-        legs, foot = plan_legs(st.body, plan, st.t, st.q0, stance_knee=stance_knee,
+    def _legs_params(self, st, plan, stance_knee, swing_offset=None, base=None, q0=None):
+        q0 = st.q0 if q0 is None else q0
+        legs, foot = plan_legs(st.body, plan, st.t, q0, stance_knee=stance_knee,
                                swing_offset=swing_offset)
         p = (st.params if base is None else base).copy()
-        p[:, 0] = st.q0
+        p[:, 0] = q0
         p[:, [P["hip_l"], P["hip_r"], P["knee_l"], P["knee_r"]]] = legs
         return p, foot
 
@@ -536,6 +575,36 @@ class StepwiseMatcher:
         st.params[keep] = np.where(np.isnan(st.params[keep]), 0.0, st.params[keep])
         st.params[:, [0, 5, 6, 7, 8]] = p[:, [0, 5, 6, 7, 8]]
         st.stance_foot = foot
+
+    # -- step 2b: body girth -------------------------------------------------------
+    def _step_shape(self, st: _State) -> None:
+        """Scale of the primitives' radii (clothing, build), whole sequence.
+
+        Not a pose parameter: the standard model's girths come from
+        anthropometric tables, but a walker in a coat is wider.  Searched once
+        the pose of torso and legs is known, then the leg timing is redone.
+        """
+        idx = np.flatnonzero(st.valid)
+        p = np.where(np.isfinite(st.params), st.params, 0.0)[idx]
+        best = (None, 1.0)
+        for grid in ((0.9, 1.05, 1.2, 1.35), (-0.05, 0.05)):
+            values = grid if grid[0] > 0 else [best[1] + d for d in grid]
+            for g in values:
+                self._set_girth(st, g)
+                e = self._energies(st, p[None], idx,
+                                   parts=("torso", "head", "leg_l", "leg_r")).sum()
+                if best[0] is None or e > best[0]:
+                    best = (e, g)
+        self._set_girth(st, best[1])
+        st.notes.append(f"body girth {best[1]:.2f} x standard")
+
+    def _set_girth(self, st: _State, girth: float) -> None:
+        if abs(st.body.girth - girth) < 1e-9:
+            return
+        old = st.raster
+        st.body = BodyModel(st.body.height_m, girth=float(np.clip(girth, 0.5, 2.0)))
+        st.raster = SilhouetteRasterizer(old.full_camera, st.body, old.walk, scale=old.scale)
+        st.raster.evaluations = old.evaluations
 
     # -- steps 3 and 4: arms ----------------------------------------------------
     def _arm_params(self, st, phase, sh, el):
@@ -587,10 +656,12 @@ class StepwiseMatcher:
     def _step_elbows(self, st: _State) -> None:
         sh = st.arm_shoulder
         el = st.arm_elbow
-        for grid in ([(m, el[1]) for m in (5.0, 15.0, 25.0, 35.0)],
-                     None):
-            if grid is None:
-                grid = [(el[0], a) for a in (0.0, 6.0, 12.0, 18.0)]
+        for grid in ([(m, el[1]) for m in (5.0, 12.0, 19.0, 26.0, 33.0)],
+                     "amp", "fine"):
+            if grid == "amp":
+                grid = [(el[0], a) for a in (0.0, 5.0, 10.0, 15.0)]
+            elif grid == "fine":
+                grid = [(el[0] + d, el[1]) for d in (-3.5, 0.0, 3.5)]
             el = grid[self._arm_search(st, [sh], grid)]
         st.arm_elbow = el
         self._apply_arms(st)
@@ -604,76 +675,81 @@ class StepwiseMatcher:
 
     # -- step 5: local refinement ----------------------------------------------
     def _step_refine(self, st: _State) -> None:
-        """ICM over frames: each frame's free variables against its matte and
-        the smoothness of the result with its neighbours."""
+        """Per-frame corrections of the walking functions, then smoothing.
+
+        Variables in turn: the body position, the stance knee (the stance hip
+        follows by IK, so the planted foot stays put), the swing foot's
+        forward and height offsets, and the four arm angles.  Every frame
+        tries a few offsets against its matte (the matching term); the best
+        offset is refined by a parabola through its neighbours' scores; the
+        per-frame values are then smoothed over the sequence by the Whittaker
+        smoother — data fit plus ``W_s`` times the second-difference energy of
+        DESIGN.md §4 — and pulled towards the walking functions of steps 2–4
+        (weight ``prior``), so frames where the silhouette says nothing
+        (a limb hidden behind the torso) keep the walking functions' values.
+        """
         idx = np.flatnonzero(st.valid)
-        w_s = self.config["w_spline"]
         n = len(st.t)
+        w = st.valid.astype(float)
+        lam = self.config["w_spline"] * cutoff_to_lambda(0.25 * st.fps) / 0.02
+        rho = self.config["prior"]
         arm_cols = [P["shoulder_l"], P["shoulder_r"], P["elbow_l"], P["elbow_r"]]
-        # variables per frame: stance knee, swing dx, swing dy, 4 arm angles
-        steps = [("knee", 4.0), ("dx", 0.03), ("dy", 0.02)] + [(c, 5.0) for c in arm_cols]
-        scale = {"knee": 5.0, "dx": 0.02, "dy": 0.02}
+        steps = [("q0", 0.015), ("knee", 4.0), ("dx", 0.025), ("dy", 0.02)] + \
+            [(c, 4.0) for c in arm_cols]
+        prior = {"q0": st.q0.copy(), "knee": st.stance_knee.copy(),
+                 "dx": np.zeros(n), "dy": np.zeros(n)}
+        prior.update({c: st.params[:, c].copy() for c in arm_cols})
+        mult = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
         for sweep in range(self.config["refine_sweeps"]):
             shrink = 0.5 ** sweep
             for var, step in steps:
-                delta = step * shrink
-                offs = np.array([-delta, 0.0, delta])
-                base_knee = st.stance_knee.copy()
-                base_off = st.swing_offset.copy()
+                offs = mult * step * shrink
                 cands = []
                 for o in offs:
-                    sk, so = base_knee, base_off
+                    sk, so, q0 = st.stance_knee, st.swing_offset, st.q0
                     if var == "knee":
-                        sk = np.clip(base_knee + o, 0.0, 60.0)
-                    elif var == "dx":
-                        so = base_off.copy()
-                        so[:, 0] += o
-                    elif var == "dy":
-                        so = base_off.copy()
-                        so[:, 1] += o
-                    p, _ = self._legs_params(st, st.plan, sk, so)
+                        sk = np.clip(st.stance_knee + o, 0.0, 70.0)
+                    elif var in ("dx", "dy"):
+                        so = st.swing_offset.copy()
+                        so[:, 0 if var == "dx" else 1] += o
+                    elif var == "q0":
+                        q0 = st.q0 + o
+                    p, _ = self._legs_params(st, st.plan, sk, so, q0=q0)
                     if not isinstance(var, str):
                         p[:, var] += o
-                        if var in (P["elbow_l"], P["elbow_r"]):
-                            p[:, var] = np.maximum(p[:, var], 0.0)
                     cands.append(p)
-                cands = np.stack(cands)                      # (3, N, 9)
-                e = self._energies(st, cands[:, idx], idx)   # (3, len(idx))
-                # smoothness of the changed variable with the current neighbours
-                if isinstance(var, str):
-                    cur = {"knee": base_knee, "dx": base_off[:, 0], "dy": base_off[:, 1]}[var]
-                    sc = scale[var]
-                else:
-                    cur = st.params[:, var]
-                    sc = 5.0
-                nb = _neighbour_mean(cur, st.valid)
-                for ci, o in enumerate(offs):
-                    e[ci] -= w_s * ((cur[idx] + o - nb[idx]) / sc) ** 2
+                cands = np.stack(cands)
+                for c in (P["elbow_l"], P["elbow_r"]):
+                    cands[:, :, c] = np.maximum(cands[:, :, c], 0.0)
+                e = self._energies(st, cands[:, idx], idx)          # (5, len(idx))
                 best = np.argmax(e, axis=0)
-                chosen = offs[best]
+                # parabolic refinement between the neighbours of the best offset
+                j = np.clip(best, 1, len(offs) - 2)
+                col = np.arange(len(idx))
+                e0, e1, e2 = e[j - 1, col], e[j, col], e[j + 1, col]
+                den = e0 - 2 * e1 + e2
+                frac = np.where(den < 0, 0.5 * (e0 - e2) / np.where(den < 0, den, -1.0), 0.0)
+                chosen = np.where(best == j, offs[j] + np.clip(frac, -1, 1) * step * shrink,
+                                  offs[best])
                 full = np.zeros(n)
                 full[idx] = chosen
-                if var == "knee":
-                    st.stance_knee = np.clip(base_knee + full, 0.0, 60.0)
-                elif var == "dx":
-                    st.swing_offset[:, 0] += full
-                elif var == "dy":
-                    st.swing_offset[:, 1] += full
+                if var == "q0":
+                    st.q0 = whittaker(st.q0 + full, w, lam=lam, prior=prior["q0"], rho=rho)
+                elif var == "knee":
+                    raw = np.clip(st.stance_knee + full, 0.0, 70.0)
+                    st.stance_knee = np.clip(whittaker(raw, w, lam=lam, prior=prior["knee"],
+                                                       rho=rho), 0.0, 70.0)
+                elif var in ("dx", "dy"):
+                    k = 0 if var == "dx" else 1
+                    st.swing_offset[:, k] = whittaker(st.swing_offset[:, k] + full, w, lam=lam,
+                                                      prior=prior[var], rho=rho)
                 else:
-                    st.params[:, var] = np.where(st.valid, st.params[:, var] + full, np.nan)
+                    raw = np.where(st.valid, st.params[:, var] + full, np.nan)
+                    sm = whittaker(raw, w, lam=lam, prior=prior[var], rho=rho)
                     if var in (P["elbow_l"], P["elbow_r"]):
-                        st.params[:, var] = np.maximum(st.params[:, var], 0.0)
+                        sm = np.maximum(sm, 0.0)
+                    st.params[:, var] = np.where(st.valid, sm, np.nan)
                 self._apply_legs(st)
-        # final light smoothing of the per-frame corrections
-        lam = cutoff_to_lambda(0.2 * st.fps)
-        st.stance_knee = whittaker(st.stance_knee, st.valid.astype(float), lam=lam)
-        for j in range(2):
-            st.swing_offset[:, j] = whittaker(st.swing_offset[:, j], st.valid.astype(float),
-                                              lam=lam)
-        for c in arm_cols:
-            sm = whittaker(st.params[:, c], st.valid.astype(float), lam=lam)
-            st.params[:, c] = np.where(st.valid, sm, np.nan)
-        self._apply_legs(st)
 
     # -- result -------------------------------------------------------------------
     def _result(self, st: _State, evals) -> MatchResult:
@@ -695,6 +771,7 @@ class StepwiseMatcher:
                    "mean_score": float(scores[st.valid].mean()) if fitted else 0.0,
                    "evaluations_by_step": dict(evals),
                    "processing_scale": st.raster.scale,
+                   "girth": st.body.girth,
                    "notes": list(st.notes)}
         if fitted < 3:
             summary["notes"].append("fewer than 3 frames with a person: nothing fitted")

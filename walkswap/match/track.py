@@ -39,7 +39,7 @@ def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher:
     from walkswap.tracks import PoseTrack
 
     frames = np.asarray(frames, dtype=int)
-    body = BodyModel(setup.height_m)
+    body = BodyModel(setup.height_m, girth=float(result.summary.get("girth", 1.0)))
     params = np.array(result.params, dtype=float)
     # Flexions below 0 are a matcher's rounding; the file forbids them.
     for c in (3, 4, 7, 8):

@@ -393,7 +393,8 @@ def walking_curves(n_frames, *, fps, cadence_spm=110.0, stride_m=None, height_m,
     stride_m : float, optional
         Stride length (distance per gait cycle, two steps) in metres.  The
         hip swing is scaled to reach it; by default the textbook angles give
-        a stride of about 0.64 H.
+        a stride of about 0.68 H (1.19 m, 1.09 m/s at 110 steps/min for
+        H = 1.75 m).
     height_m : float
         Body height H in metres.
     phase : float

@@ -182,10 +182,12 @@ def _walker_parts(H):
                            (0.065, 0, 0, 0, -0.006)])
     head_rings[:, 0] += head_c
     head = _loft_mesh(head_rings, H, 24)
+    # the hair shell is shifted back: the face pokes out of it below the
+    # hairline, the back and the top of the head stay covered
     hair_rings = np.array([(-0.035, 0, 0, 0, -0.030), (-0.030, 0.046, 0.052, 0, -0.020),
-                           (0.000, 0.055, 0.066, 0, -0.012), (0.030, 0.053, 0.064, 0, -0.013),
-                           (0.052, 0.041, 0.049, 0, -0.013), (0.0635, 0.020, 0.025, 0, -0.012),
-                           (0.0665, 0, 0, 0, -0.012)])
+                           (0.000, 0.055, 0.066, 0, -0.012), (0.030, 0.054, 0.066, 0, -0.009),
+                           (0.052, 0.042, 0.052, 0, -0.009), (0.0635, 0.021, 0.026, 0, -0.008),
+                           (0.0665, 0, 0, 0, -0.008)])
     hair_rings[:, 0] += head_c
     hair = _loft_mesh(hair_rings, H, 24)
     nose = trimesh.creation.cone(radius=0.010 * H, height=0.030 * H, sections=10)
@@ -210,7 +212,8 @@ def _walker_parts(H):
     hand = _loft_mesh([(-L_fore + 0.004, 0, 0, 0, 0), (-L_fore - 0.002, 0.012, 0.019, 0, 0.0),
                        (-L_fore - 0.035, 0.013, 0.025, 0, 0.003),
                        (-L_fore - 0.065, 0.012, 0.022, 0, 0.006),
-                       (-L_fore - 0.088, 0.009, 0.015, 0, 0.007), (-L_fore - 0.100, 0, 0, 0, 0.007)],
+                       (-L_fore - 0.088, 0.009, 0.015, 0, 0.007),
+                       (-L_fore - 0.100, 0, 0, 0, 0.007)],
                       H)
     L_th, L_sh = seg["thigh"], seg["shank"]
     thigh = _loft_mesh([(0.045, 0, 0, 0, 0), (0.035, 0.040, 0.044, 0, 0),
@@ -574,8 +577,10 @@ class _Renderer:
     plate and its depth.  A frame then renders only the walker, in a window
     around its projected bounding box, and composites it over the plate
     wherever it is nearer than the room.  With no multisampling, no shadows
-    and no reflections this is exactly the full render (the tests compare it
-    with :meth:`render_reference`), at a fraction of the cost.
+    and no reflections this is the full render (the tests compare it with
+    :meth:`render_reference`: identical but for depth ties in about 0.1 % of
+    the walker's pixels, where its own parts intersect), at a fraction of
+    the cost.
     """
 
     def __init__(self, camera: Camera, stage: _Stage, walker_parts, colours, occluder,
@@ -588,6 +593,7 @@ class _Renderer:
                          for name, items in walker_parts.items()}
         self._walker_visible = False
         self._static_keep = lambda n: True
+        self._static_attached = True
         self._poses = {}
         self.closed = False
         self._build_scene()
@@ -601,7 +607,7 @@ class _Renderer:
             seen = (depth > 0) & (np.abs(depth - self.static_depth) <= _DEPTH_TOL_M)
             self.occluder_coverage = self._downsample(seen.astype(np.float32))
         # from here on the walker is drawn alone and composited over the plate
-        self._set_static_visible(lambda n: False)
+        self._attach_static(False)
         self._set_walker_visible(True)
         boxes = [b for b in (self._bbox(p) for p in all_poses) if b is not None]
         w = max([b[2] - b[0] for b in boxes], default=1)
@@ -615,9 +621,12 @@ class _Renderer:
         self.scene = pyrender.Scene(bg_color=(0.0, 0.0, 0.0, 1.0),
                                     ambient_light=(0.22, 0.22, 0.22))
         self.static = {}
+        self.static_nodes = []
         for name, mesh, pose in _static_meshes(pyrender, stage, occluder):
-            self.scene.add(mesh, pose=pose)
+            self.static_nodes.append(pyrender.Node(mesh=mesh, matrix=pose))
             self.static.setdefault(name, []).append(mesh)
+        self._attached = False
+        self._attach_static(self._static_attached)
         mats = {k: _material(pyrender, v, 0.6 if k == "skin" else 0.85)
                 for k, v in colours.items()}
         self.parts = {}
@@ -641,6 +650,21 @@ class _Renderer:
         self._walker_visible = bool(flag)
         for mesh, _ in self.parts.values():
             mesh.is_visible = self._walker_visible
+
+    def _attach_static(self, flag):
+        """Put the room's meshes in the scene or take them out.
+
+        Out of the scene, pyrender does not keep them on the GPU, so switching
+        the shared context between shots re-uploads only the small walker.
+        """
+        self._static_attached = bool(flag)
+        if self._static_attached and not self._attached:
+            for node in self.static_nodes:
+                self.scene.add_node(node)
+        elif not self._static_attached and self._attached:
+            for node in self.static_nodes:
+                self.scene.remove_node(node)
+        self._attached = self._static_attached
 
     def _set_static_visible(self, keep):
         self._static_keep = keep
@@ -733,10 +757,11 @@ class _Renderer:
         """The same as :meth:`render` by one full render of room and walker (slow; for tests)."""
         self._pose(poses)
         self._set_static_visible(lambda n: True)
+        self._attach_static(True)
         try:
             lin, depth = self._render_window(0, 0, self.hi.width, self.hi.height)
         finally:
-            self._set_static_visible(lambda n: False)
+            self._attach_static(False)
         seen = self._visible(depth, self.static_depth)
         return self._downsample(lin), self._downsample(seen)
 
@@ -801,6 +826,7 @@ class SyntheticShot:
     motion: str = "curves"
     _renderer: _Renderer | None = field(default=None, repr=False)
     _poses: tuple = field(default=(), repr=False)
+    _plate: np.ndarray | None = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, repr=False)
 
     # -- geometry ---------------------------------------------------------
@@ -815,9 +841,11 @@ class SyntheticShot:
 
     def index(self, frame: int) -> int:
         """List index of a plate frame number."""
+        lookup = self._cache.get("index")
+        if lookup is None:
+            lookup = self._cache["index"] = {f: i for i, f in enumerate(self.frame_numbers)}
         try:
-            return self._cache.setdefault(
-                "index", {f: i for i, f in enumerate(self.frame_numbers)})[int(frame)]
+            return lookup[int(frame)]
         except KeyError:
             raise InputError(f"frame {frame} is not in the shot "
                              f"({self.frame_numbers[0]}-{self.frame_numbers[-1]})",
@@ -845,7 +873,7 @@ class SyntheticShot:
         colour, _ = self._clean(frame)
         if self.noise == 0 and self.flicker == 0:
             return colour.copy()
-        rng = np.random.default_rng([self.seed, int(frame) - min(self.frame_numbers)])
+        rng = np.random.default_rng([self.seed, int(frame)])
         gain = np.float32(1.0 + self.flicker * rng.standard_normal()) if self.flicker else 1.0
         out = colour * gain
         if self.noise:
@@ -869,11 +897,7 @@ class SyntheticShot:
     @property
     def plate(self) -> np.ndarray:
         """The true clean plate: the room without the walker and without noise, (H, W, 3)."""
-        return self._renderer_plate.copy()
-
-    @property
-    def _renderer_plate(self):
-        return self._cache["plate"]
+        return self._plate.copy()
 
     def close(self) -> None:
         """Release the offscreen renderer (the ground truth stays usable)."""
@@ -1132,7 +1156,8 @@ def synthetic_walker(*, n_frames=100, width=1280, height=720, first_frame=1001,
         elif isinstance(camera, Camera):
             cam = camera
         else:
-            raise ValueError(f"camera: expected a Camera or CameraSetup, got {type(camera).__name__}")
+            raise ValueError("camera: expected a Camera or CameraSetup, "
+                             f"got {type(camera).__name__}")
         if (cam.width, cam.height) != (width, height):
             factor = width / cam.width
             if abs(cam.height * factor - height) > 0.5:
@@ -1170,6 +1195,6 @@ def synthetic_walker(*, n_frames=100, width=1280, height=720, first_frame=1001,
     shot = SyntheticShot(setup=setup, frame_numbers=frames, params=params, joints3d=joints,
                          stance=stance, footholds=footholds, occluder_mask=occ_mask,
                          noise=noise, flicker=flicker, seed=int(seed), clothing=colours,
-                         motion=motion, _renderer=renderer, _poses=poses)
-    shot._cache["plate"] = renderer.plate
+                         motion=motion, _renderer=renderer, _poses=poses,
+                         _plate=renderer.plate)
     return shot

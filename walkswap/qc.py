@@ -1,0 +1,143 @@
+"""Quality-control images: model overlays, parameter plots, contact sheets.
+
+Drawn with OpenCV into 8-bit sRGB images (``(H, W, 3) uint8``, RGB order),
+written as PNG.  These are for people to look at; nothing reads them back.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from walkswap.io.color import linear_to_srgb
+
+__all__ = ["overlay_frame", "plot_params", "BONES"]
+
+#: Bones drawn between joints (names of docs/body-model.md).
+BONES = (("pelvis", "neck"), ("neck", "head"),
+         ("hip_l", "knee_l"), ("knee_l", "ankle_l"), ("hip_r", "knee_r"), ("knee_r", "ankle_r"),
+         ("shoulder_l", "elbow_l"), ("elbow_l", "wrist_l"),
+         ("shoulder_r", "elbow_r"), ("elbow_r", "wrist_r"),
+         ("hip_l", "hip_r"), ("shoulder_l", "shoulder_r"))
+
+_LEFT = (255, 170, 40)     # orange: the walker's left side
+_RIGHT = (60, 170, 255)    # blue: the right side
+_MODEL = (255, 60, 60)
+_MATTE = (80, 255, 80)
+
+
+def _to_u8(image) -> np.ndarray:
+    img = np.asarray(image, dtype=np.float32)
+    if img.ndim == 2:
+        img = np.repeat(img[..., None], 3, axis=2)
+    return np.clip(linear_to_srgb(np.clip(img[..., :3], 0, 1)) * 255 + 0.5, 0, 255).astype(np.uint8)
+
+
+def overlay_frame(plate_frame, *, matte=None, model=None, joints2d=None, label=None,
+                  score=None, reason=None) -> np.ndarray:
+    """The plate with the matte outline, the model silhouette outline and the skeleton.
+
+    Parameters
+    ----------
+    plate_frame : (H, W, 3) float32 linear
+    matte, model : (H, W) bool, optional
+    joints2d : dict name -> (2,), optional
+        Plate pixels.
+    label : str, optional
+        Text in the top-left corner (e.g. the frame number).
+
+    Returns
+    -------
+    (H, W, 3) uint8 sRGB image.
+    """
+    import cv2
+
+    img = np.ascontiguousarray(_to_u8(plate_frame))
+    h, w = img.shape[:2]
+    thick = max(1, round(h / 360))
+    for mask, colour in ((matte, _MATTE), (model, _MODEL)):
+        if mask is None:
+            continue
+        contours, _ = cv2.findContours(np.asarray(mask, np.uint8), cv2.RETR_EXTERNAL,
+                                       cv2.CHAIN_APPROX_NONE)
+        cv2.drawContours(img, contours, -1, colour, thick, cv2.LINE_AA)
+    if joints2d:
+        for a, b in BONES:
+            if a not in joints2d or b not in joints2d:
+                continue
+            pa, pb = np.asarray(joints2d[a], float), np.asarray(joints2d[b], float)
+            if not (np.all(np.isfinite(pa)) and np.all(np.isfinite(pb))):
+                continue
+            colour = _LEFT if a.endswith("_l") and b.endswith("_l") else \
+                _RIGHT if a.endswith("_r") and b.endswith("_r") else (255, 255, 0)
+            cv2.line(img, tuple(np.round(pa).astype(int)), tuple(np.round(pb).astype(int)),
+                     colour, thick + 1, cv2.LINE_AA)
+        for name, p in joints2d.items():
+            p = np.asarray(p, float)
+            if np.all(np.isfinite(p)):
+                cv2.circle(img, tuple(np.round(p).astype(int)), thick + 2, (255, 255, 255), -1,
+                           cv2.LINE_AA)
+    text = " ".join(str(t) for t in (label,
+                                      None if score is None else f"IoU {score:.2f}",
+                                      reason) if t)
+    if text:
+        scale = max(0.4, h / 720)
+        cv2.putText(img, text, (8, int(24 * scale)), cv2.FONT_HERSHEY_SIMPLEX, 0.7 * scale,
+                    (0, 0, 0), 3 * thick, cv2.LINE_AA)
+        cv2.putText(img, text, (8, int(24 * scale)), cv2.FONT_HERSHEY_SIMPLEX, 0.7 * scale,
+                    (255, 255, 255), thick, cv2.LINE_AA)
+    return img
+
+
+def plot_params(frames, params, *, names, truth=None, width=1200, row_height=110,
+                title=None) -> np.ndarray:
+    """One strip per parameter over time; optional ground truth in grey.
+
+    Returns an (H, W, 3) uint8 RGB image.
+    """
+    import cv2
+
+    frames = np.asarray(frames, float)
+    params = np.asarray(params, float)
+    n_rows = params.shape[1]
+    top = 30 if title else 6
+    img = np.full((top + n_rows * row_height + 24, width, 3), 255, np.uint8)
+    left, right = 110, width - 12
+    if title:
+        cv2.putText(img, title, (left, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1,
+                    cv2.LINE_AA)
+    f0, f1 = (frames.min(), frames.max()) if frames.size else (0, 1)
+    span = max(f1 - f0, 1)
+
+    def x_of(f):
+        return left + (f - f0) / span * (right - left)
+
+    for r in range(n_rows):
+        y0 = top + r * row_height
+        y1 = y0 + row_height - 16
+        cv2.rectangle(img, (left, y0), (right, y1), (200, 200, 200), 1)
+        cols = [params[:, r]] + ([np.asarray(truth, float)[:, r]] if truth is not None else [])
+        allv = np.concatenate([c[np.isfinite(c)] for c in cols]) if cols else np.array([])
+        lo, hi = (allv.min(), allv.max()) if allv.size else (0.0, 1.0)
+        if hi - lo < 1e-6:
+            lo, hi = lo - 1, hi + 1
+
+        def y_of(v):
+            return y1 - (v - lo) / (hi - lo) * (y1 - y0)
+
+        cv2.putText(img, names[r], (6, y0 + 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1,
+                    cv2.LINE_AA)
+        for v, yy in ((hi, y0 + 10), (lo, y1)):
+            cv2.putText(img, f"{v:.1f}", (6, int(yy)), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
+                        (90, 90, 90), 1, cv2.LINE_AA)
+        for c, colour, th in ((cols[1] if len(cols) > 1 else None, (150, 150, 150), 2),
+                              (cols[0], (200, 40, 40), 1)):
+            if c is None:
+                continue
+            pts = [(x_of(f), y_of(v)) for f, v in zip(frames, c) if np.isfinite(v)]
+            for (xa, ya), (xb, yb) in zip(pts[:-1], pts[1:]):
+                cv2.line(img, (int(xa), int(ya)), (int(xb), int(yb)), colour, th, cv2.LINE_AA)
+    cv2.putText(img, f"frame {int(f0)}", (left, img.shape[0] - 6), cv2.FONT_HERSHEY_SIMPLEX,
+                0.4, (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.putText(img, f"{int(f1)}", (right - 40, img.shape[0] - 6), cv2.FONT_HERSHEY_SIMPLEX,
+                0.4, (0, 0, 0), 1, cv2.LINE_AA)
+    return img
