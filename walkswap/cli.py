@@ -84,6 +84,30 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_cmd_matte)
 
+    p = sub.add_parser("track", help="fit the walker's motion and write the tracks JSON",
+                       description="Fit the body model to the walker's matte over the whole "
+                                   "sequence and write the joint tracks (tracks.json).")
+    _add_input(p)
+    p.add_argument("--matte", metavar="PATTERN",
+                   help="matte sequence (default: computed with the default background model)")
+    p.add_argument("--camera", metavar="FILE",
+                   help="camera file (YAML, see docs/camera.md); estimated from the shot if absent")
+    p.add_argument("--height-m", type=float, metavar="H", help="subject height in metres")
+    p.add_argument("--focal-px", type=float, metavar="F",
+                   help="focal length in pixels when no camera file is given")
+    p.add_argument("--fps", type=float, metavar="FPS", help="frame rate (default: camera file or 25)")
+    p.add_argument("--matcher", default="stepwise", metavar="NAME",
+                   help="matcher plugin (default: stepwise; see 'walkswap plugins')")
+    p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                   help="matcher option, repeatable")
+    p.add_argument("-o", "--output", required=True, metavar="TRACKS",
+                   help="output tracks file (.json)")
+    p.add_argument("--qc", metavar="DIR",
+                   help="also write QC images: model outline and joints over the plate per "
+                        "frame, and a plot of the nine parameters")
+    _add_common(p)
+    p.set_defaults(func=_cmd_track)
+
     p = sub.add_parser("plugins", help="list background models and matchers",
                        description="List installed plugins with their options and load errors.")
     _add_common(p)
@@ -197,6 +221,141 @@ def _cmd_matte(args) -> int:
     with _progress(args, "matte", len(seq)) as bar:
         written = run_matte(seq, plate, args.output, threshold=threshold, progress=bar)
     _say(args, f"wrote {len(written)} mattes to {args.output}")
+    return EXIT_OK
+
+
+def load_mattes(seq, matte_spec, *, progress=None):
+    """Read the matte of every frame of ``seq`` from ``matte_spec`` (bool array)."""
+    import numpy as np
+
+    from walkswap.io import open_sequence
+
+    mseq = open_sequence(matte_spec, frames=list(seq.frames))
+    out = None
+    for i, (frame, img) in enumerate(mseq):
+        if out is None:
+            out = np.zeros((len(seq),) + img.shape[:2], dtype=bool)
+        if img.shape[:2] != out.shape[1:]:
+            raise InputError(f"matte is {img.shape[1]}x{img.shape[0]}, expected "
+                             f"{out.shape[2]}x{out.shape[1]}", path=mseq.path(frame), frame=frame)
+        out[i] = img[..., 0] > 0.5 if img.ndim == 3 else img > 0.5
+        if progress is not None:
+            progress(1)
+    return out
+
+
+def compute_mattes(seq, *, model_name="histogram-mode", progress=None):
+    """Clean plate and mattes in memory (bool (N, H, W)), for ``track`` without --matte."""
+    import numpy as np
+
+    from walkswap.background import build_plate
+    from walkswap.matte import compute_matte
+    from walkswap.plugins import load_plugin
+
+    model = load_plugin("background", model_name)()
+    plate = build_plate(model, lambda: iter(seq), progress=progress)
+    out = None
+    for i, (frame, image) in enumerate(seq):
+        m = compute_matte(image, plate)
+        if out is None:
+            out = np.zeros((len(seq),) + m.shape, dtype=bool)
+        out[i] = m
+        if progress is not None:
+            progress(1)
+    return plate, out
+
+
+def run_track(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=None,
+              matcher="stepwise", options=None, progress=None):
+    """Complete the camera set-up from the mattes and fit the track."""
+    from walkswap.camera import complete_setup, load_camera_file
+    from walkswap.match.track import fit_track
+
+    setup = load_camera_file(camera) if camera else None
+    h, w = mattes.shape[1:]
+    setup, notes = complete_setup(setup, mattes, width=w, height=h, height_m=height_m,
+                                  focal_px=focal_px, fps=fps)
+    source = {"pattern": seq.pattern}
+    return fit_track(mattes, list(seq.frames), setup, matcher=matcher, options=options,
+                     source=source, notes=notes, progress=progress)
+
+
+def write_track_qc(directory, seq, track, mattes) -> list:
+    """Per-frame overlays and the parameter plot; returns the files written."""
+    import numpy as np
+
+    from walkswap.body.model import PARAM_NAMES, BodyModel
+    from walkswap.body.raster import SilhouetteRasterizer
+    from walkswap.qc import overlay_frame, plot_params
+
+    os.makedirs(directory, exist_ok=True)
+    setup = track.setup
+    girth = 1.0
+    radii = track.body.get("radii", {})
+    if "thigh_radius" in radii:
+        girth = radii["thigh_radius"] / (0.050 * setup.height_m)
+    raster = SilhouetteRasterizer(setup.camera, BodyModel(setup.height_m,
+                                                          girth=float(np.clip(girth, 0.5, 2))),
+                                  setup.walk, scale=1.0)
+    written = []
+    for i, (frame, image) in enumerate(seq):
+        p = track.params[i]
+        model = raster.render(p) > 0 if np.all(np.isfinite(p)) else None
+        j2 = {k: v[i] for k, v in (track.joints2d or {}).items()}
+        img = overlay_frame(image, matte=mattes[i], model=model, joints2d=j2,
+                            label=str(frame), score=float(track.scores[i]),
+                            reason=track.reasons[i])
+        path = os.path.join(directory, f"qc.{frame:04d}.png")
+        _write_png_u8(path, img)
+        written.append(path)
+    plot = plot_params(track.frames, track.params, names=PARAM_NAMES,
+                       title=f"{seq.pattern}: the nine parameters ({track.matcher.get('name')})")
+    path = os.path.join(directory, "params.png")
+    _write_png_u8(path, plot)
+    written.append(path)
+    return written
+
+
+def _write_png_u8(path, rgb_u8) -> None:
+    """An 8-bit sRGB image (already encoded) written atomically."""
+    from walkswap.io import write_image
+    from walkswap.io.color import srgb_to_linear
+
+    write_image(path, srgb_to_linear(rgb_u8.astype("float32") / 255.0), bit_depth=8)
+
+
+def _cmd_track(args) -> int:
+    from walkswap.plugins import parse_option_strings
+    from walkswap.tracks import write_tracks
+
+    seq = _open(args)
+    options = parse_option_strings(args.option, plugin=args.matcher)
+    if args.height_m is not None and not 0.3 < args.height_m < 3.0:
+        raise InputError(f"--height-m: {args.height_m} m is not a plausible height")
+    if args.focal_px is not None and not args.focal_px > 0:
+        raise InputError(f"--focal-px: must be positive, got {args.focal_px}")
+    _check_output_dir(args.output)
+    # Load the matcher before the long work, so a bad name fails at once.
+    from walkswap.plugins import load_plugin
+
+    load_plugin("matcher", args.matcher)(**options)
+    if args.matte:
+        with _progress(args, "matte", len(seq)) as bar:
+            mattes = load_mattes(seq, args.matte, progress=bar)
+    else:
+        with _progress(args, "plate", 3 * len(seq)) as bar:
+            _, mattes = compute_mattes(seq, progress=bar)
+    with _progress(args, "track", 6) as bar:
+        track = run_track(seq, mattes=mattes, camera=args.camera, height_m=args.height_m,
+                          focal_px=args.focal_px, fps=args.fps, matcher=args.matcher,
+                          options=options, progress=bar)
+    write_tracks(args.output, track)
+    for w in track.summary.get("warnings", []):
+        _say(args, f"note: {w}")
+    _say(args, f"wrote {args.output}: {track.summary.get('message', '')}")
+    if args.qc:
+        files = write_track_qc(args.qc, seq, track, mattes)
+        _say(args, f"wrote {len(files)} QC images to {args.qc}")
     return EXIT_OK
 
 

@@ -18,23 +18,31 @@ alike: with ``bins`` = B and ``range_max`` = M, bin ``k`` holds linear values
 in ``[M (k/B)^2, M ((k+1)/B)^2)``.  Values below 0 fall into bin 0, values
 above M (HDR highlights) into the top bin; the refinement averages the
 original linear samples, so a highlight's true value survives.  NaN samples
-land in the top bin; a pixel whose refined mean comes out non-finite falls
-back to its bin centre.
+are counted in the top bin but never averaged; a pixel whose refined mean is
+not finite (an infinite sample) falls back to its bin centre.
+
+The default of 32 bins (a bin is about 7 sRGB code values wide at mid-grey)
+was chosen over 64 by measurement: on the synthetic test shot with sensor
+noise, 64 bins spread each pixel's background over more bins, which costs
+speed (more samples outside the hot bins, below) and accuracy (the mean of a
+narrow bin is biased towards its centre) and doubles the memory.
 
 Ties between bins (a pixel that shows two values equally often) go to the
 lower bin.
 
 Speed and memory
 ----------------
-The histogram is a ``(H*W*3, bins)`` uint16 array (~800 MB at 1080p with 64
-bins; at most 65535 frames per shot).  Incrementing it per sample would
-touch a cache line per value per frame, so two "hot" bins per value are
-counted in small dense arrays instead (a compare and an add per frame);
-only samples outside both hot bins (walker, noise tails) are scattered into
-the histogram.  Every 16 frames, values whose hot bins caught fewer than
-half of the recent samples get the two fullest bins of their histogram as
-new hot bins.  The counts are exact whatever the hot bins are: hot bins
-only decide how fast a sample is counted.
+The histogram is a ``(H*W*3, bins)`` uint16 array (~400 MB at 1080p with 32
+bins; at most 65535 frames per shot).  Incrementing it for every sample
+would cost a random memory access per value per frame, so two "hot" bins
+per value are counted in small dense arrays instead (a compare and an add
+per frame); only samples outside both hot bins (walker, noise tails) are
+scattered into the histogram.  Frames are quantised on arrival and counted in batches, stripe by stripe, so a stripe's histogram
+rows stay in cache while the batch's scattered samples land in them.  After
+each batch, values whose hot bins caught fewer than a quarter of the batch
+get the two fullest bins of their histogram as new hot bins.  The counts
+are exact whatever the hot bins are: hot bins only decide how fast a sample
+is counted.
 """
 
 from __future__ import annotations
@@ -150,9 +158,6 @@ class _TemporalHistogramModel:
         self._q = np.empty((rows, cols), np.uint8)
         step = max(1, _STRIPE_BYTES // (cols * self.bins * 2))
         self._stripes = [(r, min(r + step, rows)) for r in range(0, rows, step)]
-        # Refining streams through each value once per frame: whole bands, one per thread.
-        cuts = np.linspace(0, rows, min(self.threads, rows) + 1).astype(int)
-        self._bands = list(zip(cuts[:-1].tolist(), cuts[1:].tolist()))
         if self.threads > 1 and len(self._stripes) > 1:
             from concurrent.futures import ThreadPoolExecutor  # noqa: PLC0415
 
@@ -217,7 +222,6 @@ class _TemporalHistogramModel:
         self._upper = upper[self._winner]
         self._sums = np.zeros((rows, cols), np.float32)
         self._taken = np.zeros((rows, cols), np.uint16)
-        self._mask = np.empty((rows, cols), np.uint8)
         self._pass = 1
 
     def update(self, frame: np.ndarray) -> None:
@@ -228,7 +232,7 @@ class _TemporalHistogramModel:
         if self._pass == 0:
             self._count(x)
         else:
-            self._map_stripes(lambda r0, r1: self._accumulate(x, r0, r1), self._bands)
+            self._map_stripes(lambda r0, r1: self._accumulate(x, r0, r1), self._stripes)
         self._n[self._pass] += 1
 
     def background(self) -> np.ndarray:
@@ -251,7 +255,7 @@ class _TemporalHistogramModel:
                 plate = self._sums / self._taken
             fallback = ~np.isfinite(plate)
             plate[fallback] = self._centres[self._winner[fallback]]
-            del self._sums, self._taken, self._lower, self._upper, self._mask
+            del self._sums, self._taken, self._lower, self._upper
         self._close_pool()
         self._plate = plate.reshape(self._shape).astype(np.float32, copy=False)
         return self._plate
@@ -372,7 +376,7 @@ class _TemporalHistogramModel:
 
     def _accumulate(self, x: np.ndarray, r0: int, r1: int) -> None:
         xs = x[r0:r1]
-        inbin = cv2.inRange(xs, self._lower[r0:r1], self._upper[r0:r1], dst=self._mask[r0:r1])
+        inbin = cv2.inRange(xs, self._lower[r0:r1], self._upper[r0:r1])
         cv2.accumulate(xs, self._sums[r0:r1], mask=inbin)
         cv2.add(self._taken[r0:r1], 1, dst=self._taken[r0:r1], mask=inbin)
 
@@ -382,7 +386,7 @@ class HistogramModeBackground(_TemporalHistogramModel):
 
     Options
     -------
-    bins : int, default 64
+    bins : int, default 32
         Histogram bins per channel, 8..255.
     range_max : float, default 1.0
         Linear value at the top of the binned range; brighter values share
@@ -390,10 +394,13 @@ class HistogramModeBackground(_TemporalHistogramModel):
     refine : {"mean", "center"}, default "mean"
         ``"mean"``: a second pass replaces the peak bin by the mean of the
         samples in it.  ``"center"``: one pass, the bin centre.
+    threads : int, default 1
+        Worker threads for the numpy counting and refining stripes (cv2's
+        own threading follows ``cv2.setNumThreads``).
 
     Examples
     --------
-    >>> model = HistogramModeBackground(bins=64)
+    >>> model = HistogramModeBackground(bins=32)
     >>> plate = build_plate(model, lambda: sequence.frames())  # doctest: +SKIP
     """
 

@@ -30,7 +30,7 @@ class MedianBackground(_TemporalHistogramModel):
 
     Options
     -------
-    bins : int, default 64
+    bins : int, default 32
         Histogram bins per channel, 8..255.
     range_max : float, default 1.0
         Linear value at the top of the binned range; brighter values share
@@ -38,6 +38,9 @@ class MedianBackground(_TemporalHistogramModel):
     refine : {"mean", "center"}, default "mean"
         ``"mean"``: a second pass replaces the median bin by the mean of the
         samples in it.  ``"center"``: one pass, the bin centre.
+    threads : int, default 1
+        Worker threads for the numpy counting and refining stripes (cv2's
+        own threading follows ``cv2.setNumThreads``).
     """
 
     name: ClassVar[str] = "median"

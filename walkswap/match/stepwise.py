@@ -47,6 +47,8 @@ __all__ = ["StepwiseMatcher", "LegPlan", "plan_legs"]
 
 P = {name: i for i, name in enumerate(PARAM_NAMES)}
 LEFT, RIGHT = 0, 1
+#: Smallest elbow flexion of a walking arm (deg).
+ELBOW_MIN_DEG = 8.0
 FOOT_NAMES = ("left", "right")
 
 
@@ -96,7 +98,7 @@ class LegPlan:
                 continue
             out.append({"foot": FOOT_NAMES[int(self.feet[k])],
                         "frame_on": int(max(math.ceil(on), f0)),
-                        "frame_off": int(min(math.floor(off), f1)),
+                        "frame_off": int(min(math.floor(off), f1)) if np.isfinite(off) else f1,
                         "position": float(self.positions[k])})
         return out
 
@@ -134,7 +136,11 @@ def plan_legs(body: BodyModel, plan: LegPlan, t, q0, *, stance_knee,
     q0 : (N,) pelvis position along the line (m)
     stance_knee : (N,) knee flexion of the stance leg (deg)
     swing_offset : (N, 2), optional
-        Per-frame correction of the swing ankle (forward, height) in metres.
+        Per-frame correction of the swing leg's hip and knee angles (deg),
+        added after the inverse kinematics to the swing-foot position
+        function.  Angle offsets keep the search well conditioned where the
+        foot function asks for a nearly straight leg.  A correction that
+        would put the swing foot below the planted one is not applied.
 
     Returns
     -------
@@ -159,18 +165,23 @@ def plan_legs(body: BodyModel, plan: LegPlan, t, q0, *, stance_knee,
     knee_s = np.degrees(phi)
     y_pelvis = ankle_h + reach * np.cos(alpha)
     fwd, up = swing_ankle(plan, t, ankle_h)
-    if swing_offset is not None:
-        fwd = fwd + swing_offset[:, 0]
-        up = up + swing_offset[:, 1]
     # The swing foot never goes below the planted one (pelvis-height rule).
     up = np.maximum(up, ankle_h + 1e-4)
     ik = leg_ik(body, np.stack([q0, y_pelvis], -1), np.stack([fwd, up], -1))
+    hip_w, knee_w = ik.hip, ik.knee
+    if swing_offset is not None:
+        h2 = hip_w + swing_offset[:, 0]
+        k2 = np.maximum(knee_w + swing_offset[:, 1], 0.0)
+        extent = a * np.cos(np.radians(h2)) + b * np.cos(np.radians(h2 - k2))
+        ok = extent < y_pelvis - ankle_h - 1e-4
+        hip_w = np.where(ok, h2, hip_w)
+        knee_w = np.where(ok, k2, knee_w)
     legs = np.empty((len(t), 4))
     is_left = foot == LEFT
-    legs[:, 0] = np.where(is_left, hip_s, ik.hip)
-    legs[:, 1] = np.where(is_left, ik.hip, hip_s)
-    legs[:, 2] = np.where(is_left, knee_s, ik.knee)
-    legs[:, 3] = np.where(is_left, ik.knee, knee_s)
+    legs[:, 0] = np.where(is_left, hip_s, hip_w)
+    legs[:, 1] = np.where(is_left, hip_w, hip_s)
+    legs[:, 2] = np.where(is_left, knee_s, knee_w)
+    legs[:, 3] = np.where(is_left, knee_w, knee_s)
     return legs, foot
 
 
@@ -237,7 +248,7 @@ class StepwiseMatcher:
     options = {
         "target_height_px": Option(110, int, "walker height in processing pixels "
                                    "(sets the processing scale)", min=40, max=600),
-        "position_cutoff_s": Option(0.3, float, "smoothing of the body position: "
+        "position_cutoff_s": Option(1.5, float, "smoothing of the body position: "
                                     "shortest period kept (s)", min=0.04, max=10.0),
         "refine": Option(True, bool, "run the local refinement step (step 5)"),
         "refine_sweeps": Option(2, int, "sweeps of the local refinement", min=0, max=10),
@@ -634,7 +645,7 @@ class StepwiseMatcher:
         return int(np.argmax(e))
 
     def _step_shoulders(self, st: _State) -> None:
-        el = (15.0, 5.0)
+        el = (20.0, 6.0)
         sh = (15.0, 0.0, 0.0)
         for name, values in (("amp", (0.0, 8.0, 16.0, 24.0, 32.0)),
                              ("lag", (-30.0, -15.0, 0.0, 15.0, 30.0)),
@@ -656,12 +667,16 @@ class StepwiseMatcher:
     def _step_elbows(self, st: _State) -> None:
         sh = st.arm_shoulder
         el = st.arm_elbow
-        for grid in ([(m, el[1]) for m in (5.0, 12.0, 19.0, 26.0, 33.0)],
+        # Walking arms are never locked straight: the elbow's swing stays
+        # above a minimum flexion (Winter's gait data: about 10° at the back
+        # of the swing), which the silhouette alone cannot tell from 0°.
+        lo = ELBOW_MIN_DEG
+        for grid in ([(m, el[1]) for m in (12.0, 18.0, 24.0, 30.0, 36.0)],
                      "amp", "fine"):
             if grid == "amp":
-                grid = [(el[0], a) for a in (0.0, 5.0, 10.0, 15.0)]
+                grid = [(el[0], a) for a in (0.0, 4.0, 8.0, 12.0, 16.0) if el[0] - a >= lo]
             elif grid == "fine":
-                grid = [(el[0] + d, el[1]) for d in (-3.5, 0.0, 3.5)]
+                grid = [(el[0] + d, el[1]) for d in (-3.0, 0.0, 3.0) if el[0] + d - el[1] >= lo]
             el = grid[self._arm_search(st, [sh], grid)]
         st.arm_elbow = el
         self._apply_arms(st)
@@ -694,12 +709,15 @@ class StepwiseMatcher:
         lam = self.config["w_spline"] * cutoff_to_lambda(0.25 * st.fps) / 0.02
         rho = self.config["prior"]
         arm_cols = [P["shoulder_l"], P["shoulder_r"], P["elbow_l"], P["elbow_r"]]
-        steps = [("q0", 0.015), ("knee", 4.0), ("dx", 0.025), ("dy", 0.02)] + \
+        steps = [("q0", 0.015), ("knee", 4.0), ("dx", 4.0), ("dy", 5.0)] + \
             [(c, 4.0) for c in arm_cols]
         prior = {"q0": st.q0.copy(), "knee": st.stance_knee.copy(),
                  "dx": np.zeros(n), "dy": np.zeros(n)}
         prior.update({c: st.params[:, c].copy() for c in arm_cols})
         mult = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
+        # The leg variables change legs at every foot landing: smooth them
+        # within each single-support interval only.
+        segments = st.plan.stance_index(st.t)
         for sweep in range(self.config["refine_sweeps"]):
             shrink = 0.5 ** sweep
             for var, step in steps:
@@ -720,7 +738,7 @@ class StepwiseMatcher:
                     cands.append(p)
                 cands = np.stack(cands)
                 for c in (P["elbow_l"], P["elbow_r"]):
-                    cands[:, :, c] = np.maximum(cands[:, :, c], 0.0)
+                    cands[:, :, c] = np.maximum(cands[:, :, c], ELBOW_MIN_DEG)
                 e = self._energies(st, cands[:, idx], idx)          # (5, len(idx))
                 best = np.argmax(e, axis=0)
                 # parabolic refinement between the neighbours of the best offset
@@ -737,17 +755,19 @@ class StepwiseMatcher:
                     st.q0 = whittaker(st.q0 + full, w, lam=lam, prior=prior["q0"], rho=rho)
                 elif var == "knee":
                     raw = np.clip(st.stance_knee + full, 0.0, 70.0)
-                    st.stance_knee = np.clip(whittaker(raw, w, lam=lam, prior=prior["knee"],
-                                                       rho=rho), 0.0, 70.0)
+                    st.stance_knee = np.clip(_smooth_by_segment(raw, w, segments, lam=lam,
+                                                                prior=prior["knee"], rho=rho),
+                                             0.0, 70.0)
                 elif var in ("dx", "dy"):
                     k = 0 if var == "dx" else 1
-                    st.swing_offset[:, k] = whittaker(st.swing_offset[:, k] + full, w, lam=lam,
-                                                      prior=prior[var], rho=rho)
+                    st.swing_offset[:, k] = _smooth_by_segment(
+                        st.swing_offset[:, k] + full, w, segments, lam=lam, prior=prior[var],
+                        rho=rho)
                 else:
                     raw = np.where(st.valid, st.params[:, var] + full, np.nan)
                     sm = whittaker(raw, w, lam=lam, prior=prior[var], rho=rho)
                     if var in (P["elbow_l"], P["elbow_r"]):
-                        sm = np.maximum(sm, 0.0)
+                        sm = np.maximum(sm, ELBOW_MIN_DEG)
                     st.params[:, var] = np.where(st.valid, sm, np.nan)
                 self._apply_legs(st)
 
@@ -780,6 +800,19 @@ class StepwiseMatcher:
         return MatchResult(params=params, scores=scores, reasons=tuple(st.reasons),
                            stance=stance, gait=gait,
                            evaluations=int(st.raster.evaluations), summary=summary)
+
+
+def _smooth_by_segment(z, w, segments, *, lam, prior=None, rho=0.0):
+    """Whittaker smoothing of ``z`` within runs of equal ``segments`` labels."""
+    out = np.asarray(z, dtype=float).copy()
+    seg = np.asarray(segments)
+    edges = np.flatnonzero(np.diff(seg)) + 1
+    for lo, hi in zip(np.r_[0, edges], np.r_[edges, len(seg)]):
+        sl = slice(lo, hi)
+        if np.sum(w[sl]) > 0:
+            out[sl] = whittaker(out[sl], w[sl], lam=lam,
+                                prior=None if prior is None else prior[sl], rho=rho)
+    return out
 
 
 def _neighbour_mean(x, valid):
