@@ -197,6 +197,9 @@ class WalkLine:
         o[1] = 0.0
         object.__setattr__(self, "origin", o)
         object.__setattr__(self, "direction", d / n)
+        left = np.cross(WORLD_UP, d / n)
+        left.setflags(write=False)
+        object.__setattr__(self, "_left", left)
 
     @property
     def forward(self) -> np.ndarray:
@@ -206,7 +209,10 @@ class WalkLine:
     @property
     def left(self) -> np.ndarray:
         """Unit vector to the walker's left (3,): ``up × forward``."""
-        return np.cross(WORLD_UP, self.direction)
+        try:
+            return self._left
+        except AttributeError:  # unpickled from an older walkswap
+            return np.cross(WORLD_UP, self.direction)
 
     def point_at(self, position) -> np.ndarray:
         """Ground points ``(..., 3)`` at distances ``position (...)`` along the line."""

@@ -18,8 +18,9 @@ alike: with ``bins`` = B and ``range_max`` = M, bin ``k`` holds linear values
 in ``[M (k/B)^2, M ((k+1)/B)^2)``.  Values below 0 fall into bin 0, values
 above M (HDR highlights) into the top bin; the refinement averages the
 original linear samples, so a highlight's true value survives.  NaN samples
-are counted in the top bin but never averaged; a pixel whose refined mean is
-not finite (an infinite sample) falls back to its bin centre.
+vote for an end bin (which one depends on cv2's code path) but are never
+averaged; a pixel whose refined mean is not finite (no finite sample in its
+bin, or an infinite one) falls back to its bin centre.
 
 The default of 32 bins (a bin is about 7 sRGB code values wide at mid-grey)
 was chosen over 64 by measurement: on the synthetic test shot with sensor
@@ -192,9 +193,9 @@ class _TemporalHistogramModel:
 
     def _quantize(self, x: np.ndarray, out: np.ndarray, tmp: np.ndarray) -> np.ndarray:
         """Bin of every value of ``x`` (rows, W*3) float32 into ``out`` uint8."""
-        # Four vectorised cv2 passes.  max() sends negatives to 0 and keeps
-        # NaN, which sqrt keeps and convertScaleAbs saturates to 255, so
-        # min() puts NaN (like everything above range_max) in the top bin.
+        # Four vectorised cv2 passes.  max() sends negatives to 0; min() puts
+        # everything above range_max (saturated to 255) in the top bin.  NaN
+        # ends in bin 0 or the top bin depending on cv2's SIMD or scalar path.
         cv2.max(x, 0.0, dst=tmp)
         cv2.sqrt(tmp, dst=tmp)
         cv2.convertScaleAbs(tmp, dst=out, alpha=self._alpha, beta=-0.5)
@@ -366,18 +367,37 @@ class _TemporalHistogramModel:
 
     # -- pass 1: refining --------------------------------------------------
     def _bin_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Inclusive float32 bounds ``(lower, upper)`` of every bin, for cv2.inRange."""
-        edges = bin_edges(self.bins, self.range_max).astype(np.float32)
-        lower = edges[:-1].copy()
-        upper = np.nextafter(edges[1:], np.float32(-np.inf))
+        """Inclusive float32 bounds ``(lower, upper)`` of every bin, for cv2.inRange.
+
+        The bounds are read off the quantiser itself (the float32 values
+        around each nominal edge, quantised as frames are), so a sample is
+        averaged in the refining pass exactly when it was counted in its bin.
+        """
+        nominal = bin_edges(self.bins, self.range_max).astype(np.float32)[1:-1]
+        steps = np.arange(-64, 65, dtype=np.int32)
+        around = (nominal.view(np.int32)[:, None] + steps).view(np.float32)
+        # Padding keeps the candidates off cv2's scalar tail loop, as in a frame.
+        probe = np.concatenate([around.ravel(), np.zeros(64, np.float32)])[None, :]
+        codes = self._quantize(probe, np.empty(probe.shape, np.uint8),
+                               np.empty(probe.shape, np.float32))
+        codes = codes[0, :around.size].reshape(around.shape).astype(np.int32)
+        k = np.arange(1, self.bins)[:, None]
+        flips = codes >= k
+        first = np.where(flips.any(axis=1), np.argmax(flips, axis=1), steps.size // 2)
+        lower = np.empty(self.bins, np.float32)
         lower[0] = -np.inf
+        lower[1:] = around[np.arange(self.bins - 1), first]
+        upper = np.empty(self.bins, np.float32)
+        upper[:-1] = np.nextafter(lower[1:], np.float32(-np.inf))
         upper[-1] = np.inf
         return lower, upper
 
     def _accumulate(self, x: np.ndarray, r0: int, r1: int) -> None:
         xs = x[r0:r1]
         inbin = cv2.inRange(xs, self._lower[r0:r1], self._upper[r0:r1])
-        cv2.accumulate(xs, self._sums[r0:r1], mask=inbin)
+        # cv2.add with a mask copies only masked sums; cv2.accumulate would
+        # multiply by the mask and let a NaN elsewhere in the frame through.
+        cv2.add(self._sums[r0:r1], xs, dst=self._sums[r0:r1], mask=inbin)
         cv2.add(self._taken[r0:r1], 1, dst=self._taken[r0:r1], mask=inbin)
 
 

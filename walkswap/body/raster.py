@@ -491,6 +491,66 @@ class SilhouetteRasterizer:
         self.evaluations += k
         return out
 
+    def score_frames(self, params, which, mattes, *, parts=None,
+                     degrees: bool = True) -> np.ndarray:
+        """Overlap counts of M candidate poses, each against its own matte.
+
+        The whole-sequence searches evaluate a few candidates in every frame;
+        projecting them all at once and drawing each against its frame's
+        matte avoids a projection call per frame.
+
+        Parameters
+        ----------
+        params : (M, 9) array_like
+            Candidate rows.
+        which : (M,) array_like of int
+            Index into ``mattes`` of each candidate's matte.
+        mattes : (N, h, w) bool ndarray
+            Mattes at the processing scale.
+
+        Returns
+        -------
+        (M, 3) int64 ndarray
+            ``(|S∩M|, |S|, |M|)`` per candidate, as :meth:`score`.
+        """
+        ms = np.asarray(mattes)
+        if ms.ndim != 3 or ms.shape[1:] != self.shape:
+            raise ValueError(f"mattes: expected (N, {self.shape[0]}, {self.shape[1]}), "
+                             f"got {ms.shape}")
+        m8 = np.ascontiguousarray(ms if ms.dtype == np.bool_ else ms != 0).view(np.uint8)
+        which = np.asarray(which, dtype=int)
+        q = _as_params(params)
+        k = q.shape[0]
+        if which.shape != (k,):
+            raise ValueError(f"which: expected {k} matte indices, got shape {which.shape}")
+        areas = np.array([cv2.countNonZero(m) for m in m8], np.int64)
+        out = np.zeros((k, 3), np.int64)
+        out[:, 1] = areas[which]
+        buf = self._buf
+        fcp = cv2.fillConvexPoly
+        cnz = cv2.countNonZero
+        line8 = cv2.LINE_8
+        wl = which.tolist()
+        for start in range(0, k, _CHUNK):
+            polys, valid, _names = self.polygons(q[start:start + _CHUNK], parts=parts,
+                                                 degrees=degrees)
+            fixed, box, empty = self._fixed_point(polys, valid)
+            boxes = box.tolist()
+            skip = empty.tolist()
+            for i in range(fixed.shape[0]):
+                if skip[i]:
+                    continue
+                for poly in fixed[i]:
+                    fcp(buf, poly, 1, line8, _SHIFT)
+                x0, y0, x1, y1 = boxes[i]
+                roi = buf[y0:y1, x0:x1]
+                row = out[start + i]
+                row[2] = cnz(roi)
+                row[0] = cnz(roi & m8[wl[start + i], y0:y1, x0:x1])
+                roi.fill(0)
+        self.evaluations += k
+        return out
+
     # -- mattes --------------------------------------------------------------
     def downscale_matte(self, matte) -> np.ndarray:
         """A plate-resolution matte at the processing scale.

@@ -323,13 +323,11 @@ class StepwiseMatcher:
     # -- evaluation helpers ----------------------------------------------------
     def _energies(self, st: _State, cand: np.ndarray, idx: np.ndarray, *, parts=None):
         """E_model / |S| of candidates ``cand`` (C, len(idx), 9) at frames ``idx``."""
-        c = cand.shape[0]
-        e = np.zeros((c, len(idx)))
-        for j, i in enumerate(idx):
-            counts = st.raster.score(cand[:, j], st.small[i], parts=parts)
-            a, s, m = counts[:, 0], counts[:, 1], counts[:, 2]
-            e[:, j] = (4 * a - s - m) / np.maximum(s, 1)
-        return e
+        c, n = cand.shape[:2]
+        which = np.broadcast_to(np.asarray(idx)[None, :], (c, n)).reshape(-1)
+        counts = st.raster.score_frames(cand.reshape(c * n, 9), which, st.small, parts=parts)
+        a, s, m = counts[:, 0], counts[:, 1], counts[:, 2]
+        return ((4 * a - s - m) / np.maximum(s, 1)).reshape(c, n)
 
     # -- step 1: position and gait period ---------------------------------------
     def _step_position(self, st: _State) -> None:
