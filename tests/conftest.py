@@ -23,6 +23,12 @@ def shared_file(*parts: str) -> Path:
     return path
 
 
+@pytest.fixture(scope="session")
+def shared():
+    """``shared("realdata", "walking", "walking.avi")``: a path under ../shared, or skip."""
+    return shared_file
+
+
 @pytest.fixture
 def fake_plugins(tmp_path, monkeypatch):
     """Install fake plugin distributions (dist-info + module) on sys.path.

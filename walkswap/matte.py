@@ -42,8 +42,8 @@ __all__ = [
 #: Default ``T_d`` in perceptual units (about 20 sRGB code values at mid-grey).
 DEFAULT_THRESHOLD = 0.08
 
-# Toe of the perceptual curve: its slope at 0 is 12.9, sRGB's.
-_TOE = 0.0015
+# Toe of the perceptual curve, chosen so that its slope at 0 is 12.92, sRGB's.
+_TOE = 0.001625
 _TOE_ROOT = np.sqrt(_TOE)
 _SCALE = 1.0 / (np.sqrt(1.0 + _TOE) - _TOE_ROOT)
 
@@ -62,7 +62,7 @@ def perceptual(x: np.ndarray) -> np.ndarray:
     """Map scene-linear values to the perceptual domain distances are measured in.
 
     ``p(x) = (sqrt(max(x, 0) + c) - sqrt(c)) / (sqrt(1 + c) - sqrt(c))`` with
-    ``c = 0.0015``: 0 at black, 1 at linear 1, slope 12.9 at 0 (like sRGB).
+    ``c = 0.001625``: 0 at black, 1 at linear 1, slope 12.92 at 0 (like sRGB).
 
     Parameters
     ----------
@@ -94,8 +94,10 @@ def _roots(image: np.ndarray) -> np.ndarray:
     """``sqrt(max(x, 0) + c)`` of an (H, W, 3) image as an (H, W*3) float32 array."""
     x = np.ascontiguousarray(image, dtype=np.float32)
     flat = x.reshape(x.shape[0], -1)
-    # cv2 does these in three vectorised passes; numpy's sqrt is ~5x slower here.
-    out = cv2.max(flat, 0.0)
+    # numpy's maximum keeps NaN (cv2.max turns it into 0 on its SIMD path),
+    # so a broken pixel stays NaN and never exceeds the threshold; cv2 does
+    # the rest, several times faster than numpy's sqrt.
+    out = np.maximum(flat, np.float32(0.0))
     cv2.add(out, _TOE, dst=out)
     cv2.sqrt(out, dst=out)
     return out
@@ -179,9 +181,10 @@ class MatteOptions:
         :data:`DEFAULT_THRESHOLD`; ``"auto"`` estimates it per frame from the
         frame's own noise (:func:`auto_threshold`).
     open_px : int
-        Radius in pixels of the opening that removes speckles (0 = none).
+        Half-size ``r`` of the square opening that removes speckles and
+        anything thinner than ``2r + 1`` pixels (0 = none).
     close_px : int
-        Radius in pixels of the closing that mends cracks (0 = none).
+        Radius in pixels of the round closing that mends cracks (0 = none).
     fill_holes_frac : float
         Holes (background enclosed by the matte) smaller than this fraction
         of the kept matte's area are filled: they are where the person's
@@ -240,8 +243,8 @@ class MatteOptions:
         return float(self.threshold)
 
 
-def _disk(radius: int) -> np.ndarray:
-    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+def _kernel(shape: int, radius: int) -> np.ndarray:
+    return cv2.getStructuringElement(shape, (2 * radius + 1, 2 * radius + 1))
 
 
 def _keep_components(mask: np.ndarray, opts: MatteOptions) -> np.ndarray:
@@ -299,10 +302,14 @@ def _fill_holes(mask: np.ndarray, max_area: float) -> np.ndarray:
 
 def _clean(raw: np.ndarray, opts: MatteOptions) -> np.ndarray:
     mask = raw.astype(np.uint8)
+    # A square opening removes whatever is thinner than 2r+1 pixels and
+    # keeps corners (feet, shoulders); a round closing mends cracks without
+    # adding corners of its own.
     if opts.open_px:
-        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _disk(opts.open_px))
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _kernel(cv2.MORPH_RECT, opts.open_px))
     if opts.close_px:
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _disk(opts.close_px))
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE,
+                                _kernel(cv2.MORPH_ELLIPSE, opts.close_px))
     kept = _keep_components(mask, opts)
     if opts.fill_holes_frac > 0 and kept.any():
         kept = _fill_holes(kept, opts.fill_holes_frac * np.count_nonzero(kept))

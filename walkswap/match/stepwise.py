@@ -647,7 +647,7 @@ class StepwiseMatcher:
         sh = (15.0, 0.0, 0.0)
         for name, values in (("amp", (0.0, 8.0, 16.0, 24.0, 32.0)),
                              ("lag", (-30.0, -15.0, 0.0, 15.0, 30.0)),
-                             ("off", (-6.0, -2.0, 2.0, 6.0)),
+                             ("off", (-12.0, -8.0, -4.0, 0.0, 4.0, 8.0)),
                              ("amp", (-4.0, 0.0, 4.0))):
             if name == "amp" and values[0] < 0:
                 grid = [(max(sh[0] + d, 0.0), sh[1], sh[2]) for d in values]
@@ -669,10 +669,11 @@ class StepwiseMatcher:
         # above a minimum flexion (Winter's gait data: about 10° at the back
         # of the swing), which the silhouette alone cannot tell from 0°.
         lo = ELBOW_MIN_DEG
-        for grid in ([(m, el[1]) for m in (12.0, 18.0, 24.0, 30.0, 36.0)],
+        for grid in ([(m, el[1]) for m in (12.0, 20.0, 28.0, 36.0, 44.0)],
                      "amp", "fine"):
             if grid == "amp":
-                grid = [(el[0], a) for a in (0.0, 4.0, 8.0, 12.0, 16.0) if el[0] - a >= lo]
+                grid = [(el[0], a) for a in (0.0, 6.0, 12.0, 18.0, 24.0, 30.0)
+                        if el[0] - a >= lo]
             elif grid == "fine":
                 grid = [(el[0] + d, el[1]) for d in (-3.0, 0.0, 3.0) if el[0] + d - el[1] >= lo]
             el = grid[self._arm_search(st, [sh], grid)]
@@ -780,7 +781,7 @@ class StepwiseMatcher:
             scores[i] = a / union if union else 0.0
         params = st.params.copy()
         params[~st.valid] = np.nan
-        foot = getattr(st, "stance_foot", np.zeros(n, int))
+        foot = st.stance_foot if st.stance_foot is not None else np.zeros(n, int)
         stance = tuple(FOOT_NAMES[int(f)] if st.valid[i] else None for i, f in enumerate(foot))
         gait = {"period_frames": st.cycle,
                 "footholds": st.plan.footholds(st.frames) if st.plan is not None else []}
