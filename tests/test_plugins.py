@@ -99,3 +99,14 @@ def test_parse_option_strings():
         {"bins": 32, "name": "foo", "on": True, "x": 0.5}
     with pytest.raises(PluginError):
         parse_option_strings(["novalue"])
+
+
+def test_duplicate_name_is_reported_as_shadowed(fake_plugins):
+    fake_plugins("fakeplug-dup", "0.2",
+                 {"walkswap.background_models": {"median": "fakeplug_dup:X"}},
+                 "fakeplug_dup", "X = 1\n")
+    infos = [p for p in describe_plugins("background") if p.name == "median"]
+    assert any(p.error is None and p.distribution == "walkswap" for p in infos)
+    assert any(p.error and "shadowed" in p.error and p.distribution == "fakeplug-dup"
+               for p in infos)
+    assert load_plugin("background", "median").__module__.startswith("walkswap")

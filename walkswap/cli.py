@@ -47,7 +47,8 @@ def _add_common(p: argparse.ArgumentParser, *, top: bool = False) -> None:
 def _add_input(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", metavar="INPUT",
                    help="frame pattern (shot.####.exr, shot.%%04d.png, shot.@@@@.png) or movie file")
-    p.add_argument("--frames", metavar="A-B", help="frame range to use, e.g. 1001-1120")
+    p.add_argument("--frames", metavar="RANGE",
+                   help="frames to use: 1001-1120, 1001-1120x2 (every 2nd), 1001,1005,1010-1020")
     p.add_argument("--allow-gaps", action="store_true",
                    help="skip missing frames instead of failing")
 
@@ -80,7 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="PATTERN",
                    help="output pattern, e.g. out/matte.####.png (8-bit) or .exr (matte.A)")
     p.add_argument("--threshold", default=None, metavar="T",
-                   help="colour distance threshold T_d in display units (0-1), or 'auto'")
+                   help="colour distance threshold T_d, in perceptual (about sRGB) units "
+                        "0-1 (default 0.08), or 'auto' to set it from the frame's noise")
     _add_common(p)
     p.set_defaults(func=_cmd_matte)
 
@@ -145,14 +147,28 @@ def run_plate(seq, output, *, model_name="histogram-mode", options=None, progres
 
     cls = load_plugin("background", model_name)
     model = cls(**(options or {}))
-    plate = build_plate(model, lambda: iter(seq), progress=progress)
-    _check_output_dir(output)
+    _check_output(output)
+    step = None if progress is None else (lambda _frame: progress(1))
+    plate = build_plate(model, lambda: iter(seq), progress=step)
     write_image(output, plate)
     return plate
 
 
-def _check_output_dir(path):
+def _check_output(path, *, exts=(".exr", ".png", ".tif", ".tiff")):
+    """Fail before the long work on an output that cannot be written."""
+    if not path.lower().endswith(exts):
+        raise InputError(f"unsupported output format; use one of {', '.join(exts)}", path=path)
+    _check_output_dir(path)
+
+
+def _check_output_dir(path, *, create=False):
     d = os.path.dirname(os.path.abspath(path))
+    if create and not os.path.exists(d):
+        try:
+            os.makedirs(d, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"cannot create the output directory: {exc.strerror}",
+                             path=d) from None
     if not os.path.isdir(d):
         raise InputError("output directory does not exist", path=d)
     if not os.access(d, os.W_OK):
@@ -162,9 +178,11 @@ def _check_output_dir(path):
 def _cmd_plate(args) -> int:
     from walkswap.plugins import parse_option_strings
 
+    from walkswap.plugins import load_plugin
+
     seq = _open(args)
     options = parse_option_strings(args.option, plugin=args.model)
-    passes = 2
+    passes = int(getattr(load_plugin("background", args.model), "passes", 1) or 1)
     t0 = time.monotonic()
     with _progress(args, "plate", len(seq) * passes) as bar:
         run_plate(seq, args.output, model_name=args.model, options=options, progress=bar)
@@ -217,7 +235,10 @@ def _cmd_matte(args) -> int:
     if not os.path.exists(args.plate):
         raise InputError("plate not found", path=args.plate)
     plate = read_rgb(args.plate)
-    _check_output_dir(args.output)
+    from walkswap.io import frame_path
+
+    frame_path(args.output, seq.frames[0])   # the pattern has a frame placeholder
+    _check_output_dir(args.output, create=True)
     with _progress(args, "matte", len(seq)) as bar:
         written = run_matte(seq, plate, args.output, threshold=threshold, progress=bar)
     _say(args, f"wrote {len(written)} mattes to {args.output}")
@@ -253,7 +274,8 @@ def compute_mattes(seq, *, model_name="histogram-mode", progress=None):
     from walkswap.plugins import load_plugin
 
     model = load_plugin("background", model_name)()
-    plate = build_plate(model, lambda: iter(seq), progress=progress)
+    step = None if progress is None else (lambda _frame: progress(1))
+    plate = build_plate(model, lambda: iter(seq), progress=step)
     out = None
     for i, (frame, image) in enumerate(seq):
         m = compute_matte(image, plate)
@@ -267,14 +289,24 @@ def compute_mattes(seq, *, model_name="histogram-mode", progress=None):
 
 def run_track(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=None,
               matcher="stepwise", options=None, progress=None):
-    """Complete the camera set-up from the mattes and fit the track."""
-    from walkswap.camera import complete_setup, load_camera_file
+    """Complete the camera set-up from the mattes and fit the track.
+
+    ``camera`` is a camera file path or an already loaded CameraSetup.
+    """
+    from walkswap.camera import CameraSetup, complete_setup, load_camera_file
     from walkswap.match.track import fit_track
 
-    setup = load_camera_file(camera) if camera else None
+    setup = camera
+    if camera is not None and not isinstance(camera, CameraSetup):
+        setup = load_camera_file(camera)
     h, w = mattes.shape[1:]
-    setup, notes = complete_setup(setup, mattes, width=w, height=h, height_m=height_m,
-                                  focal_px=focal_px, fps=fps)
+    try:
+        setup, notes = complete_setup(setup, mattes, width=w, height=h, height_m=height_m,
+                                      focal_px=focal_px, fps=fps)
+    except InputError as exc:
+        if exc.path is None and isinstance(camera, (str, os.PathLike)):
+            raise InputError(exc.message, path=camera) from None
+        raise
     source = {"pattern": seq.pattern}
     return fit_track(mattes, list(seq.frames), setup, matcher=matcher, options=options,
                      source=source, notes=notes, progress=progress)
@@ -334,7 +366,15 @@ def _cmd_track(args) -> int:
         raise InputError(f"--height-m: {args.height_m} m is not a plausible height")
     if args.focal_px is not None and not args.focal_px > 0:
         raise InputError(f"--focal-px: must be positive, got {args.focal_px}")
+    if args.focal_px is not None and args.camera:
+        raise InputError("--focal-px is for shots without a camera file; the camera file "
+                         "gives the focal length", path=args.camera)
+    if not args.output.lower().endswith(".json"):
+        raise InputError("tracks output must be a .json file", path=args.output)
     _check_output_dir(args.output)
+    from walkswap.camera import load_camera_file
+
+    camera = load_camera_file(args.camera) if args.camera else None
     # Load the matcher before the long work, so a bad name fails at once.
     from walkswap.plugins import load_plugin
 
@@ -345,8 +385,8 @@ def _cmd_track(args) -> int:
     else:
         with _progress(args, "plate", 3 * len(seq)) as bar:
             _, mattes = compute_mattes(seq, progress=bar)
-    with _progress(args, "track", 6) as bar:
-        track = run_track(seq, mattes=mattes, camera=args.camera, height_m=args.height_m,
+    with _progress(args, "track", None) as bar:
+        track = run_track(seq, mattes=mattes, camera=camera, height_m=args.height_m,
                           focal_px=args.focal_px, fps=args.fps, matcher=args.matcher,
                           options=options, progress=bar)
     write_tracks(args.output, track)
@@ -375,7 +415,8 @@ def _cmd_plugins(args) -> int:
             for oname, opt in info.options.items():
                 default = getattr(opt, "default", opt)
                 help_ = getattr(opt, "help", "")
-                out.write(f"      --option {oname}={default!s:<10} {help_}\n")
+                setting = f"{oname}={default}"
+                out.write(f"      --option {setting:<28} {help_}\n")
     return EXIT_OK
 
 

@@ -38,7 +38,9 @@ class WalkswapError(Exception):
 
     def __init__(self, message: str, *, path=None, frame: int | None = None,
                  plugin: str | None = None):
-        self.message = str(message)
+        # One line: library messages (OpenImageIO's) may span several.
+        self.message = "; ".join(part.strip() for part in str(message).splitlines()
+                                 if part.strip())
         self.path = os.fspath(path) if path is not None else None
         self.frame = frame
         self.plugin = plugin

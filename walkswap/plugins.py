@@ -61,13 +61,20 @@ def _check_kind(kind: str) -> str:
     return GROUPS[kind]
 
 
-def _entry_points(kind: str) -> list[metadata.EntryPoint]:
+def _all_entry_points(kind: str) -> list[metadata.EntryPoint]:
     group = _check_kind(kind)
-    eps = metadata.entry_points(group=group)
-    # One entry per name: the first wins; duplicates are reported by describe.
+    return sorted(metadata.entry_points(group=group),
+                  key=lambda e: (e.name, getattr(e.dist, "name", "") or ""))
+
+
+def _entry_points(kind: str) -> list[metadata.EntryPoint]:
+    # One entry per name: walkswap's own wins, else the first distribution by
+    # name; describe_plugins reports the others as shadowed.
     seen: dict[str, metadata.EntryPoint] = {}
-    for ep in sorted(eps, key=lambda e: (e.name, getattr(e.dist, "name", "") or "")):
-        seen.setdefault(ep.name, ep)
+    for ep in _all_entry_points(kind):
+        dist = getattr(getattr(ep, "dist", None), "name", None)
+        if ep.name not in seen or dist == "walkswap":
+            seen[ep.name] = ep
     return list(seen.values())
 
 
@@ -157,8 +164,19 @@ def describe_plugins(kind: str | None = None) -> list[PluginInfo]:
     infos = []
     kinds = [kind] if kind is not None else list(GROUPS)
     for k in kinds:
-        for ep in _entry_points(k):
+        chosen = {ep.name: ep for ep in _entry_points(k)}
+        for ep in _all_entry_points(k):
             info = _info(k, ep)
+            winner = chosen[ep.name]
+            if ep is not winner and (ep.value, getattr(ep.dist, "name", None)) != \
+                    (winner.value, getattr(winner.dist, "name", None)):
+                info.error = (f"shadowed: another distribution "
+                              f"({getattr(winner.dist, 'name', '?')}) registers the name "
+                              f"{ep.name!r}")
+                infos.append(info)
+                continue
+            if ep is not winner:
+                continue
             try:
                 info.obj = _load(k, ep)
             except PluginError as exc:

@@ -50,8 +50,13 @@ class Progress:
             self._last = now
             self._draw(now)
 
-    def __call__(self, n: int = 1) -> None:
-        self.update(n)
+    def __call__(self, n: int = 1, total: int | None = None) -> None:
+        """``bar()`` / ``bar(n)`` step on; ``bar(done, total)`` sets both."""
+        if total is not None:
+            self.total = total
+            self.update(n - self.count)
+        else:
+            self.update(n)
 
     def _draw(self, now: float) -> None:
         elapsed = max(now - self._start, 1e-9)

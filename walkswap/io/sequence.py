@@ -333,7 +333,7 @@ def _select(spec: str, have: list[int], requested: list[int] | None, allow_gaps:
         gaps = _missing_runs(have)
         if gaps and not allow_gaps:
             raise SequenceError(f"missing frames {_format_runs(gaps, 20)} (frames {what} span "
-                                f"{first}-{last}; pass allow_gaps to skip them)", path=spec)
+                                f"{first}-{last}; --allow-gaps skips them)", path=spec)
         return tuple(have)
     outside = [f for f in requested if f < first or f > last]
     if outside:
@@ -343,7 +343,7 @@ def _select(spec: str, have: list[int], requested: list[int] | None, allow_gaps:
     missing = [f for f in requested if f not in present]
     if missing and not allow_gaps:
         raise SequenceError(f"missing frames {format_frames(missing)} "
-                            "(pass allow_gaps to skip them)", path=spec)
+                            "(--allow-gaps skips them)", path=spec)
     return tuple(f for f in requested if f in present)
 
 

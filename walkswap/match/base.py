@@ -8,7 +8,8 @@ A matcher plugin (entry-point group ``walkswap.matchers``) is a class with
 - ``fit(self, problem: MatchProblem, *, progress=None) -> MatchResult``.
 
 ``fit`` gets every matte of the shot at once (whole-sequence matching) and
-returns the nine parameters per frame.  A frame that cannot be fitted is
+returns the nine parameters per frame.  ``progress``, when given, is called as
+``progress(done, total)`` with counts of the matcher's own units of work.  A frame that cannot be fitted is
 data — NaN parameters, score 0 and a reason — not an exception.
 """
 

@@ -68,7 +68,7 @@ class GlobalMatcher:
                 reasons[i] = "no person"
                 prev = None
                 if progress is not None:
-                    progress(1)
+                    progress(i + 1, n)
                 continue
             start = prev if prev is not None else self._initial(raster, body, small[i])
             best, best_e = start, self._energy(raster, start[None], small[i])[0]
@@ -86,7 +86,7 @@ class GlobalMatcher:
             scores[i] = a / max(s + m - a, 1)
             prev = best
             if progress is not None:
-                progress(1)
+                progress(i + 1, n)
         stance = []
         for p in params:
             if not np.all(np.isfinite(p)):

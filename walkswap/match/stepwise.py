@@ -272,14 +272,14 @@ class StepwiseMatcher:
         if self.config["refine"] and self.config["refine_sweeps"] > 0:
             steps.append(self._step_refine)
         evals = []
-        for step in steps:
+        for done, step in enumerate(steps, 1):
             if st.valid.sum() >= 3:
                 before = st.raster.evaluations
                 step(st)
                 evals.append((step.__name__.removeprefix("_step_"),
                               st.raster.evaluations - before))
             if progress is not None:
-                progress(1)
+                progress(done, len(steps))
         return self._result(st, evals)
 
     # -- step 0 ---------------------------------------------------------------

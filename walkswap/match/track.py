@@ -132,8 +132,9 @@ def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
     src = {"pattern": None, "first_frame": int(frames[0]), "last_frame": int(frames[-1]),
            "width": cam.width, "height": cam.height, "fps": float(setup.fps)}
     src.update(source or {})
-    import walkswap
+    from walkswap.plugins import list_plugins
 
+    version = next((p.version for p in list_plugins("matcher") if p.name == matcher), None)
     info = {"name": matcher, "options": dict(getattr(instance, "config", options or {})),
-            "version": walkswap.__version__}
+            "version": version}
     return result_to_track(result, frames, setup, matcher=info, source=src, notes=notes)

@@ -1,0 +1,84 @@
+"""`walkswap track` end to end on a small synthetic shot written to disk."""
+
+import numpy as np
+import pytest
+
+from walkswap.cli import main
+
+
+@pytest.fixture(scope="module")
+def small_shot(tmp_path_factory):
+    from walkswap.testing import synthetic_walker
+
+    d = tmp_path_factory.mktemp("shot")
+    shot = synthetic_walker(n_frames=40, width=320, height=180, seed=4)
+    paths = shot.write(str(d), fmt="png")
+    return d, shot, paths
+
+
+def test_track_with_matte_and_camera(small_shot, tmp_path):
+    from walkswap.testing.scoring import score_motion
+    from walkswap.tracks import read_tracks
+
+    d, shot, _ = small_shot
+    out = tmp_path / "tracks.json"
+    code = main(["track", str(d / "frames" / "shot.####.png"),
+                 "--matte", str(d / "truth" / "matte.####.png"),
+                 "--camera", str(d / "camera.yaml"), "-o", str(out), "--qc",
+                 str(tmp_path / "qc"), "-q"])
+    assert code == 0
+    track = read_tracks(out)
+    assert list(track.frames) == list(shot.frame_numbers)
+    assert not track.camera_estimated
+    assert np.all(np.isfinite(track.params))
+    s = score_motion(track.params, shot.params)
+    assert s["rmse"]["hips"] < 8 and s["identity_switches"] == 0
+    qc = sorted(p.name for p in (tmp_path / "qc").iterdir())
+    assert "params.png" in qc and f"qc.{shot.frame_numbers[0]:04d}.png" in qc
+
+
+def test_track_estimates_camera_without_file(small_shot, tmp_path, capsys):
+    from walkswap.tracks import read_tracks
+
+    d, shot, _ = small_shot
+    out = tmp_path / "tracks.json"
+    code = main(["track", str(d / "frames" / "shot.####.png"),
+                 "--matte", str(d / "truth" / "matte.####.png"), "-o", str(out),
+                 "--height-m", "1.75"])
+    assert code == 0
+    assert "camera estimated" in capsys.readouterr().out
+    track = read_tracks(out)
+    assert track.camera_estimated
+    assert any("camera estimated" in w for w in track.summary["warnings"])
+
+
+def test_track_unknown_matcher(small_shot, tmp_path, capsys):
+    d, _, _ = small_shot
+    code = main(["track", str(d / "frames" / "shot.####.png"), "-o",
+                 str(tmp_path / "t.json"), "--matcher", "stepwize"])
+    err = capsys.readouterr().err
+    assert code == 2 and "did you mean 'stepwise'" in err
+    assert not (tmp_path / "t.json").exists()
+
+
+def test_track_bad_option(small_shot, tmp_path, capsys):
+    d, _, _ = small_shot
+    code = main(["track", str(d / "frames" / "shot.####.png"), "-o",
+                 str(tmp_path / "t.json"), "--option", "refine_sweep=3"])
+    err = capsys.readouterr().err
+    assert code == 2 and "refine_sweeps" in err
+
+
+def test_track_missing_matte(small_shot, tmp_path, capsys):
+    d, _, _ = small_shot
+    code = main(["track", str(d / "frames" / "shot.####.png"), "--matte",
+                 str(tmp_path / "nope.####.png"), "-o", str(tmp_path / "t.json")])
+    assert code == 2 and "nope" in capsys.readouterr().err
+
+
+def test_track_missing_camera_file(small_shot, tmp_path, capsys):
+    d, _, _ = small_shot
+    code = main(["track", str(d / "frames" / "shot.####.png"), "--matte",
+                 str(d / "truth" / "matte.####.png"), "--camera", str(tmp_path / "c.yaml"),
+                 "-o", str(tmp_path / "t.json")])
+    assert code == 2 and "camera file not found" in capsys.readouterr().err
