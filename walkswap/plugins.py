@@ -164,18 +164,21 @@ def describe_plugins(kind: str | None = None) -> list[PluginInfo]:
     infos = []
     kinds = [kind] if kind is not None else list(GROUPS)
     for k in kinds:
-        chosen = {ep.name: ep for ep in _entry_points(k)}
+        def key(ep):
+            return (ep.name, ep.value, getattr(getattr(ep, "dist", None), "name", None))
+
+        chosen = {ep.name: key(ep) for ep in _entry_points(k)}
+        seen = set()
         for ep in _all_entry_points(k):
             info = _info(k, ep)
-            winner = chosen[ep.name]
-            if ep is not winner and (ep.value, getattr(ep.dist, "name", None)) != \
-                    (winner.value, getattr(winner.dist, "name", None)):
-                info.error = (f"shadowed: another distribution "
-                              f"({getattr(winner.dist, 'name', '?')}) registers the name "
-                              f"{ep.name!r}")
-                infos.append(info)
+            if key(ep) in seen:
                 continue
-            if ep is not winner:
+            seen.add(key(ep))
+            winner = chosen[ep.name]
+            if key(ep) != winner:
+                info.error = (f"shadowed: another distribution ({winner[2] or '?'}) "
+                              f"registers the name {ep.name!r}")
+                infos.append(info)
                 continue
             try:
                 info.obj = _load(k, ep)
