@@ -278,7 +278,7 @@ def main(argv=None):
                   f"{m['seconds']:.0f} s)")
     if not args.quick:
         args.output.write_text(markdown(info, timing, memory, args))
-        print(f"wrote {args.output.relative_to(HERE.parent)}")
+        print(f"wrote {args.output}")
     return 0
 
 

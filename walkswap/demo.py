@@ -36,10 +36,18 @@ def ensure_demo_shot(directory, *, quiet=False) -> dict:
 
 
 def run_demo(output, *, quiet=False) -> dict:
-    """Run plate and matte (and later stages as they land) on the demo shot."""
-    from walkswap.cli import run_matte, run_plate
+    """Plate, matte and track on the demo shot, with QC images and a contact sheet.
+
+    (Rendering the avatar and compositing come with later stages.)
+    """
+    import numpy as np
+
+    from walkswap.cli import _write_png_u8, load_mattes, run_matte, run_plate, run_track
+    from walkswap.cli import write_track_qc
     from walkswap.io import open_sequence
     from walkswap.progress import Progress
+    from walkswap.qc import contact_sheet, matte_image, overlay_frame
+    from walkswap.tracks import write_tracks
 
     os.makedirs(output, exist_ok=True)
     if not os.access(output, os.W_OK):
@@ -54,7 +62,31 @@ def run_demo(output, *, quiet=False) -> dict:
     matte_pattern = os.path.join(output, "matte", "matte.####.png")
     with Progress("matte", len(seq), enabled=None if not quiet else False) as bar:
         run_matte(seq, plate, matte_pattern, progress=bar)
-    results = {"shot": shot["frames"], "cleanplate": plate_path, "matte": matte_pattern}
+    mattes = load_mattes(seq, matte_pattern)
+    with Progress("track", None, enabled=None if not quiet else False) as bar:
+        track = run_track(seq, mattes=mattes, camera=shot["camera"], progress=bar)
+    tracks_path = os.path.join(output, "tracks.json")
+    write_tracks(tracks_path, track)
+    qc_dir = os.path.join(output, "qc")
+    write_track_qc(qc_dir, seq, track, mattes)
+    # contact sheet: plate frame, matte, model overlay for four frames
+    picks = np.linspace(0, len(seq) - 1, 6).round().astype(int)[1:-1]
+    rows = []
+    for i in picks:
+        frame = seq.frames[i]
+        image = seq.read(frame)
+        overlay = overlay_frame(image, matte=mattes[i], joints2d={k: v[i] for k, v in
+                                                                   track.joints2d.items()},
+                                label=str(frame), score=float(track.scores[i]))
+        rows.append([overlay_frame(image, label=str(frame)), matte_image(mattes[i]), overlay])
+    sheet = contact_sheet(rows, labels=["plate", "matte", "model fit"],
+                          title=f"walkswap demo: {len(seq)} frames, "
+                                f"{track.summary.get('message', '')}")
+    sheet_path = os.path.join(output, "contact_sheet.png")
+    _write_png_u8(sheet_path, sheet)
+    results = {"shot": shot["frames"], "cleanplate": plate_path, "matte": matte_pattern,
+               "tracks": tracks_path, "qc": os.path.join(qc_dir, "qc.####.png"),
+               "contact sheet": sheet_path}
     if not quiet:
         print(f"demo finished in {time.monotonic() - t0:.0f} s; results in {output}:")
         for key, value in results.items():

@@ -141,3 +141,50 @@ def plot_params(frames, params, *, names, truth=None, width=1200, row_height=110
     cv2.putText(img, f"{int(f1)}", (right - 40, img.shape[0] - 6), cv2.FONT_HERSHEY_SIMPLEX,
                 0.4, (0, 0, 0), 1, cv2.LINE_AA)
     return img
+
+
+def contact_sheet(rows, *, labels=None, tile_width=400, title=None) -> np.ndarray:
+    """Grid of images: ``rows`` is a list of rows, each a list of RGB uint8 images.
+
+    Every tile is resized to ``tile_width`` (aspect kept); ``labels`` names
+    the columns.  Returns an (H, W, 3) uint8 RGB image.
+    """
+    import cv2
+
+    def fit(img):
+        img = np.asarray(img)
+        if img.ndim == 2:
+            img = np.repeat(img[..., None], 3, axis=2)
+        h, w = img.shape[:2]
+        return cv2.resize(img, (tile_width, max(1, round(h * tile_width / w))),
+                          interpolation=cv2.INTER_AREA)
+
+    grid = [[fit(t) for t in row] for row in rows]
+    th = max(t.shape[0] for row in grid for t in row)
+    pad = 6
+    head = (28 if title else 0) + (22 if labels else 0)
+    ncol = max(len(r) for r in grid)
+    sheet = np.full((head + len(grid) * (th + pad) + pad, ncol * (tile_width + pad) + pad, 3),
+                    30, np.uint8)
+    y = 0
+    if title:
+        cv2.putText(sheet, title, (pad, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (235, 235, 235), 1,
+                    cv2.LINE_AA)
+        y += 28
+    if labels:
+        for c, lab in enumerate(labels):
+            cv2.putText(sheet, lab, (pad + c * (tile_width + pad), y + 16),
+                        cv2.FONT_HERSHEY_SIMPLEX, 0.5, (200, 200, 200), 1, cv2.LINE_AA)
+        y += 22
+    for r, row in enumerate(grid):
+        for c, tile in enumerate(row):
+            y0 = y + pad + r * (th + pad)
+            x0 = pad + c * (tile_width + pad)
+            sheet[y0:y0 + tile.shape[0], x0:x0 + tile.shape[1]] = tile
+    return sheet
+
+
+def matte_image(matte) -> np.ndarray:
+    """A bool matte as a white-on-black RGB uint8 image."""
+    m = np.asarray(matte, bool)
+    return np.repeat((m * 255).astype(np.uint8)[..., None], 3, axis=2)

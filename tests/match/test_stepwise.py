@@ -144,3 +144,18 @@ def test_empty_shot_is_reported_not_raised():
     track = fit_track(np.zeros((10, 180, 320), bool), np.arange(1, 11), setup)
     assert all(r == "no person" for r in track.reasons)
     assert np.all(track.scores == 0)
+
+
+def test_walker_behind_a_pillar_is_interpolated():
+    from walkswap.testing import synthetic_walker
+
+    shot = synthetic_walker(n_frames=60, width=640, height=360, occluder=True, seed=5)
+    mattes = np.stack([shot.true_matte(f) for f in shot.frame_numbers])
+    track = fit_track(mattes, shot.frame_numbers, shot.setup)
+    hidden = [i for i, r in enumerate(track.reasons) if r and r.startswith("occluded")]
+    # the pillar hides the walker for a few frames: they get a pose anyway
+    assert hidden, track.reasons
+    assert np.all(np.isfinite(track.params[hidden]))
+    err = np.abs(track.params[hidden, 0] - shot.params[hidden, 0])
+    assert err.max() < 0.05                     # position within 5 cm behind the pillar
+    assert np.all(np.isfinite(track.params))

@@ -219,6 +219,7 @@ class _State:
     t: np.ndarray                      # (N,) float frames
     small: np.ndarray                  # (N, h, w) bool mattes at processing scale
     valid: np.ndarray                  # (N,) bool frames with a person to fit
+    out: np.ndarray                    # (N,) bool frames given a pose (valid + bridged)
     reasons: list                      # (N,) str | None
     raster: SilhouetteRasterizer
     body: BodyModel
@@ -259,6 +260,8 @@ class StepwiseMatcher:
         "min_area_frac": Option(0.25, float, "a frame whose matte is smaller than this "
                                 "fraction of the median matte area has 'no person'",
                                 min=0.0, max=1.0),
+        "bridge_s": Option(1.0, float, "interpolate through gaps (occlusion) up to this long (s)",
+                           min=0.0, max=10.0),
     }
 
     def __init__(self, **options):
@@ -313,11 +316,23 @@ class StepwiseMatcher:
             m = small[i]
             if m[:, 0].any() or m[:, -1].any() or m[0].any() or m[-1].any():
                 reasons[i] = "person partly outside the frame"
+        # A short run of frames without enough person inside the walk (the
+        # walker behind a pillar) is bridged: the whole-sequence model
+        # interpolates it from the frames around it.
+        out = valid.copy()
+        vi = np.flatnonzero(valid)
+        max_gap = self.config["bridge_s"] * float(setup.fps)
+        if vi.size >= 2:
+            for a, b in zip(vi[:-1], vi[1:]):
+                if 1 < b - a <= max_gap + 1:
+                    out[a + 1:b] = True
+                    for i in range(a + 1, b):
+                        reasons[i] = "occluded: interpolated from the neighbouring frames"
         st = _State(frames=problem.frames, t=problem.frames.astype(float), small=small,
                     valid=valid, reasons=reasons, raster=raster, body=body,
-                    fps=float(setup.fps))
+                    fps=float(setup.fps), out=out)
         st.params = np.zeros((n, 9))
-        st.params[~valid] = np.nan
+        st.params[~out] = np.nan
         return st
 
     # -- evaluation helpers ----------------------------------------------------
@@ -384,7 +399,7 @@ class StepwiseMatcher:
             st.notes.append("gait period uncertain; assumed a typical cadence")
             cycle = 1.1 * st.fps if not np.isfinite(cycle) else cycle
         st.cycle = float(cycle)
-        st.params[:, 0] = np.where(st.valid, q_s, np.nan)
+        st.params[:, 0] = np.where(st.out, q_s, np.nan)
 
     # -- step 2: legs ----------------------------------------------------------
     def _contact_evidence(self, st: _State):
@@ -579,7 +594,7 @@ class StepwiseMatcher:
 
     def _apply_legs(self, st):
         p, foot = self._legs_params(st, st.plan, st.stance_knee, st.swing_offset)
-        p[~st.valid] = np.nan
+        p[~st.out] = np.nan
         keep = ~np.isnan(p[:, 0])
         st.params[keep] = np.where(np.isnan(st.params[keep]), 0.0, st.params[keep])
         st.params[:, [0, 5, 6, 7, 8]] = p[:, [0, 5, 6, 7, 8]]
@@ -683,7 +698,7 @@ class StepwiseMatcher:
     def _apply_arms(self, st):
         phase = gait_phase(st.plan, st.t)
         s_l, s_r, e_l, e_r = self._arm_params(st, phase, st.arm_shoulder, st.arm_elbow)
-        v = st.valid
+        v = st.out
         st.params[v, P["shoulder_l"]], st.params[v, P["shoulder_r"]] = s_l[v], s_r[v]
         st.params[v, P["elbow_l"]], st.params[v, P["elbow_r"]] = e_l[v], e_r[v]
 
@@ -767,27 +782,28 @@ class StepwiseMatcher:
                     sm = whittaker(raw, w, lam=lam, prior=prior[var], rho=rho)
                     if var in (P["elbow_l"], P["elbow_r"]):
                         sm = np.maximum(sm, ELBOW_MIN_DEG)
-                    st.params[:, var] = np.where(st.valid, sm, np.nan)
+                    st.params[:, var] = np.where(st.out, sm, np.nan)
                 self._apply_legs(st)
 
     # -- result -------------------------------------------------------------------
     def _result(self, st: _State, evals) -> MatchResult:
         n = len(st.t)
         scores = np.zeros(n)
-        idx = np.flatnonzero(st.valid & np.all(np.isfinite(st.params), axis=1))
+        idx = np.flatnonzero(st.out & np.all(np.isfinite(st.params), axis=1))
         for i in idx:
             a, s, m = st.raster.score(st.params[i][None], st.small[i])[0]
             union = s + m - a
             scores[i] = a / union if union else 0.0
         params = st.params.copy()
-        params[~st.valid] = np.nan
+        params[~st.out] = np.nan
         foot = st.stance_foot if st.stance_foot is not None else np.zeros(n, int)
-        stance = tuple(FOOT_NAMES[int(f)] if st.valid[i] else None for i, f in enumerate(foot))
+        stance = tuple(FOOT_NAMES[int(f)] if st.out[i] else None for i, f in enumerate(foot))
         gait = {"period_frames": st.cycle,
                 "footholds": st.plan.footholds(st.frames) if st.plan is not None else []}
-        fitted = int(st.valid.sum())
+        fitted = int(st.out.sum())
         summary = {"frames": n, "fitted": fitted,
-                   "mean_score": float(scores[st.valid].mean()) if fitted else 0.0,
+                   "interpolated": int((st.out & ~st.valid).sum()),
+                   "mean_score": float(scores[st.out].mean()) if fitted else 0.0,
                    "evaluations_by_step": dict(evals),
                    "processing_scale": st.raster.scale,
                    "girth": st.body.girth,
