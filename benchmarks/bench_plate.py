@@ -236,6 +236,16 @@ def markdown(info, timing, memory, args):
         f"Goal \"histogram-mode plate at least 3x faster than MOG2\": {verdict} "
         f"({ratio:.2f}x with {args.threads} thread(s)).",
         "",
+        "Where the time goes: per frame and pass the histogram model makes about ten "
+        "vectorised passes over the H*W*3 values (quantising: four cv2 passes; counting: "
+        "a compare and an add per hot bin, a miss test and a scatter of the samples "
+        "outside the hot bins; refining: one inRange and two masked adds), each bound "
+        "by memory bandwidth, while MOG2 makes one fused C++ pass.  Its cost also grows "
+        "with the share of samples outside the two hot bins (the walker's area and the "
+        "noise tails), which MOG2's does not.  Reaching 3x would take a compiled kernel "
+        "that quantises and counts in one pass; walkswap has no compiled extension and "
+        "no JIT dependency, so this was not done.",
+        "",
     ]
     return "\n".join(lines)
 
@@ -269,7 +279,8 @@ def main(argv=None):
     print(f"{info['cpu']}, {info['cores']} cores, {info['ram']}; cv2 threads {args.threads}")
     print(f"{args.width}x{args.height}, {args.frames} frames:")
     for name in ("histogram-mode", "median", "MOG2", "matte"):
-        print(f"  {name:15s} {timing[name]:7.1f} frames/s  ({timing[name] / timing['MOG2']:.2f}x MOG2)")
+        ratio = timing[name] / timing["MOG2"]
+        print(f"  {name:15s} {timing[name]:7.1f} frames/s  ({ratio:.2f}x MOG2)")
     print(f"  plate PSNR {timing['plate_psnr_db']:.1f} dB")
     if memory:
         print(f"peak RSS, {args.mem_frames} frames of 1920x1080:")

@@ -38,9 +38,10 @@ What is measured
   ankles and stance), mean IoU of the fitted silhouettes (``track.scores``),
   frames fitted.
 * The matchers are single-threaded; ``cv2.setNumThreads(--threads)`` is
-  set all the same.  Each matcher runs once (the global runs take minutes);
-  on a shared machine other jobs only ever make a run slower, so compare
-  the ratios rather than the absolute rates.
+  set all the same.  A fit shorter than 20 s is repeated (three runs in
+  all) and the fastest run is kept, because other jobs on a shared machine
+  only ever make a run slower; longer fits run once.  Compare the ratios
+  rather than the absolute rates.
 """
 
 from __future__ import annotations
@@ -178,7 +179,8 @@ def matcher_runs(quick: bool):
     return runs
 
 
-def run_one(case, matcher, options, png_pattern=None):
+def timed_fit(case, matcher, options, png_pattern):
+    """One (read and) fit: the track, the fit time and the read time (s, or None)."""
     mattes = case["mattes"]
     read_s = None
     if png_pattern is not None:
@@ -186,10 +188,24 @@ def run_one(case, matcher, options, png_pattern=None):
         mattes = read_mattes(png_pattern, case["frames"])
         read_s = time.perf_counter() - t0
         if not np.array_equal(mattes, case["mattes"]):
-            raise SystemExit(f"the mattes read back from {png_pattern} differ from those written")
+            raise SystemExit("the mattes read back from the PNG files differ from those written")
     t0 = time.perf_counter()
     track = fit_track(mattes, case["frames"], case["setup"], matcher=matcher, options=options)
-    fit_s = time.perf_counter() - t0
+    return track, time.perf_counter() - t0, read_s
+
+
+def run_one(case, matcher, options, png_pattern=None, *, repeat=3, repeat_below_s=20.0):
+    track, fit_s, read_s = timed_fit(case, matcher, options, png_pattern)
+    # Other jobs on a shared machine only ever slow a run down: short runs are
+    # repeated and the fastest kept; the matchers are deterministic (fixed
+    # seeds), so the track is the same each time.
+    fits, reads = [fit_s], [read_s]
+    while len(fits) < repeat and fit_s < repeat_below_s:
+        _, f, r = timed_fit(case, matcher, options, png_pattern)
+        fits.append(f)
+        reads.append(r)
+    fit_s = min(fits)
+    read_fit_s = min(f + r for f, r in zip(fits, reads)) if read_s is not None else None
     n = len(case["frames"])
     s = score_motion(track.params, case["params"])
     return {
@@ -198,9 +214,9 @@ def run_one(case, matcher, options, png_pattern=None):
         "evals": int(track.summary["evaluations"]),
         "evals_per_frame": track.summary["evaluations"] / n,
         "fit_s": fit_s,
+        "runs": len(fits),
         "fps": n / fit_s,
-        "read_s": read_s,
-        "read_fit_fps": n / (read_s + fit_s) if read_s is not None else None,
+        "read_fit_fps": n / read_fit_s if read_fit_s is not None else None,
         "rmse": s["rmse"],
         "switches": s["identity_switches"],
         "swapped": s["swapped"],
@@ -307,8 +323,8 @@ def markdown(info, args, argv, shots, skipped):
         f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}"
         + (f", OPENBLAS_CORETYPE={info['openblas_coretype']}" if info["openblas_coretype"]
            else "") + f". `cv2.setNumThreads({threads})`; the matchers are single-threaded. "
-        "The machine is shared with other jobs and each matcher runs once: compare ratios "
-        "rather than absolute rates.",
+        "The machine is shared with other jobs: fits shorter than 20 s are the fastest of "
+        "3 runs, longer ones run once; compare ratios rather than absolute rates.",
         "",
         "Command: `.venv/bin/python benchmarks/bench_track.py"
         + "".join(f" {_shown_arg(a)}" for a in argv) + "`",
@@ -393,7 +409,8 @@ def main(argv=None):
             print(f"  {label} ...", end=" ", flush=True)
             r = run_one(case, matcher, options, png)
             results[label] = r
-            print(f"{r['fit_s']:.1f} s, {r['evals_per_frame']:.0f} evals/frame", flush=True)
+            print(f"{r['fit_s']:.1f} s (best of {r['runs']}), "
+                  f"{r['evals_per_frame']:.0f} evals/frame", flush=True)
         shots[name] = results
         print_table(name, results)
 

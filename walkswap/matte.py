@@ -257,8 +257,8 @@ def _keep_components(mask: np.ndarray, opts: MatteOptions) -> np.ndarray:
         return np.zeros(mask.shape, bool)
     if opts.keep == "walker":
         main = big[np.argmax(stats[big, cv2.CC_STAT_AREA])]
-        x0, y0, w0, h0 = (stats[main, i] for i in
-                          (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
+        x0, y0, w0, h0 = (stats[main, i] for i in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP,
+                                                   cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
         x = stats[big, cv2.CC_STAT_LEFT]
         y = stats[big, cv2.CC_STAT_TOP]
         w = stats[big, cv2.CC_STAT_WIDTH]

@@ -160,3 +160,24 @@ def test_two_pass_model_used_by_hand_must_run_both_passes():
     model.update(np.zeros((2, 2, 3), np.float32))
     with pytest.raises(PluginError, match="needs its second pass"):
         model.background()
+
+
+def test_one_pass_model_needs_neither_passes_nor_begin_pass():
+    class Mean:
+        name = "mean"
+        api_version = API_VERSION
+        options = {}
+
+        def __init__(self):
+            self.total, self.n = 0.0, 0
+
+        def update(self, frame):
+            self.total, self.n = self.total + frame, self.n + 1
+
+        def background(self):
+            return (self.total / self.n).astype(np.float32)
+
+    model = Mean()
+    assert isinstance(model, BackgroundModel)
+    frames = [np.full((2, 2, 3), v, np.float32) for v in (0.2, 0.4)]
+    assert_allclose(build_plate(model, lambda: enumerate(frames)), 0.3, rtol=1e-6)

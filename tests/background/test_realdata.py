@@ -20,7 +20,8 @@ from walkswap.matte import MatteOptions, iter_mattes
 
 pytestmark = pytest.mark.realdata
 
-MOVIE = Path(__file__).resolve().parents[2] / ".." / "shared" / "realdata" / "walking" / "walking.avi"
+SHARED = Path(__file__).resolve().parents[2] / ".." / "shared"
+MOVIE = SHARED / "realdata" / "walking" / "walking.avi"
 
 
 @pytest.fixture(scope="module")

@@ -78,7 +78,8 @@ class Option:
 def _coerce(value, opt: Option, key: str, plugin_name: str):
     want = opt.type
     if want is float:
-        ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+        ok = (isinstance(value, (int, float, np.integer, np.floating))
+              and not isinstance(value, bool))
         value = float(value) if ok else value
     elif want is int:
         ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
@@ -150,27 +151,27 @@ class BackgroundModel(Protocol):
         The contract version the plugin was written for (:data:`API_VERSION`).
     options : dict of str to Option
         Class-level declaration of the accepted options and their defaults.
-    passes : int
-        How many times the model wants to see the shot (1 or more); models
-        without this attribute are run for one pass.
 
     Notes
     -----
     The constructor takes the options as keyword arguments and raises
     :class:`~walkswap.errors.PluginError` (with ``plugin=name``) naming an
     unknown or ill-typed option; :func:`validate_options` does that.
-    ``begin_pass`` is optional for one-pass models.
+
+    Two optional members make a multi-pass model (they are not part of the
+    ``isinstance`` check, so a one-pass model may leave them out):
+
+    ``passes : int``
+        How many times the model wants to see the shot (default 1).
+    ``begin_pass(index: int) -> None``
+        Called before pass ``index`` (0-based), before its first ``update``.
     """
 
     name: str
     api_version: int
     options: ClassVar[dict[str, Option]]
-    passes: int
 
     def __init__(self, **options) -> None: ...
-
-    def begin_pass(self, index: int) -> None:
-        """Called before pass ``index`` (0-based), before its first ``update``."""
 
     def update(self, frame: np.ndarray) -> None:
         """Take one (H, W, 3) float32 scene-linear frame; frames come in shot order."""

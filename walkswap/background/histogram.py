@@ -38,12 +38,15 @@ bins; at most 65535 frames per shot).  Incrementing it for every sample
 would cost a random memory access per value per frame, so two "hot" bins
 per value are counted in small dense arrays instead (a compare and an add
 per frame); only samples outside both hot bins (walker, noise tails) are
-scattered into the histogram.  Frames are quantised on arrival and counted in batches, stripe by stripe, so a stripe's histogram
-rows stay in cache while the batch's scattered samples land in them.  After
-each batch, values whose hot bins caught fewer than a quarter of the batch
-get the two fullest bins of their histogram as new hot bins.  The counts
-are exact whatever the hot bins are: hot bins only decide how fast a sample
-is counted.
+scattered into the histogram.  Frames are quantised on arrival and counted
+in batches, stripe by stripe, so a stripe's histogram rows stay in cache
+while the batch's scattered samples land in them.  After each batch,
+values whose hot bins caught fewer than a quarter of the batch get the two
+fullest bins of their histogram as new hot bins.  The counts are exact
+whatever the hot bins are: hot bins only decide how fast a sample is
+counted.  Besides the histogram the model holds a few (H, W*3) arrays and
+at most 64 MB of quantised frames; 300 frames of 1080p peak at well under
+1 GB of RSS (benchmarks/bench_plate.py).
 """
 
 from __future__ import annotations

@@ -73,6 +73,9 @@ class LegPlan:
     warp : float
         Time warp of the forward travel: ``progress = min_jerk(s ** warp)``;
         above 1 the foot leaves slowly and arrives fast.
+    lift : float
+        Shape of the lift: the height follows ``sin(...) ** lift`` on each
+        side of the peak; 2 leaves and lands gently, 1 steeply.
     """
 
     positions: np.ndarray
@@ -81,6 +84,7 @@ class LegPlan:
     clearance: float
     peak: float = 0.35
     warp: float = 1.0
+    lift: float = 2.0
 
     def stance_index(self, t) -> np.ndarray:
         """Index of the foothold in stance at frames ``t`` (N,)."""
@@ -120,7 +124,7 @@ def swing_ankle(plan: LegPlan, t, ankle_h: float) -> tuple[np.ndarray, np.ndarra
     # lift: a skewed bump, 0 at both ends, 1 at s = peak
     a = float(np.clip(plan.peak, 0.1, 0.9))
     u = np.where(s < a, s / a, (1 - s) / (1 - a))
-    bump = np.sin(0.5 * np.pi * np.clip(u, 0, 1)) ** 2
+    bump = np.sin(0.5 * np.pi * np.clip(u, 0, 1)) ** plan.lift
     return fwd, ankle_h + plan.clearance * bump
 
 
@@ -515,15 +519,16 @@ class StepwiseMatcher:
         # time: swing-foot clearance, peak time and time warp, stance knee.
         H = body.height_m
         shape = {"clearance": clearance0, "peak": 0.35, "warp": 1.0, "amp": 8.0,
-                 "late": 0.0, "base": 5.0}
+                 "late": 0.0, "base": 5.0, "lift": 2.0}
         rounds = [("clearance", (0.05 * H, 0.08 * H, 0.11 * H)), ("peak", (0.25, 0.35, 0.45)),
+                  ("lift", (1.0, 1.5, 2.0)),
                   ("warp", (0.8, 1.0, 1.25)), ("base", (0.0, 5.0, 10.0, 15.0)),
                   ("amp", (0.0, 6.0, 12.0, 18.0)), ("late", (0.0, 10.0, 20.0)),
                   ("clearance", (-0.015 * H, 0.0, 0.015 * H)), ("peak", (-0.05, 0.0, 0.05)),
                   ("warp", (-0.1, 0.0, 0.1)), ("base", (-2.5, 0.0, 2.5)),
                   ("amp", (-3.0, 0.0, 3.0))]
         for i_round, (name, values) in enumerate(rounds):
-            relative = i_round >= 6
+            relative = i_round >= 7
             cands, shapes = [], []
             for v in values:
                 trial = dict(shape)
@@ -534,6 +539,7 @@ class StepwiseMatcher:
                                parts=("torso", "head", "leg_l", "leg_r")).sum(axis=1)
             shape = shapes[int(np.argmax(e))]
         plan.clearance, plan.peak, plan.warp = shape["clearance"], shape["peak"], shape["warp"]
+        plan.lift = shape["lift"]
         st.plan = plan
         st.walk_shape = shape
         st.stance_knee = stance_knee_template(plan, t, shape["amp"], shape["base"],
@@ -543,7 +549,7 @@ class StepwiseMatcher:
 
     def _shape_params(self, st, plan, shape):
         trial = LegPlan(plan.positions, plan.feet, plan.t_on, shape["clearance"],
-                        shape["peak"], shape["warp"])
+                        shape["peak"], shape["warp"], shape["lift"])
         sk = stance_knee_template(trial, st.t, shape["amp"], shape["base"], shape["late"])
         p, _ = self._legs_params(st, trial, sk)
         return p
