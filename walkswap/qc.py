@@ -80,10 +80,11 @@ def overlay_frame(plate_frame, *, matte=None, model=None, joints2d=None, label=N
                                       None if score is None else f"IoU {score:.2f}",
                                       reason) if t)
     if text:
-        scale = max(0.4, h / 720)
-        cv2.putText(img, text, (8, int(24 * scale)), cv2.FONT_HERSHEY_SIMPLEX, 0.7 * scale,
-                    (0, 0, 0), 3 * thick, cv2.LINE_AA)
-        cv2.putText(img, text, (8, int(24 * scale)), cv2.FONT_HERSHEY_SIMPLEX, 0.7 * scale,
+        scale = max(0.35, 0.7 * h / 720)
+        (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thick)
+        # a dark box behind the label keeps it legible on any plate
+        cv2.rectangle(img, (4, 4), (12 + tw, 12 + th + base), (0, 0, 0), -1)
+        cv2.putText(img, text, (8, 8 + th), cv2.FONT_HERSHEY_SIMPLEX, scale,
                     (255, 255, 255), thick, cv2.LINE_AA)
     return img
 
@@ -124,10 +125,12 @@ def plot_params(frames, params, *, names, truth=None, width=1200, row_height=110
         def y_of(v):
             return y1 - (v - lo) / (hi - lo) * (y1 - y0)
 
-        cv2.putText(img, names[r], (6, y0 + 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1,
-                    cv2.LINE_AA)
+        cv2.putText(img, names[r], (6, (y0 + y1) // 2 + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                    (0, 0, 0), 1, cv2.LINE_AA)
         for v, yy in ((hi, y0 + 10), (lo, y1)):
-            cv2.putText(img, f"{v:.1f}", (6, int(yy)), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
+            text = f"{v:.1f}"
+            (tw, _), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.35, 1)
+            cv2.putText(img, text, (left - 6 - tw, int(yy)), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
                         (90, 90, 90), 1, cv2.LINE_AA)
         for c, colour, th in ((cols[1] if len(cols) > 1 else None, (150, 150, 150), 2),
                               (cols[0], (200, 40, 40), 1)):
