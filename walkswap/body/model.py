@@ -72,7 +72,7 @@ _FRACTIONS = {
 }
 
 #: Keys of _FRACTIONS that are girths: scaled by ``BodyModel.girth``.
-_GIRTHS = frozenset({"head_radius", "neck_radius", "torso_half_width", "torso_half_depth",
+_GIRTHS = frozenset({"torso_half_width", "torso_half_depth",
                      "upper_arm_radius", "forearm_radius", "thigh_radius", "shank_radius",
                      "foot_radius"})
 
@@ -102,10 +102,10 @@ class BodyModel:
     height_m : float
         Standing height ``H`` in metres (0.3 to 3).
     girth : float
-        Scale of every radius (limbs, torso, head) against the standard
-        anthropometric one: clothing and build make silhouettes wider or
-        narrower than the tables (0.5 to 2; default 1).  Lengths do not
-        change.
+        Scale of the limb and torso radii against the standard
+        anthropometric ones: clothing and build make silhouettes wider or
+        narrower than the tables (0.5 to 2; default 1).  Lengths and the
+        head do not change (a wider head would lift the head top).
 
     Notes
     -----
