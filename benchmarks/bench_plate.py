@@ -18,8 +18,9 @@ What is timed
   uint8 BGR frames converted from the same float frames before timing
   (the conversion is not timed, which favours MOG2).
 * matte: ``iter_mattes`` with default options against the histogram plate.
-* Each measurement is repeated and the fastest repeat is reported, because
-  other processes on a shared machine only ever make a run slower.
+* Each measurement is repeated (interleaved across contenders) and the
+  fastest repeat is reported, because other processes on a shared machine
+  only ever make a run slower.
   ``cv2.setNumThreads`` and the models' ``threads`` option are set to the
   same ``--threads`` value for everything.
 * Peak memory: one child process per model builds a plate from 300 frames
@@ -101,31 +102,38 @@ def time_models(width, height, n_frames, pool, repeat, threads):
     gen = ShotGenerator(width, height, pool)
     frames = [f for _, f in gen.frames()]
     shot = [(1001 + i, frames[i % pool]) for i in range(n_frames)]
-    results = {}
-    plates = {}
-    for name, cls in MODELS.items():
-        def run(cls=cls, name=name):
-            plates[name] = build_plate(cls(threads=threads), lambda: iter(shot))
-        run()  # warm-up (allocator, page faults)
-        results[name] = n_frames / best_of(repeat, run)
     bgr = [cv2.cvtColor(linear_to_srgb_codes(f, 8), cv2.COLOR_RGB2BGR) for f in frames]
+    plates = {}
+
+    def plate_run(name):
+        def run():
+            plates[name] = build_plate(MODELS[name](threads=threads), lambda: iter(shot))
+        return run
 
     def mog2():
         sub = cv2.createBackgroundSubtractorMOG2()
         for i in range(n_frames):
             sub.apply(bgr[i % pool])
         sub.getBackgroundImage()
-    mog2()
-    results["MOG2"] = n_frames / best_of(repeat, mog2)
-    plate = plates["histogram-mode"]
-    err = plate - gen.background
-    results["plate_psnr_db"] = float(10 * np.log10(1.0 / np.mean(err.astype(np.float64) ** 2)))
 
     def matte():
-        for _ in iter_mattes(iter(shot), plate, MatteOptions()):
+        for _ in iter_mattes(iter(shot), plates["histogram-mode"], MatteOptions()):
             pass
-    matte()
-    results["matte"] = n_frames / best_of(repeat, matte)
+
+    runs = {name: plate_run(name) for name in MODELS}
+    runs["MOG2"] = mog2
+    runs["matte"] = matte
+    best = dict.fromkeys(runs, float("inf"))
+    for fn in runs.values():
+        fn()  # warm-up (allocator, page faults, lazy imports)
+    # Repeats are interleaved, so a burst of load from elsewhere slows one
+    # repeat of every contender rather than all repeats of one.
+    for _ in range(repeat):
+        for name, fn in runs.items():
+            best[name] = min(best[name], best_of(1, fn))
+    results = {name: n_frames / t for name, t in best.items()}
+    err = plates["histogram-mode"] - gen.background
+    results["plate_psnr_db"] = float(10 * np.log10(1.0 / np.mean(err.astype(np.float64) ** 2)))
     return results
 
 
@@ -259,7 +267,7 @@ def main(argv=None):
     parser.add_argument("--height", type=int, default=720)
     parser.add_argument("--frames", type=int, default=100)
     parser.add_argument("--pool", type=int, default=50, help="distinct frames, cycled")
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--mem-frames", type=int, default=300)
     parser.add_argument("--no-memory", action="store_true")
     parser.add_argument("--output", type=Path, default=HERE / "plate_results.md")

@@ -223,6 +223,7 @@ def run_one(case, matcher, options, png_pattern=None, *, repeat=3, repeat_below_
         "sliding_m": stance_sliding(track.joints3d["ankle_l"], track.joints3d["ankle_r"],
                                     track.stance),
         "iou": float(np.mean(track.scores)),
+        "by_step": dict(track.summary.get("evaluations_by_step", {})),
     }
 
 
@@ -347,8 +348,14 @@ def markdown(info, args, argv, shots, skipped):
             lines.append("| " + " | ".join(_row_cells(label, r)) + " |")
         ratios, text = verdict(results)
         step = results["stepwise"]
+        by_step = ", ".join(f"{k} {v}" for k, v in step["by_step"].items())
         lines += ["", f"Stepwise: {step['evals']} evaluations in all, "
-                      f"{step['evals_per_frame']:.0f} per frame.", "",
+                      f"{step['evals_per_frame']:.0f} per frame"
+                      + (f" (by step: {by_step}; the rest score the result)" if by_step else "")
+                      + ". An evaluation is counted alike whatever it costs (stepwise's "
+                      "position step scores the torso and head only; the matchers score "
+                      "batches of different sizes and do other work between them), so "
+                      "the frames/s ratio, not the evaluation ratio, is the cost ratio.", "",
                   "| global budget | evaluations / stepwise's | stepwise frames/s / global's "
                   "| reaches stepwise accuracy |", "|---|---:|---:|---|"]
         for label, ev, sp, ok in ratios:

@@ -99,6 +99,7 @@ def section(entry: dict) -> str:
     if entry["wrote"]:
         return out.read_text().rstrip() + "\n"
     doc = (script.read_text().split('"""')[1].strip().splitlines() or [script.name])[0]
+    doc = re.sub(r":\w+:`~?([^`]+)`", r"`\1`", doc)     # reST roles mean nothing in markdown
     return (f"## {doc.rstrip('.')} (benchmarks/{script.name})\n\n"
             f"Command: `{entry['command']}` (this script writes no markdown; its output "
             f"as printed, {entry['seconds']:.0f} s):\n\n```\n{entry['stdout'].rstrip()}\n```\n")

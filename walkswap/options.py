@@ -13,9 +13,13 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from walkswap.errors import PluginError
 
 __all__ = ["Option", "validate_options"]
+
+_TYPE_NAMES = {int: "an integer", float: "a number", str: "a string", bool: "true or false"}
 
 
 @dataclass(frozen=True)
@@ -43,45 +47,47 @@ class Option:
     min: float | None = None
     max: float | None = None
 
+    def __post_init__(self):
+        if self.type not in _TYPE_NAMES:
+            raise TypeError(f"Option type must be one of int, float, str, bool; "
+                            f"got {self.type!r}")
+        if self.choices is not None:
+            object.__setattr__(self, "choices", tuple(self.choices))
+
     def convert(self, value, *, plugin: str, name: str):
-        """Check and convert ``value``; PluginError naming plugin and option."""
-        kind = self.type
+        """Check ``value`` and return it converted; PluginError naming plugin and option.
+
+        Strict on purpose: an ``int`` is accepted for a ``float`` option, but
+        a bool is never a number and a string is never converted (the command
+        line and the job file already give typed YAML values).
+        """
+        want = self.type
         if value is None and self.default is None:
             return None
-        try:
-            if kind is bool:
-                if isinstance(value, str) and value.lower() in ("true", "yes", "on", "1"):
-                    value = True
-                elif isinstance(value, str) and value.lower() in ("false", "no", "off", "0"):
-                    value = False
-                if not isinstance(value, bool):
-                    raise TypeError
-            elif kind is int:
-                if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
-                    raise TypeError
-                value = int(value)
-            elif kind is float:
-                if isinstance(value, bool):
-                    raise TypeError
-                value = float(value)
-                if not math.isfinite(value):
-                    raise ValueError
-            elif kind is str:
-                if not isinstance(value, str):
-                    raise TypeError
-            else:
-                value = kind(value)
-        except (TypeError, ValueError):
-            raise PluginError(f"option {name!r}: expected {kind.__name__}, got {value!r}",
-                              plugin=plugin) from None
+        if want is float:
+            ok = isinstance(value, (int, float, np.integer, np.floating)) \
+                and not isinstance(value, (bool, np.bool_))
+            value = float(value) if ok else value
+            if ok and not math.isfinite(value):
+                raise PluginError(f"option {name!r} must be finite, got {value!r}",
+                                  plugin=plugin)
+        elif want is int:
+            ok = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+            value = int(value) if ok else value
+        else:
+            ok = isinstance(value, want)
+        if not ok:
+            raise PluginError(f"option {name!r} must be {_TYPE_NAMES[want]}, got {value!r}",
+                              plugin=plugin)
         if self.choices is not None and value not in self.choices:
-            raise PluginError(f"option {name!r}: expected one of {list(self.choices)}, "
-                              f"got {value!r}", plugin=plugin)
+            allowed = ", ".join(repr(c) for c in self.choices)
+            raise PluginError(f"option {name!r} must be one of {allowed}; got {value!r}",
+                              plugin=plugin)
         if self.min is not None and value < self.min:
-            raise PluginError(f"option {name!r}: must be ≥ {self.min}, got {value!r}",
+            raise PluginError(f"option {name!r} must be >= {self.min}, got {value!r}",
                               plugin=plugin)
         if self.max is not None and value > self.max:
-            raise PluginError(f"option {name!r}: must be ≤ {self.max}, got {value!r}",
+            raise PluginError(f"option {name!r} must be <= {self.max}, got {value!r}",
                               plugin=plugin)
         return value
 
@@ -102,8 +108,7 @@ def validate_options(declared: dict, given: dict | None, *, plugin: str) -> dict
         hint = f"; did you mean {close[0]!r}?" if close else ""
         known = ", ".join(sorted(declared)) or "none"
         raise PluginError(f"unknown option {k!r}{hint} (options: {known})", plugin=plugin)
-    out = {}
-    for name, opt in declared.items():
-        value = given.get(name, opt.default)
-        out[name] = opt.convert(value, plugin=plugin, name=name) if name in given else value
+    out = {name: opt.default for name, opt in declared.items()}
+    for name, value in given.items():
+        out[name] = declared[name].convert(value, plugin=plugin, name=name)
     return out

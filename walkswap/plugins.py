@@ -199,7 +199,16 @@ def parse_option_strings(items, *, plugin: str | None = None) -> dict:
         if not sep or not key:
             raise PluginError(f"option {item!r}: expected key=value", plugin=plugin)
         try:
-            out[key] = yaml.safe_load(value) if value.strip() else ""
+            parsed = yaml.safe_load(value) if value.strip() else ""
         except yaml.YAMLError:
-            out[key] = value
+            parsed = value
+        if isinstance(parsed, str):
+            # YAML 1.1 reads "1e1" as text; a number is meant
+            for kind in (int, float):
+                try:
+                    parsed = kind(parsed)
+                    break
+                except ValueError:
+                    pass
+        out[key] = parsed
     return out

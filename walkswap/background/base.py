@@ -19,14 +19,14 @@ for EXR (values may exceed 1 or dip below 0) and for decoded 8/16-bit files.
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
-from typing import Any, ClassVar, Protocol, runtime_checkable
+from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
 from walkswap.errors import InputError, PluginError, SequenceError, WalkswapError
+from walkswap.options import Option
+from walkswap.options import validate_options as _validate
 
 __all__ = [
     "API_VERSION",
@@ -39,86 +39,11 @@ __all__ = [
 #: Version of the background-model contract described here.
 API_VERSION = 1
 
-_TYPE_NAMES = {int: "an integer", float: "a number", str: "a string", bool: "true or false"}
-
-
-@dataclass(frozen=True)
-class Option:
-    """One documented option of a plugin.
-
-    Parameters
-    ----------
-    default : object
-        Value used when the option is not given.
-    type : type
-        ``int``, ``float``, ``str`` or ``bool``.  An ``int`` is accepted for a
-        ``float`` option; ``bool`` is never accepted for a number.
-    help : str
-        One line for ``walkswap plugins`` and the docs.
-    choices : tuple, optional
-        The allowed values.
-    min, max : float, optional
-        Inclusive bounds for numeric options.
-    """
-
-    default: Any
-    type: type
-    help: str
-    choices: tuple | None = None
-    min: float | None = None
-    max: float | None = None
-
-    def __post_init__(self):
-        if self.type not in _TYPE_NAMES:
-            raise TypeError(f"Option type must be one of int, float, str, bool; got {self.type!r}")
-        if self.choices is not None:
-            object.__setattr__(self, "choices", tuple(self.choices))
-
-
-def _coerce(value, opt: Option, key: str, plugin_name: str):
-    want = opt.type
-    if want is float:
-        ok = (isinstance(value, (int, float, np.integer, np.floating))
-              and not isinstance(value, bool))
-        value = float(value) if ok else value
-    elif want is int:
-        ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-        value = int(value) if ok else value
-    else:
-        ok = isinstance(value, want)
-    if not ok:
-        raise PluginError(f"option {key!r} must be {_TYPE_NAMES[want]}, got {value!r}",
-                          plugin=plugin_name)
-    if want is float and not np.isfinite(value):
-        raise PluginError(f"option {key!r} must be finite, got {value!r}", plugin=plugin_name)
-    if opt.choices is not None and value not in opt.choices:
-        allowed = ", ".join(repr(c) for c in opt.choices)
-        raise PluginError(f"option {key!r} must be one of {allowed}; got {value!r}",
-                          plugin=plugin_name)
-    if opt.min is not None and value < opt.min:
-        raise PluginError(f"option {key!r} must be >= {opt.min}, got {value!r}", plugin=plugin_name)
-    if opt.max is not None and value > opt.max:
-        raise PluginError(f"option {key!r} must be <= {opt.max}, got {value!r}", plugin=plugin_name)
-    return value
-
-
 def validate_options(cls, options: dict, plugin_name: str) -> dict:
-    """Merge ``options`` with the defaults declared in ``cls.options`` and check them.
+    """Validate a background model's options against ``cls.options``.
 
-    Parameters
-    ----------
-    cls : type
-        A plugin class with an ``options`` dict mapping names to :class:`Option`.
-    options : dict
-        Options as given by the user (job file, command line, keyword arguments).
-    plugin_name : str
-        Name used in error messages.
-
-    Returns
-    -------
-    dict
-        Every declared option, with user values coerced (``int`` to ``float``
-        for float options).
+    The background models' form of :func:`walkswap.options.validate_options`
+    (one implementation for every plugin kind): it takes the plugin class.
 
     Raises
     ------
@@ -126,17 +51,7 @@ def validate_options(cls, options: dict, plugin_name: str) -> dict:
         An unknown option (with the closest known name, if any), a value of
         the wrong type, outside its range, or not among its choices.
     """
-    declared: dict[str, Option] = getattr(cls, "options", {})
-    merged = {key: opt.default for key, opt in declared.items()}
-    for key, value in options.items():
-        if key not in declared:
-            close = difflib.get_close_matches(str(key), list(declared), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            known = ", ".join(sorted(declared)) or "none"
-            raise PluginError(f"unknown option {key!r}{hint} (options: {known})",
-                              plugin=plugin_name)
-        merged[key] = _coerce(value, declared[key], key, plugin_name)
-    return merged
+    return _validate(getattr(cls, "options", {}) or {}, options, plugin=plugin_name)
 
 
 @runtime_checkable

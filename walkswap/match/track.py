@@ -10,6 +10,7 @@ from walkswap.camera import CameraSetup
 from walkswap.errors import MatchError, PluginError
 from walkswap.match.base import MatchProblem, MatchResult
 from walkswap.plugins import load_plugin
+from walkswap.tracks import PoseTrack
 
 __all__ = ["fit_track", "result_to_track", "check_result"]
 
@@ -34,10 +35,8 @@ def check_result(result, n: int, name: str) -> MatchResult:
 
 
 def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher: dict,
-                    source: dict, notes=()) -> "PoseTrack":
+                    source: dict, notes=()) -> PoseTrack:
     """Assemble the tracks object: parameters, joints in 3D and 2D, gait."""
-    from walkswap.tracks import PoseTrack
-
     frames = np.asarray(frames, dtype=int)
     body = BodyModel(setup.height_m, girth=float(result.summary.get("girth", 1.0)))
     params = np.array(result.params, dtype=float)
