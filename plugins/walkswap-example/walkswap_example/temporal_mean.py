@@ -77,5 +77,5 @@ class TemporalMeanBackground:
         if self._pass == 1:
             # Where every sample was rejected, keep the first-pass mean.
             mean = np.where(self._count > 0, mean, self._mean)
-        # A value no frame had a finite sample for: 0 (the plate must be finite).
+        # A value with no finite sample in the whole shot stays 0: the plate must be finite.
         return mean.astype(np.float32)
