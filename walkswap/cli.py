@@ -110,6 +110,20 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_cmd_track)
 
+    p = sub.add_parser("export", help="write the tracked motion as BVH or glTF for animators",
+                       description="Export a tracks file as BVH (centimetres, y up) or as an "
+                                   "animated glTF 2.0 skeleton (.glb/.gltf); see docs/export.md.")
+    p.add_argument("tracks", metavar="TRACKS", help="tracks file (.json) from 'walkswap track'")
+    p.add_argument("--format", choices=("bvh", "gltf"), default=None,
+                   help="output format (default: from the extension of -o: .bvh, .glb, .gltf)")
+    p.add_argument("-o", "--output", required=True, metavar="FILE",
+                   help="output file: .bvh, or .glb / .gltf")
+    p.add_argument("--names", choices=("walkswap", "mocap"), default="walkswap",
+                   help="joint names: walkswap's (pelvis, hip_l, ...; default) or mocap "
+                        "style (Hips, LeftUpLeg, ...) that retargeting tools recognise")
+    _add_common(p)
+    p.set_defaults(func=_cmd_export)
+
     p = sub.add_parser("plugins", help="list background models and matchers",
                        description="List installed plugins with their options and load errors.")
     _add_common(p)
@@ -396,6 +410,43 @@ def _cmd_track(args) -> int:
     if args.qc:
         files = write_track_qc(args.qc, seq, track, mattes)
         _say(args, f"wrote {len(files)} QC images to {args.qc}")
+    return EXIT_OK
+
+
+_EXPORT_EXTS = {"bvh": (".bvh",), "gltf": (".glb", ".gltf")}
+
+
+def _cmd_export(args) -> int:
+    from walkswap.tracks import read_tracks
+
+    out = args.output
+    ext = os.path.splitext(out)[1].lower()
+    fmt = args.format or next((f for f, exts in _EXPORT_EXTS.items() if ext in exts), None)
+    if fmt is None:
+        raise InputError("cannot tell the export format from the extension; use .bvh, "
+                         ".glb or .gltf, or give --format", path=out)
+    if ext not in _EXPORT_EXTS[fmt]:
+        raise InputError(f"{fmt} output must be a {' or '.join(_EXPORT_EXTS[fmt])} file",
+                         path=out)
+    _check_output_dir(out)
+    track = read_tracks(args.tracks)
+    if fmt == "bvh":
+        from walkswap.tracks.bvh import write_bvh as write
+    else:
+        from walkswap.tracks.gltf import write_gltf as write
+    try:
+        motion = write(out, track, naming=args.names)
+    except InputError as exc:
+        if exc.path is not None:
+            raise
+        raise InputError(exc.message, path=args.tracks) from None
+    for note in motion.notes:
+        _say(args, f"note: {note}")
+    first, last = int(motion.frames[0]), int(motion.frames[-1])
+    step = f", every {motion.frame_step} frames" if motion.frame_step != 1 else ""
+    zero = "BVH frame 0" if fmt == "bvh" else "animation time 0"
+    _say(args, f"wrote {out}: {motion.n_frames} frames (plate {first}-{last}{step}, "
+               f"{motion.fps:g} fps); {zero} is plate frame {first}")
     return EXIT_OK
 
 

@@ -82,3 +82,22 @@ def test_track_missing_camera_file(small_shot, tmp_path, capsys):
                  str(d / "truth" / "matte.####.png"), "--camera", str(tmp_path / "c.yaml"),
                  "-o", str(tmp_path / "t.json")])
     assert code == 2 and "camera file not found" in capsys.readouterr().err
+
+
+def test_export_bvh_and_gltf(small_shot, tmp_path, capsys):
+    from walkswap.tracks.bvh import read_bvh
+
+    d, shot, _ = small_shot
+    tracks = tmp_path / "tracks.json"
+    assert main(["track", str(d / "frames" / "shot.####.png"), "--matte",
+                 str(d / "truth" / "matte.####.png"), "--camera", str(d / "camera.yaml"),
+                 "-o", str(tracks), "-q"]) == 0
+    assert main(["export", str(tracks), "-o", str(tmp_path / "walk.bvh")]) == 0
+    assert "BVH frame 0 is plate frame 1001" in capsys.readouterr().out
+    bvh = read_bvh(str(tmp_path / "walk.bvh"))
+    assert bvh.n_frames == len(shot.frame_numbers)
+    assert bvh.frame_time == pytest.approx(1 / 25)
+    assert main(["export", str(tracks), "-o", str(tmp_path / "walk.glb"), "-q"]) == 0
+    assert (tmp_path / "walk.glb").stat().st_size > 1000
+    assert main(["export", str(tracks), "-o", str(tmp_path / "walk.fbx")]) == 2
+    assert "extension" in capsys.readouterr().err

@@ -15,3 +15,16 @@ __all__ = ["PoseTrack", "read_tracks", "write_tracks", "validate_tracks_dict",
            "upgrade_tracks_dict", "dumps_tracks", "load_schema", "UPGRADES",
            "SCHEMA_NAME", "SCHEMA_VERSION", "PARAM_NAMES", "JOINT_NAMES", "STANCES",
            "REQUIRED_SEGMENTS", "UNITS", "AXES", "DECIMALS"]
+
+
+def __getattr__(name):
+    # The exporters import the body model; load them only when asked for.
+    if name in ("write_bvh", "read_bvh", "track_to_bvh"):
+        from walkswap.tracks import bvh
+
+        return getattr(bvh, name)
+    if name == "write_gltf":
+        from walkswap.tracks.gltf import write_gltf
+
+        return write_gltf
+    raise AttributeError(f"module 'walkswap.tracks' has no attribute {name!r}")
