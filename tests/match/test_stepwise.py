@@ -159,3 +159,20 @@ def test_walker_behind_a_pillar_is_interpolated():
     err = np.abs(track.params[hidden, 0] - shot.params[hidden, 0])
     assert err.max() < 0.05                     # position within 5 cm behind the pillar
     assert np.all(np.isfinite(track.params))
+
+
+def test_smoothness_weight_smooths_the_refined_motion():
+    from walkswap.match.energy import e_spline
+    from walkswap.match.stepwise import StepwiseMatcher
+    from walkswap.testing import synthetic_walker
+
+    assert StepwiseMatcher.options["w_spline"].default == 0.02
+    assert StepwiseMatcher.options["w_model"].default == 1.0
+    shot = synthetic_walker(n_frames=40, width=320, height=180, seed=6)
+    mattes = np.stack([shot.true_matte(f) for f in shot.frame_numbers])
+    rough = {}
+    for w in (0.0005, 2.0):
+        track = fit_track(mattes, shot.frame_numbers, shot.setup,
+                          options={"w_spline": w})
+        rough[w] = float(np.sum(e_spline(track.params[:, 1:])))
+    assert rough[2.0] < rough[0.0005]

@@ -257,7 +257,8 @@ class StepwiseMatcher:
                                     "shortest period kept (s)", min=0.04, max=10.0),
         "refine": Option(True, bool, "run the local refinement step (step 5)"),
         "refine_sweeps": Option(2, int, "sweeps of the local refinement", min=0, max=10),
-        "w_model": Option(1.0, float, "weight W_m of the matching term", min=0.0),
+        "w_model": Option(1.0, float, "weight W_m of the matching term (only W_s/W_m matters)",
+                          min=1e-6),
         "w_spline": Option(0.02, float, "weight W_s of the smoothness term", min=0.0),
         "prior": Option(0.3, float, "pull of the refinement towards the walking functions",
                         min=0.0),
@@ -726,7 +727,9 @@ class StepwiseMatcher:
         idx = np.flatnonzero(st.valid)
         n = len(st.t)
         w = st.valid.astype(float)
-        lam = self.config["w_spline"] * cutoff_to_lambda(0.25 * st.fps) / 0.02
+        # Only W_s / W_m matters: the matching term is per-frame data fit.
+        lam = (self.config["w_spline"] / max(self.config["w_model"], 1e-9)
+               * cutoff_to_lambda(0.25 * st.fps) / 0.02)
         rho = self.config["prior"]
         arm_cols = [P["shoulder_l"], P["shoulder_r"], P["elbow_l"], P["elbow_r"]]
         steps = [("q0", 0.015), ("knee", 4.0), ("dx", 4.0), ("dy", 5.0)] + \
