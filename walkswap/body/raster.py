@@ -457,39 +457,9 @@ class SilhouetteRasterizer:
         if m.shape != self.shape:
             raise ValueError(f"matte: expected shape {self.shape} (processing scale), "
                              f"got {m.shape}")
-        if m.dtype == np.bool_:
-            m8 = np.ascontiguousarray(m).view(np.uint8)
-        else:
-            m8 = np.ascontiguousarray(m != 0).view(np.uint8)
         q = _as_params(params)
-        k = q.shape[0]
-        out = np.zeros((k, 3), np.int64)
-        out[:, 1] = cv2.countNonZero(m8)
-        buf = self._buf
-        fcp = cv2.fillConvexPoly
-        cnz = cv2.countNonZero
-        line8 = cv2.LINE_8
-        for start in range(0, k, _CHUNK):
-            polys, valid, _names = self.polygons(q[start:start + _CHUNK], parts=parts,
-                                                 degrees=degrees)
-            fixed, box, empty = self._fixed_point(polys, valid)
-            boxes = box.tolist()
-            skip = empty.tolist()
-            counts = []
-            append = counts.append
-            for i in range(fixed.shape[0]):
-                if skip[i]:
-                    append((0, 0))
-                    continue
-                for poly in fixed[i]:
-                    fcp(buf, poly, 1, line8, _SHIFT)
-                x0, y0, x1, y1 = boxes[i]
-                roi = buf[y0:y1, x0:x1]
-                append((cnz(roi & m8[y0:y1, x0:x1]), cnz(roi)))
-                roi.fill(0)
-            out[start:start + len(counts), 0::2] = counts
-        self.evaluations += k
-        return out
+        return self.score_frames(q, np.zeros(q.shape[0], int), m[None], parts=parts,
+                                 degrees=degrees)
 
     def score_frames(self, params, which, mattes, *, parts=None,
                      degrees: bool = True) -> np.ndarray:
