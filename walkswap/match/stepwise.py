@@ -730,12 +730,15 @@ class StepwiseMatcher:
         # Only W_s / W_m matters: the matching term is per-frame data fit.
         lam = (self.config["w_spline"] / max(self.config["w_model"], 1e-9)
                * cutoff_to_lambda(0.25 * st.fps) / 0.02)
+        # The swing leg folds and unfolds within a few frames at lift-off and
+        # landing: its corrections are smoothed with a shorter cutoff.
+        lam_swing = lam * (cutoff_to_lambda(0.12 * st.fps) / cutoff_to_lambda(0.25 * st.fps))
         rho = self.config["prior"]
         arm_cols = [P["shoulder_l"], P["shoulder_r"], P["elbow_l"], P["elbow_r"]]
-        steps = [("q0", 0.015), ("knee", 4.0), ("dx", 4.0), ("dy", 5.0)] + \
+        steps = [("q0", 0.015), ("knee", 4.0), ("bend", 5.0), ("dx", 4.0), ("dy", 5.0)] + \
             [(c, 4.0) for c in arm_cols]
         prior = {"q0": st.q0.copy(), "knee": st.stance_knee.copy(),
-                 "dx": np.zeros(n), "dy": np.zeros(n)}
+                 "dx": np.zeros(n), "dy": np.zeros(n), "bend": np.zeros(n)}
         prior.update({c: st.params[:, c].copy() for c in arm_cols})
         mult = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
         # The leg variables change legs at every foot landing: smooth them
@@ -753,6 +756,12 @@ class StepwiseMatcher:
                     elif var in ("dx", "dy"):
                         so = st.swing_offset.copy()
                         so[:, 0 if var == "dx" else 1] += o
+                    elif var == "bend":
+                        # hip and knee together: the foot stays about where
+                        # it was while the leg folds (lift-off, landing)
+                        so = st.swing_offset.copy()
+                        so[:, 0] += o
+                        so[:, 1] += 2.0 * o
                     elif var == "q0":
                         q0 = st.q0 + o
                     p, _ = self._legs_params(st, st.plan, sk, so, q0=q0)
@@ -784,8 +793,13 @@ class StepwiseMatcher:
                 elif var in ("dx", "dy"):
                     k = 0 if var == "dx" else 1
                     st.swing_offset[:, k] = _smooth_by_segment(
-                        st.swing_offset[:, k] + full, w, segments, lam=lam, prior=prior[var],
-                        rho=rho)
+                        st.swing_offset[:, k] + full, w, segments, lam=lam_swing,
+                        prior=prior[var], rho=rho)
+                elif var == "bend":
+                    bent = _smooth_by_segment(full, w, segments, lam=lam_swing,
+                                              prior=prior[var], rho=rho)
+                    st.swing_offset[:, 0] += bent
+                    st.swing_offset[:, 1] += 2.0 * bent
                 else:
                     raw = np.where(st.valid, st.params[:, var] + full, np.nan)
                     sm = whittaker(raw, w, lam=lam, prior=prior[var], rho=rho)

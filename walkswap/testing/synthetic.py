@@ -25,17 +25,16 @@ plate (no shadows, no reflections; the walker changes nothing else).
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import json
 import math
-import os
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from walkswap.avatar import gl as _gl
 from walkswap.camera import Camera, CameraSetup, WalkLine, WORLD_UP, save_camera_file
 from walkswap.errors import InputError, RenderError
 from walkswap.testing import motion as _motion
@@ -368,40 +367,11 @@ def _wall_texture(width=4096, height=1152, metres=(16.0, 4.5)):
 # pyrender scene
 
 def _import_pyrender():
-    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
-    try:
-        import pyrender
-    except Exception as exc:  # pyrender raises many kinds when no GL is available
-        raise RenderError(f"cannot import pyrender for the synthetic shot: {exc}") from None
-    return pyrender
+    return _gl.import_pyrender("the synthetic shot")
 
 
-@contextlib.contextmanager
-def _without_multisampling():
-    """Render without pyrender's 4x MSAA (it would blur edges the matte cannot see).
-
-    pyrender enables ``GL_MULTISAMPLE`` for every colour pass; swapping its
-    module's ``glEnable`` for the duration of our render calls turns that
-    into a ``glDisable`` (multisampling is on by default in GL, so skipping
-    the call is not enough).  Edges stay hard, we antialias by supersampling
-    instead, and other renderers in the process are not touched.
-    """
-    import pyrender.renderer as pr
-
-    original = pr.glEnable
-    multisample = pr.GL_MULTISAMPLE
-
-    def gl_enable(cap):
-        if cap == multisample:
-            pr.glDisable(cap)
-        else:
-            original(cap)
-
-    pr.glEnable = gl_enable
-    try:
-        yield
-    finally:
-        pr.glEnable = original
+# pyrender's 4x MSAA would blur edges the matte cannot see (walkswap.avatar.gl)
+_without_multisampling = _gl.without_multisampling
 
 
 def _material(pyrender, rgb, roughness=0.85, texture=None):
@@ -542,32 +512,18 @@ def _lights(pyrender, stage):
             towards((0.1, -0.6, 1.0), 0.9)]
 
 
-# One offscreen GL context for every synthetic shot in the process.  pyrender's
-# EGL contexts share one display, and deleting any OffscreenRenderer
-# terminates that display for all of them; so we never delete ours, and when
-# someone else's deletion has killed it we drop it and rebuild (see
-# _Renderer._render_window).
-_GL = {"renderer": None}
+# One offscreen GL context for the whole process (walkswap.avatar.gl): deleting
+# any OffscreenRenderer terminates the shared EGL display, so it is never
+# deleted; when someone else's deletion has killed it we drop it and rebuild
+# (see _Renderer._render_window).
 
 
 def _offscreen(pyrender):
-    gl = _GL["renderer"]
-    if gl is None:
-        try:
-            gl = pyrender.OffscreenRenderer(16, 16)
-        except Exception as exc:
-            raise RenderError(f"cannot create an offscreen renderer: {exc}") from None
-        _GL["renderer"] = gl
-    return gl
+    return _gl.offscreen(pyrender)
 
 
 def _forget_offscreen(gl):
-    if _GL["renderer"] is gl:
-        _GL["renderer"] = None
-    # its display is gone; without a platform pyrender's __del__ cannot
-    # terminate the display that a newer context shares
-    gl._platform = None
-    gl._renderer = None
+    _gl.forget_offscreen(gl)
 
 
 class _Renderer:
