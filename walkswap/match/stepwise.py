@@ -613,17 +613,21 @@ class StepwiseMatcher:
 
         Not a pose parameter: the standard model's girths come from
         anthropometric tables, but a walker in a coat is wider.  Searched once
-        the pose of torso and legs is known, then the leg timing is redone.
+        the pose of torso and legs is known.  Chosen by the silhouette IoU
+        rather than E_model: E_model counts overlap twice and so prefers a
+        model somewhat fatter than the walker, which would then bias every
+        later step.
         """
         idx = np.flatnonzero(st.valid)
         p = np.where(np.isfinite(st.params), st.params, 0.0)[idx]
         best = (None, 1.0)
-        for grid in ((0.9, 1.05, 1.2, 1.35), (-0.05, 0.05)):
+        for grid in ((0.9, 1.05, 1.2, 1.35, 1.5), (-0.05, 0.05)):
             values = grid if grid[0] > 0 else [best[1] + d for d in grid]
             for g in values:
                 self._set_girth(st, g)
-                e = self._energies(st, p[None], idx,
-                                   parts=("torso", "head", "leg_l", "leg_r")).sum()
+                counts = st.raster.score_frames(p, idx, st.small)
+                a, s_, m = counts[:, 0], counts[:, 1], counts[:, 2]
+                e = float(np.mean(a / np.maximum(s_ + m - a, 1)))
                 if best[0] is None or e > best[0]:
                     best = (e, g)
         self._set_girth(st, best[1])
