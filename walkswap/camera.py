@@ -38,10 +38,18 @@ __all__ = ["Camera", "WalkLine", "CameraSetup", "load_camera_file",
 WORLD_UP = np.array([0.0, 1.0, 0.0])
 
 
+#: Coordinates beyond this many metres are not a camera set-up but a typo.
+_MAX_COORD = 1.0e6
+
+
 def _vec(value, n, name):
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected {n} finite numbers, got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name}: expected {n} numbers, got {value!r}") from None
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)) or np.any(np.abs(arr) > _MAX_COORD):
+        raise ValueError(f"{name}: expected {n} finite numbers of at most {_MAX_COORD:g}, "
+                         f"got {value!r}")
     return arr
 
 
@@ -71,9 +79,14 @@ class Camera:
     look_at: np.ndarray
 
     def __post_init__(self):
-        if int(self.width) <= 0 or int(self.height) <= 0:
+        try:
+            w, h, f = int(self.width), int(self.height), float(self.focal_px)
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(f"width, height, focal_px: expected numbers, got "
+                             f"{self.width!r}, {self.height!r}, {self.focal_px!r}") from None
+        if not (0 < w <= 1_000_000 and 0 < h <= 1_000_000):
             raise ValueError(f"camera size must be positive, got {self.width}x{self.height}")
-        if not (math.isfinite(float(self.focal_px)) and float(self.focal_px) > 0):
+        if not (math.isfinite(f) and 0 < f < 1e9):
             raise ValueError(f"focal_px must be positive, got {self.focal_px!r}")
         object.__setattr__(self, "width", int(self.width))
         object.__setattr__(self, "height", int(self.height))
@@ -268,7 +281,7 @@ def parse_camera_dict(data, path="<camera>") -> CameraSetup:
         raise InputError(f"camera: unknown field(s) {sorted(extra)}", path=path)
     try:
         camera = Camera.from_dict(cam)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InputError(f"camera: {exc}", path=path) from None
     walk = None
     if data.get("walk") is not None:
@@ -277,7 +290,7 @@ def parse_camera_dict(data, path="<camera>") -> CameraSetup:
             raise InputError("walk: expected 'origin' and 'direction'", path=path)
         try:
             walk = WalkLine(w["origin"], w["direction"])
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise InputError(f"walk: {exc}", path=path) from None
     height = None
     if data.get("subject") is not None:
@@ -286,7 +299,7 @@ def parse_camera_dict(data, path="<camera>") -> CameraSetup:
             raise InputError("subject: expected 'height_m'", path=path)
         try:
             height = float(s["height_m"])
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise InputError(f"subject.height_m: expected a number, got {s['height_m']!r}",
                              path=path) from None
         if not (0.3 < height < 3.0):
@@ -295,10 +308,10 @@ def parse_camera_dict(data, path="<camera>") -> CameraSetup:
     fps = data.get("fps", 25.0)
     try:
         fps = float(fps)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"fps: expected a number, got {fps!r}", path=path) from None
-    if not fps > 0:
-        raise InputError(f"fps: must be positive, got {fps}", path=path)
+    if not (math.isfinite(fps) and 0 < fps < 10000):
+        raise InputError(f"fps: must be a positive frame rate, got {fps}", path=path)
     return CameraSetup(camera=camera, walk=walk, height_m=height, fps=fps)
 
 

@@ -168,7 +168,7 @@ def run_plate(seq, output, *, model_name="histogram-mode", options=None, progres
     return plate
 
 
-def _check_output(path, *, exts=(".exr", ".png", ".tif", ".tiff")):
+def _check_output(path, *, exts=(".exr", ".png")):
     """Fail before the long work on an output that cannot be written."""
     if not path.lower().endswith(exts):
         raise InputError(f"unsupported output format; use one of {', '.join(exts)}", path=path)
@@ -440,6 +440,8 @@ def _cmd_export(args) -> int:
         if exc.path is not None:
             raise
         raise InputError(exc.message, path=args.tracks) from None
+    except OSError as exc:
+        raise InputError(f"cannot write: {exc.strerror or exc}", path=out) from None
     for note in motion.notes:
         _say(args, f"note: {note}")
     first, last = int(motion.frames[0]), int(motion.frames[-1])

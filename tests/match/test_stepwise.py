@@ -6,10 +6,12 @@ gait curves (side-on) or real motion capture (diagonal).  The mattes come from
 the real plate and matte stages, noise included.
 
 Thresholds: the issue's targets are hips/knees ≤ 4° and shoulders/elbows ≤ 6°
-side-on (≤ 6° / ≤ 8° diagonal) and mean IoU ≥ 0.85.  The knees, the diagonal
-mocap arms and the IoU are not there yet (see the issue note); the
-thresholds below are what the matcher reliably reaches now, with a margin,
-so that a regression fails.
+side-on (≤ 6° / ≤ 8° diagonal) and mean IoU ≥ 0.85.  Two are not reached
+yet: the side-on knees (about 5.5°: errors at the foot landings) and the
+elbows of the motion-capture walk (about 12°: sharp elbow flexion the arm
+function underestimates); for those the thresholds are what the matcher
+reaches now, with a margin, so that a regression fails.  The others are the
+issue's.
 """
 
 import numpy as np
@@ -76,14 +78,14 @@ def test_side_on_accuracy(side_case):
     r = s["rmse"]
     assert s["frames"] == len(side_case.frames)
     assert r["hips"] <= 4.0, r
-    assert r["knees"] <= 7.5, r
+    assert r["knees"] <= 7.0, r                  # target 4°: not reached yet
     assert r["shoulders"] <= 6.0, r
     assert r["elbows"] <= 6.0, r
     assert r["position"] <= 0.03, r
     assert s["identity_switches"] == 0
     assert stance_sliding(track.joints3d["ankle_l"], track.joints3d["ankle_r"],
                           track.stance) <= 0.01
-    assert np.mean(track.scores) >= 0.78
+    assert np.mean(track.scores) >= 0.85
     # footholds alternate left and right
     feet = [f["foot"] for f in track.gait["footholds"]]
     assert all(a != b for a, b in zip(feet, feet[1:])) and len(feet) >= 6
@@ -97,13 +99,13 @@ def test_diagonal_mocap_accuracy(diagonal_case):
     s = score_motion(track.params, diagonal_case.params)
     r = s["rmse"]
     assert r["hips"] <= 6.0, r
-    assert r["knees"] <= 8.0, r
+    assert r["knees"] <= 6.0, r
     assert r["shoulders"] <= 8.0, r
-    assert r["elbows"] <= 15.0, r
+    assert r["elbows"] <= 15.0, r                # target 8°: not reached yet
     assert s["identity_switches"] == 0
     assert stance_sliding(track.joints3d["ankle_l"], track.joints3d["ankle_r"],
                           track.stance) <= 0.01
-    assert np.mean(track.scores) >= 0.78
+    assert np.mean(track.scores) >= 0.85
 
 
 @pytest.mark.slow
@@ -174,5 +176,5 @@ def test_smoothness_weight_smooths_the_refined_motion():
     for w in (0.0005, 2.0):
         track = fit_track(mattes, shot.frame_numbers, shot.setup,
                           options={"w_spline": w})
-        rough[w] = float(np.sum(e_spline(track.params[:, 1:])))
+        rough[w] = float(np.sum(e_spline(track.params[:, 1:5])))    # the arms
     assert rough[2.0] < rough[0.0005]

@@ -164,9 +164,6 @@ def test_broken_png_frame(tmp_path, capsys, kind):
         assert "empty file (0 bytes)" in line
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "NaN/Inf pixels in an EXR frame are read as they are (read_rgb does not check) and "
-    "the plate/matte run exits 0 with neither a warning nor an error"))
 def test_exr_frame_with_nan_and_inf(tmp_path, capsys):
     pattern = _shot(tmp_path, ext="exr", n=3)
     bad = tmp_path / "in" / "shot.1002.exr"
@@ -236,9 +233,6 @@ def test_bad_camera_file(tmp_path, capsys, case, text, expected):
     assert expected in line
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "width: .inf reaches int() in Camera.__post_init__, whose OverflowError is not caught "
-    "by parse_camera_dict: the CLI shows a traceback"))
 def test_camera_file_with_infinite_width(tmp_path, capsys):
     pattern = _shot(tmp_path, n=3)
     cam = tmp_path / "camera.yaml"
@@ -325,9 +319,6 @@ def test_output_directory_is_a_regular_file(tmp_path, capsys, command):
     assert [p.name for p in tmp_path.iterdir() if TMP_MARK in p.name] == []
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "_check_output accepts .tif/.tiff but write_image writes only .exr/.png, so "
-    "'plate -o x.tif' is refused only after every frame has been read"))
 def test_unsupported_plate_format_refused_before_the_work(tmp_path, capsys, monkeypatch):
     import walkswap.background as background
 
@@ -460,10 +451,6 @@ def test_disk_full_while_writing_a_tracks_file(tmp_path, monkeypatch):
     assert os.listdir(out.parent) == []
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "write_bvh/write_gltf let the OSError of atomic_write_text/atomic_write_bytes escape "
-    "and _cmd_export catches only InputError: 'walkswap export' on a full disk raises "
-    "OSError out of main (a traceback) instead of exit 2"))
 @pytest.mark.parametrize("name", ["walk.bvh", "walk.glb"])
 def test_disk_full_while_exporting(tmp_path, capsys, monkeypatch, name):
     _fill_disk_for_atomic_writes(monkeypatch)
@@ -492,6 +479,18 @@ def test_interrupt_while_writing_leaves_no_temp_file(tmp_path, capsys, monkeypat
     assert main(["plate", pattern, "-o", str(out), "-q"]) == 130
     assert capsys.readouterr().err.strip() == "walkswap: interrupted"
     assert os.listdir(out.parent) == []
+
+
+def test_stale_temp_file_of_a_killed_run_is_ignored(tmp_path, capsys):
+    # A killed run leaves at most a hidden .tmp- file beside the frames.
+    pattern = _shot(tmp_path, n=3)
+    (tmp_path / "in" / f".shot.1004.png{TMP_MARK}k1ll3d.png").write_bytes(b"\x89PNG half")
+    out = _out(tmp_path)
+    assert main(["plate", pattern, "-o", str(out), "-q"]) == 0
+    assert capsys.readouterr().err == ""
+    from walkswap.io import open_sequence
+
+    assert open_sequence(pattern).frames == (1001, 1002, 1003)
 
 
 def test_walkswap_errors_are_one_line():

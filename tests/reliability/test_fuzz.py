@@ -99,18 +99,11 @@ def test_fuzz_corrupted_png(tmp_path):
     assert outcomes["error"] > 0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "a corrupted EXR header makes OpenImageIO's geterror() return bytes that are not UTF-8; "
-    "the binding raises UnicodeDecodeError in walkswap.io.images._open and _read_pixels "
-    "instead of a SequenceError"))
 def test_fuzz_corrupted_exr(tmp_path):
     outcomes = _fuzz_frames(tmp_path, "exr")
     assert outcomes["error"] > 0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "a non-UTF-8 byte in an EXR header attribute makes oiio.geterror() raise "
-    "UnicodeDecodeError in walkswap.io.images._open (not a SequenceError)"))
 def test_non_utf8_byte_in_exr_header(tmp_path):
     # Deterministic companion of the fuzz run: a lone 0xED (a UTF-8 lead byte
     # without its continuation) written over each header byte in turn.
@@ -191,11 +184,6 @@ def _with_field(slot, value) -> dict:
     return doc
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "camera values YAML can hold (.inf, integers beyond float range) raise OverflowError "
-    "from int()/float() in Camera.__post_init__ and parse_camera_dict's fps/height_m "
-    "checks, which catch only TypeError/ValueError; finite coordinates near 1e154 "
-    "overflow numpy.linalg.norm in Camera.__post_init__ (RuntimeWarning)"))
 @FUZZ
 @given(slot=st.sampled_from(_SLOTS), value=_values)
 @example(slot=("fps", None), value=10**400)

@@ -94,7 +94,7 @@ def _lighting(lights, camera) -> Lighting:
         return lights
     if not isinstance(lights, Mapping):
         raise ValueError("lights: expected a Lighting, a mapping {'ambient': .., 'lights': "
-                         f"[{{'direction': .., 'intensity': .., 'color': ..}}]} or None, "
+                         "[{'direction': .., 'intensity': .., 'color': ..}]} or None, "
                          f"got {type(lights).__name__}")
     unknown = set(lights) - {"ambient", "lights"}
     if unknown:
@@ -136,17 +136,26 @@ def _baked_mesh(part, local):
 
     mesh = part.mesh.copy()
     mesh.apply_transform(local)
-    if part.color is not None and part.texture is None:
+    if part.texture is None and not _has_vertex_colours(mesh):
         # a plain colour needs no UVs; split vertices at creases so boxes stay boxy
         mesh = trimesh.graph.smooth_shade(mesh, angle=_SMOOTH_ANGLE)
     return mesh
 
 
+def _has_vertex_colours(mesh) -> bool:
+    return getattr(mesh.visual, "kind", None) == "vertex"
+
+
 def _pyrender_mesh(pyrender, part, mesh):
-    if part.color is None and part.texture is None:
+    if part.color is None and part.texture is None and not _has_vertex_colours(mesh):
+        # the mesh's own material (a GLB's, an OBJ's MTL with its texture)
         return pyrender.Mesh.from_trimesh(mesh, smooth=True)
     kw = {}
     uv = None
+    colour_0 = None
+    if _has_vertex_colours(mesh):
+        # vertex colours are linear albedo x 255 (they multiply the base colour)
+        colour_0 = np.asarray(mesh.visual.vertex_colors, np.float32)[:, :3] / 255.0
     if part.texture is not None:
         channels = "RGBA" if part.texture.shape[2] == 4 else "RGB"
         kw["baseColorTexture"] = pyrender.Texture(source=part.texture,
@@ -158,7 +167,7 @@ def _pyrender_mesh(pyrender, part, mesh):
                                              roughnessFactor=part.roughness, **kw)
     prim = pyrender.Primitive(positions=np.asarray(mesh.vertices, np.float32),
                               normals=np.asarray(mesh.vertex_normals, np.float32),
-                              texcoord_0=uv, indices=np.asarray(mesh.faces, np.uint32),
+                              texcoord_0=uv, color_0=colour_0, indices=np.asarray(mesh.faces, np.uint32),
                               material=mat)
     return pyrender.Mesh(primitives=[prim])
 

@@ -177,7 +177,9 @@ def _load_mesh(file: Path, err):
     import trimesh
 
     try:
-        mesh = trimesh.load(str(file), force="mesh")
+        # process=False keeps the file's vertices as modelled: unmerged ones
+        # are how a mesh asks for hard edges (and per-piece vertex colours)
+        mesh = trimesh.load(str(file), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many kinds on a bad file
         err(f"cannot load mesh {file.name}: {exc}")
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:

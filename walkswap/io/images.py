@@ -55,6 +55,14 @@ _DEPTH_NAMES = frozenset({"z", "depth", "zback"})
 _DEFAULT_NAMES = {1: ("Y",), 2: ("Y", "A"), 3: ("R", "G", "B"), 4: ("R", "G", "B", "A")}
 
 
+
+def _error_text(geterror) -> str:
+    """OpenImageIO's error text; a corrupt header can make it undecodable."""
+    try:
+        return geterror().strip()
+    except UnicodeDecodeError:
+        return "corrupt file (error message not readable)"
+
 def _leaf(name: str) -> str:
     """Channel name without its layer prefix, lower case (``"matte.A"`` -> ``"a"``)."""
     return name.rsplit(".", 1)[-1].lower()
@@ -128,7 +136,7 @@ def _open(path, frame) -> oiio.ImageInput:
         raise _fail("empty file (0 bytes), not an image", path, frame)
     inp = oiio.ImageInput.open(path, _READ_CONFIG)
     if inp is None:
-        msg = oiio.geterror().strip() or "unknown error"
+        msg = _error_text(oiio.geterror) or "unknown error"
         raise _fail(f"not a readable image: {msg}", path, frame)
     return inp
 
@@ -182,7 +190,7 @@ def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *,
     req = {8: oiio.UINT8, 16: oiio.UINT16}[bits] if native else oiio.FLOAT
     data = inp.read_image(subimage, 0, chbegin, chend, req)
     if data is None or inp.has_error:
-        msg = inp.geterror().strip() or "unknown error"
+        msg = _error_text(inp.geterror) or "unknown error"
         raise _fail(f"cannot decode image: {msg}", path, frame)
     data = np.asarray(data)
     if data.ndim == 2:
@@ -405,14 +413,15 @@ def _write_atomic(path, spec: oiio.ImageSpec, pixels: np.ndarray) -> None:
         with atomic_path(path) as tmp:
             out = oiio.ImageOutput.create(tmp)
             if out is None:
-                raise InputError(f"cannot write image: {oiio.geterror().strip()}", path=path)
+                raise InputError(f"cannot write image: {_error_text(oiio.geterror)}", path=path)
             try:
                 ok = out.open(tmp, spec)
                 ok = ok and out.write_image(pixels)
             finally:
                 closed = out.close()
             if not (ok and closed) or out.has_error:
-                msg = out.geterror().strip() or oiio.geterror().strip() or "unknown error"
+                msg = (_error_text(out.geterror) or _error_text(oiio.geterror)
+                       or "unknown error")
                 raise InputError(f"cannot write image: {msg}", path=path)
             os.chmod(tmp, _file_mode())
     except OSError as exc:

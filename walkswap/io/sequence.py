@@ -294,7 +294,18 @@ class FrameSequence:
                 self._cache.cursor = MovieCursor(self.pattern)
             return self._check_size(self._cache.cursor.read(frame), self.pattern, frame)
         path = self.path(frame)
-        return self._check_size(read_rgb(path, frame=frame), path, frame)
+        return self._check_finite(self._check_size(read_rgb(path, frame=frame), path, frame),
+                                  path, frame)
+
+    @staticmethod
+    def _check_finite(image, path, frame):
+        # NaN/Inf pixels (a broken render) would silently poison the plate
+        # statistics and the matte: refuse the frame and say how many.
+        if not np.isfinite(image).all():
+            bad = int(np.count_nonzero(~np.isfinite(image).all(axis=-1)))
+            raise SequenceError(f"{bad} pixel(s) are NaN or infinite; fix the render or "
+                                f"leave the frame out with --frames", path=path, frame=frame)
+        return image
 
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
         """Stream ``(frame, image)`` in frame order; a movie is decoded sequentially."""
