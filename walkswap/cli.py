@@ -124,6 +124,24 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_cmd_export)
 
+    p = sub.add_parser("render", help="render the avatar along a track (RGBA + depth)",
+                       description="Pose the avatar of a rig file along a tracks file and "
+                                   "render it through the tracked camera: EXR with avatar.R/G/"
+                                   "B/A (premultiplied) and avatar.Z (metres), or PNG RGBA "
+                                   "(straight alpha); see docs/avatar.md.")
+    p.add_argument("tracks", metavar="TRACKS", help="tracks file (.json) from 'walkswap track'")
+    p.add_argument("--avatar", required=True, metavar="RIG",
+                   help="rig file (.yaml), e.g. samples/avatars/default/avatar.yaml")
+    p.add_argument("-o", "--output", required=True, metavar="PATTERN",
+                   help="output pattern: avatar.####.exr or avatar.####.png")
+    p.add_argument("--frames", metavar="RANGE",
+                   help="plate frames to render: 1001-1120, 1001,1005 (default: all tracked)")
+    p.add_argument("--resolution", metavar="WxH",
+                   help="output size, e.g. 960x540 (default: the tracked camera's; same "
+                        "aspect ratio)")
+    _add_common(p)
+    p.set_defaults(func=_cmd_render)
+
     p = sub.add_parser("plugins", help="list background models and matchers",
                        description="List installed plugins with their options and load errors.")
     _add_common(p)
@@ -410,6 +428,45 @@ def _cmd_track(args) -> int:
     if args.qc:
         files = write_track_qc(args.qc, seq, track, mattes)
         _say(args, f"wrote {len(files)} QC images to {args.qc}")
+    return EXIT_OK
+
+
+def _parse_resolution(text):
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--resolution: expected WIDTHxHEIGHT such as 960x540, got {text!r}") \
+            from None
+    if w < 1 or h < 1:
+        raise InputError(f"--resolution: expected positive sizes, got {text!r}")
+    return w, h
+
+
+def _cmd_render(args) -> int:
+    from walkswap.avatar import load_rig, render_sequence
+    from walkswap.io import has_frame_placeholder, parse_frame_range
+    from walkswap.tracks import read_tracks
+
+    out = args.output
+    _check_output(out)
+    if not has_frame_placeholder(out):
+        raise InputError("output pattern has no frame number placeholder (use ####, @@@@ or "
+                         "%04d)", path=out)
+    width = height = None
+    if args.resolution:
+        width, height = _parse_resolution(args.resolution)
+    track = read_tracks(args.tracks)
+    rig = load_rig(args.avatar)
+    frames = parse_frame_range(args.frames) if args.frames else None
+    t0 = time.monotonic()
+    n = len(frames) if frames is not None else len(track.frames)
+    try:
+        with _progress(args, "render", n) as bar:
+            written = render_sequence(rig, track, out, frames=frames, width=width,
+                                      height=height, progress=bar)
+    except ValueError as exc:  # a resolution of another aspect ratio
+        raise InputError(str(exc), path=args.tracks) from None
+    _say(args, f"wrote {len(written)} frames to {out} ({time.monotonic() - t0:.1f} s)")
     return EXIT_OK
 
 

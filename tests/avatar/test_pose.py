@@ -23,7 +23,8 @@ def _expected_points(track, i):
     walk = track.setup.walk
     pts = {name: np.asarray(track.joints3d[name][i]) for name in track.joints3d}
     for s in "lr":
-        pts[f"toe_{s}"] = pts[f"ankle_{s}"] + np.array([0, -0.039 * H, 0]) + 0.110 * H * walk.forward
+        pts[f"toe_{s}"] = (pts[f"ankle_{s}"] + np.array([0, -0.039 * H, 0])
+                           + 0.110 * H * walk.forward)
         fore = pts[f"wrist_{s}"] - pts[f"elbow_{s}"]
         pts[f"hand_{s}"] = pts[f"wrist_{s}"] + 0.060 * H * fore / b.forearm_length
     return pts

@@ -101,3 +101,30 @@ def test_export_bvh_and_gltf(small_shot, tmp_path, capsys):
     assert (tmp_path / "walk.glb").stat().st_size > 1000
     assert main(["export", str(tracks), "-o", str(tmp_path / "walk.fbx")]) == 2
     assert "extension" in capsys.readouterr().err
+
+
+def test_render_default_avatar(small_shot, tmp_path, capsys):
+    from pathlib import Path
+
+    from walkswap.io import read_layers
+
+    d, shot, _ = small_shot
+    tracks = tmp_path / "tracks.json"
+    assert main(["track", str(d / "frames" / "shot.####.png"), "--matte",
+                 str(d / "truth" / "matte.####.png"), "--camera", str(d / "camera.yaml"),
+                 "-o", str(tracks), "-q"]) == 0
+    rig = Path(__file__).resolve().parents[2] / "samples" / "avatars" / "default" / "avatar.yaml"
+    out = tmp_path / "avatar.####.exr"
+    assert main(["render", str(tracks), "--avatar", str(rig), "-o", str(out),
+                 "--frames", "1010-1012", "-q"]) == 0
+    layers = read_layers(str(tmp_path / "avatar.1011.exr"))
+    alpha = layers["avatar.A"]
+    assert alpha.shape == (180, 320) and alpha.max() > 0.99
+    # the avatar stands where the walker's matte is
+    from walkswap.io import read_rgb
+
+    matte = read_rgb(str(d / "truth" / "matte.1011.png"))[..., 0] > 0.5
+    covered = (alpha > 0.5) & matte
+    assert covered.sum() > 0.5 * matte.sum()
+    assert main(["render", str(tracks), "--avatar", str(rig), "-o",
+                 str(tmp_path / "a.####.exr"), "--resolution", "100x100"]) == 2

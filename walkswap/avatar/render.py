@@ -136,8 +136,9 @@ def _baked_mesh(part, local):
 
     mesh = part.mesh.copy()
     mesh.apply_transform(local)
-    if part.texture is None and not _has_vertex_colours(mesh):
-        # a plain colour needs no UVs; split vertices at creases so boxes stay boxy
+    if part.texture is None and getattr(mesh.visual, "kind", None) is None:
+        # split vertices at creases so boxes stay boxy (meshes with colours or
+        # UVs keep their own vertices: those live on them)
         mesh = trimesh.graph.smooth_shade(mesh, angle=_SMOOTH_ANGLE)
     return mesh
 
@@ -167,7 +168,8 @@ def _pyrender_mesh(pyrender, part, mesh):
                                              roughnessFactor=part.roughness, **kw)
     prim = pyrender.Primitive(positions=np.asarray(mesh.vertices, np.float32),
                               normals=np.asarray(mesh.vertex_normals, np.float32),
-                              texcoord_0=uv, color_0=colour_0, indices=np.asarray(mesh.faces, np.uint32),
+                              texcoord_0=uv, color_0=colour_0,
+                              indices=np.asarray(mesh.faces, np.uint32),
                               material=mat)
     return pyrender.Mesh(primitives=[prim])
 
@@ -313,7 +315,7 @@ def render_avatar(rig, track, frame_index: int, *, width=None, height=None, ligh
 
 
 def render_sequence(rig, track, pattern, *, frames=None, width=None, height=None,
-                    lights=None, antialias: int = 2) -> list[str]:
+                    lights=None, antialias: int = 2, progress=None) -> list[str]:
     """Render the avatar for a range of plate frames into an image sequence.
 
     Parameters
@@ -331,6 +333,8 @@ def render_sequence(rig, track, pattern, *, frames=None, width=None, height=None
         frames give empty (transparent) images.
     width, height, lights, antialias
         As for :class:`AvatarRenderer`.
+    progress : callable, optional
+        Called with 1 after each frame is written (a progress bar's step).
 
     Returns
     -------
@@ -373,4 +377,6 @@ def render_sequence(rig, track, pattern, *, frames=None, width=None, height=None
             straight = np.where(a > 0, rgba[..., :3] / np.maximum(a, 1e-12), 0.0)
             write_image(path, np.concatenate([straight, a], axis=2).astype(np.float32),
                         channels=["R", "G", "B", "A"])
+        if progress is not None:
+            progress(1)
     return paths
