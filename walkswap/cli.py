@@ -186,11 +186,11 @@ def run_plate(seq, output, *, model_name="histogram-mode", options=None, progres
     return plate
 
 
-def _check_output(path, *, exts=(".exr", ".png")):
+def _check_output(path, *, exts=(".exr", ".png"), create=False):
     """Fail before the long work on an output that cannot be written."""
     if not path.lower().endswith(exts):
         raise InputError(f"unsupported output format; use one of {', '.join(exts)}", path=path)
-    _check_output_dir(path)
+    _check_output_dir(path, create=create)
 
 
 def _check_output_dir(path, *, create=False):
@@ -448,10 +448,10 @@ def _cmd_render(args) -> int:
     from walkswap.tracks import read_tracks
 
     out = args.output
-    _check_output(out)
     if not has_frame_placeholder(out):
         raise InputError("output pattern has no frame number placeholder (use ####, @@@@ or "
                          "%04d)", path=out)
+    _check_output(out, create=True)
     width = height = None
     if args.resolution:
         width, height = _parse_resolution(args.resolution)

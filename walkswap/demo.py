@@ -35,10 +35,66 @@ def ensure_demo_shot(directory, *, quiet=False) -> dict:
     return paths
 
 
-def run_demo(output, *, quiet=False) -> dict:
-    """Plate, matte and track on the demo shot, with QC images and a contact sheet.
+def default_avatar_path() -> str:
+    """The default avatar's rig file in the source tree's samples/."""
+    from pathlib import Path
 
-    (Rendering the avatar and compositing come with later stages.)
+    path = Path(__file__).resolve().parents[1] / "samples" / "avatars" / "default" / "avatar.yaml"
+    if not path.exists():
+        raise InputError("the default avatar is missing (samples/avatars/default/avatar.yaml; "
+                         "regenerate it with samples/avatars/make_default_avatar.py)",
+                         path=str(path))
+    return str(path)
+
+
+def _render_and_composite(output, seq, track, mattes, plate, *, quiet=False) -> dict:
+    """Occlusion mask, avatar renders, composites and the multichannel passes."""
+    import numpy as np
+
+    from walkswap.avatar import AvatarRenderer, load_rig
+    from walkswap.body.model import BodyModel
+    from walkswap.body.raster import SilhouetteRasterizer
+    from walkswap.composite import composite_frame, pass_layers
+    from walkswap.io import frame_path, write_image, write_layers
+    from walkswap.occlusion import estimate_occlusion
+    from walkswap.progress import Progress
+
+    setup = track.setup
+    girth = float(track.summary.get("girth", 1.0)) if isinstance(track.summary, dict) else 1.0
+    raster = SilhouetteRasterizer(setup.camera, BodyModel(setup.height_m,
+                                                          girth=float(np.clip(girth, 0.5, 2))),
+                                  setup.walk, scale=1.0)
+    models = [raster.render(p) > 0 if np.all(np.isfinite(p)) else np.zeros(mattes.shape[1:], bool)
+              for p in track.params]
+    occlusion = estimate_occlusion(plate, mattes, models)
+    occ_path = os.path.join(output, "occlusion.png")
+    write_image(occ_path, occlusion)
+    rig = load_rig(default_avatar_path())
+    renderer = AvatarRenderer(rig, track)
+    os.makedirs(os.path.join(output, "passes"), exist_ok=True)
+    os.makedirs(os.path.join(output, "composite"), exist_ok=True)
+    pattern = os.path.join(output, "passes", "walkswap.####.exr")
+    png_pattern = os.path.join(output, "composite", "composite.####.png")
+    composites = []
+    with Progress("render", len(seq), enabled=None if not quiet else False) as bar:
+        for i, frame in enumerate(seq.frames):
+            rgba, depth = renderer.render(i)
+            comp = composite_frame(plate, rgba, occlusion)
+            composites.append(comp[..., :3])
+            write_layers(frame_path(pattern, frame),
+                         pass_layers(composite=comp, cleanplate=plate, matte=mattes[i],
+                                     avatar_rgba=rgba, avatar_z=depth, occlusion=occlusion))
+            write_image(frame_path(png_pattern, frame), comp[..., :3])
+            bar(1)
+    return {"pattern": pattern, "png_pattern": png_pattern, "occlusion": occ_path,
+            "composites": composites}
+
+
+def run_demo(output, *, quiet=False) -> dict:
+    """The pipeline on the demo shot: plate, matte, track, occlusion, avatar, composite.
+
+    Writes QC images, a contact sheet and per frame one multichannel EXR of
+    passes plus a PNG of the composite.
     """
     import numpy as np
 
@@ -79,14 +135,18 @@ def run_demo(output, *, quiet=False) -> dict:
                                                                    track.joints2d.items()},
                                 label=str(frame), score=float(track.scores[i]))
         rows.append([overlay_frame(image, label=str(frame)), matte_image(mattes[i]), overlay])
-    sheet = contact_sheet(rows, labels=["plate", "matte", "model fit"],
+    passes = _render_and_composite(output, seq, track, mattes, plate, quiet=quiet)
+    for row, i in zip(rows, picks):
+        row.append(overlay_frame(passes["composites"][i], label=str(seq.frames[i])))
+    sheet = contact_sheet(rows, labels=["plate", "matte", "model fit", "composite"],
                           title=f"walkswap demo: {len(seq)} frames, "
                                 f"{track.summary.get('message', '')}")
     sheet_path = os.path.join(output, "contact_sheet.png")
     _write_png_u8(sheet_path, sheet)
     results = {"shot": shot["frames"], "cleanplate": plate_path, "matte": matte_pattern,
                "tracks": tracks_path, "qc": os.path.join(qc_dir, "qc.####.png"),
-               "contact sheet": sheet_path}
+               "passes": passes["pattern"], "composite": passes["png_pattern"],
+               "occlusion": passes["occlusion"], "contact sheet": sheet_path}
     if not quiet:
         print(f"demo finished in {time.monotonic() - t0:.0f} s; results in {output}:")
         for key, value in results.items():

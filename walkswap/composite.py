@@ -1,0 +1,75 @@
+"""Layering of plate, avatar and occluders (DESIGN.md §1, §7).
+
+Per frame, in linear light with premultiplied alpha: the clean plate, the
+avatar over it, then the plate's pixels back over the avatar where a static
+object stands in front of the walker.  Where the avatar does not cover the
+original walker, the clean plate shows: the walker is removed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["composite_frame", "pass_layers"]
+
+
+def composite_frame(clean_plate, avatar_rgba, occlusion=None, *, shadow=None) -> np.ndarray:
+    """One composited frame.
+
+    Parameters
+    ----------
+    clean_plate : (H, W, 3) float32
+        Scene-linear clean plate.
+    avatar_rgba : (H, W, 4) float32
+        Premultiplied avatar render.
+    occlusion : (H, W) bool or float, optional
+        Occluder mask (1 = the plate's object is in front).
+    shadow : (H, W) float, optional
+        Contact-shadow density 0..1, multiplied onto the plate under the avatar.
+
+    Returns
+    -------
+    (H, W, 4) float32
+        Premultiplied RGBA; alpha is 1 everywhere (the plate is opaque).
+    """
+    plate = np.asarray(clean_plate, np.float32)
+    av = np.asarray(avatar_rgba, np.float32)
+    if plate.shape[:2] != av.shape[:2] or av.shape[2] != 4:
+        raise ValueError(f"plate {plate.shape} and avatar {av.shape} do not match")
+    base = plate
+    if shadow is not None:
+        base = base * (1.0 - np.clip(np.asarray(shadow, np.float32), 0, 1))[..., None]
+    a = av[..., 3:4]
+    rgb = av[..., :3] + base * (1.0 - a)
+    if occlusion is not None:
+        o = np.clip(np.asarray(occlusion, np.float32), 0, 1)[..., None]
+        rgb = plate * o + rgb * (1.0 - o)
+    out = np.empty(plate.shape[:2] + (4,), np.float32)
+    out[..., :3] = rgb
+    out[..., 3] = 1.0
+    return out
+
+
+def pass_layers(*, composite, cleanplate=None, matte=None, avatar_rgba=None, avatar_z=None,
+                occlusion=None) -> dict:
+    """The channels of one multichannel EXR of passes, named for Nuke/Natron.
+
+    The composite is the unprefixed ``R, G, B, A``; the other passes are the
+    layers ``cleanplate``, ``matte``, ``avatar`` (premultiplied RGBA and Z,
+    metres along the camera axis) and ``occlusion``.
+    """
+    ch = {"R": composite[..., 0], "G": composite[..., 1], "B": composite[..., 2],
+          "A": composite[..., 3]}
+    if cleanplate is not None:
+        ch.update({"cleanplate.R": cleanplate[..., 0], "cleanplate.G": cleanplate[..., 1],
+                   "cleanplate.B": cleanplate[..., 2]})
+    if matte is not None:
+        ch["matte.A"] = np.asarray(matte, np.float32)
+    if avatar_rgba is not None:
+        for i, c in enumerate("RGBA"):
+            ch[f"avatar.{c}"] = avatar_rgba[..., i]
+    if avatar_z is not None:
+        ch["avatar.Z"] = np.asarray(avatar_z, np.float32)
+    if occlusion is not None:
+        ch["occlusion.A"] = np.asarray(occlusion, np.float32)
+    return ch
