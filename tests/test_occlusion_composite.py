@@ -65,11 +65,11 @@ def test_composite_hides_the_avatar_behind_the_pillar(pillar_case):
         comp = composite_frame(plate, rgba, occ)
         comp8 = np.round(linear_to_srgb(np.clip(comp[..., :3], 0, 1)) * 255)
         avatar = rgba[..., 3] > 0
-        # no avatar pixel inside the true occluder
+        # no avatar pixel inside the true occluder: there the composite is
+        # the plate, exactly
         inside = shot.occluder_mask & avatar
         behind += int(inside.sum())
-        assert np.array_equal(comp8[inside], true_plate8[inside]) or \
-            np.abs(comp8[inside] - true_plate8[inside]).max() <= 1
+        np.testing.assert_array_equal(comp[inside][:, :3], plate[inside])
         # outside the avatar and the occluder: the true clean plate.  The shot
         # has sensor noise of about 6 code values in its darkest areas, so the
         # estimated plate is within 1 code almost everywhere, not everywhere.
