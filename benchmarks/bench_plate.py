@@ -34,8 +34,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import resource
 import subprocess
 import sys
@@ -183,20 +181,9 @@ def measure_memory(width, height, n_frames, threads):
 
 
 def machine():
-    model = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-        mem = next(line for line in Path("/proc/meminfo").read_text().splitlines()
-                   if line.startswith("MemTotal"))
-        ram = f"{int(mem.split()[1]) / 1024 ** 2:.1f} GiB"
-    except (OSError, StopIteration):
-        ram = "unknown"
-    return {"cpu": model, "cores": os.cpu_count(), "ram": ram,
-            "python": platform.python_version(), "numpy": np.__version__,
-            "opencv": cv2.__version__, "os": f"{platform.system()} {platform.release()}"}
+    from _machine import machine as details  # benchmarks/ is on sys.path when run
+
+    return details()
 
 
 def markdown(info, timing, memory, args):

@@ -50,7 +50,6 @@ import argparse
 import hashlib
 import json
 import os
-import platform
 import sys
 import tempfile
 import time
@@ -236,22 +235,11 @@ def reaches(glob, step) -> bool:
 # -- reporting ------------------------------------------------------------------------
 
 def machine():
-    model = "unknown CPU"
-    ram = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-        mem = next(line for line in Path("/proc/meminfo").read_text().splitlines()
-                   if line.startswith("MemTotal"))
-        ram = f"{int(mem.split()[1]) / 1024 ** 2:.1f} GiB"
-    except (OSError, StopIteration):
-        pass
-    return {"cpu": model, "cores": os.cpu_count(), "ram": ram,
-            "python": platform.python_version(), "numpy": np.__version__,
-            "opencv": cv2.__version__, "os": f"{platform.system()} {platform.release()}",
-            "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE")}
+    from _machine import machine as details  # benchmarks/ is on sys.path when run
+
+    info = details()
+    info["openblas_coretype"] = os.environ.get("OPENBLAS_CORETYPE")
+    return info
 
 
 def _row_cells(label, r):

@@ -1,0 +1,29 @@
+"""Machine details for the benchmark reports (shared by the benchmark scripts)."""
+
+from __future__ import annotations
+
+import os
+import platform
+from pathlib import Path
+
+
+def machine() -> dict:
+    """CPU model, cores, RAM, OS and the versions of Python, numpy and OpenCV."""
+    import cv2
+    import numpy as np
+
+    model = "unknown CPU"
+    ram = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+        mem = next(line for line in Path("/proc/meminfo").read_text().splitlines()
+                   if line.startswith("MemTotal"))
+        ram = f"{int(mem.split()[1]) / 1024 ** 2:.1f} GiB"
+    except (OSError, StopIteration):
+        pass
+    return {"cpu": model, "cores": os.cpu_count(), "ram": ram,
+            "python": platform.python_version(), "numpy": np.__version__,
+            "opencv": cv2.__version__, "os": f"{platform.system()} {platform.release()}"}
