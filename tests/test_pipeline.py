@@ -1,0 +1,251 @@
+"""walkswap.jobfile and walkswap.pipeline: a job file run end to end, skipping, validation."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from walkswap.errors import InputError
+from walkswap.jobfile import FORMATS, PASSES, load_job
+from walkswap.pipeline import MANIFEST_NAME, run_job
+
+STAGES_RUN = ["plate", "matte", "track", "qc", "occlusion", "render", "composite"]
+N_FRAMES = 30
+FIRST = 1001
+
+BASE_JOB = """\
+input:
+  pattern: {shot}/frames/shot.####.png
+camera:
+  file: {shot}/camera.yaml
+avatar:
+  rig: {rig}
+output:
+  dir: {out}
+  qc: true
+"""
+
+
+@pytest.fixture(scope="module")
+def shot(tmp_path_factory):
+    from walkswap.testing import synthetic_walker
+
+    root = tmp_path_factory.mktemp("pipeline")
+    paths = synthetic_walker(n_frames=N_FRAMES, width=320, height=180, occluder=True,
+                             seed=1).write(root / "shot", fmt="png")
+    return root, paths
+
+
+def _write_job(folder: Path, *, out="out", rig=None, extra="") -> Path:
+    from walkswap.demo import default_avatar_path
+
+    folder.mkdir(parents=True, exist_ok=True)
+    # relative paths: they resolve against the job file's folder
+    shot_rel = os.path.relpath(folder.parent / "shot", folder)
+    rig = rig or os.path.relpath(default_avatar_path(), folder)
+    path = folder / "job.yaml"
+    path.write_text(BASE_JOB.format(shot=shot_rel, rig=rig, out=out) + extra)
+    return path
+
+
+def _mtimes(folder: Path) -> dict:
+    return {p: p.stat().st_mtime_ns for p in folder.rglob("*") if p.is_file()
+            and p.name != MANIFEST_NAME}
+
+
+@pytest.fixture(scope="module")
+def first_run(shot):
+    root, _paths = shot
+    job = _write_job(root / "job1")
+    result = run_job(job, progress=False)
+    return job, result
+
+
+def test_run_writes_every_output(shot, first_run):
+    from walkswap.io import frame_path, read_layers, read_rgb
+    from walkswap.io.images import read_image
+    from walkswap.tracks import read_tracks
+
+    _root, paths = shot
+    job, result = first_run
+    out = job.parent / "out"
+    assert result["output"] == str(out)
+    assert result["stages"] == {s: "ran" for s in STAGES_RUN}
+    frames = range(FIRST, FIRST + N_FRAMES)
+    for f in frames:
+        for pattern in ("matte/matte.####.png", "passes/walkswap.####.exr",
+                        "composite/composite.####.png", "qc/qc.####.png"):
+            assert (out / frame_path(pattern, f)).is_file(), (pattern, f)
+    for name in ("cleanplate.exr", "tracks.json", "tracks.bvh", "occlusion.png",
+                 "qc/params.png", MANIFEST_NAME):
+        assert (out / name).is_file(), name
+    assert list(read_tracks(out / "tracks.json").frames) == list(frames)
+    assert (out / "tracks.bvh").read_text().startswith("HIERARCHY")
+
+    layers = read_layers(out / "passes" / "walkswap.1015.exr")
+    assert set(layers) == {"R", "G", "B", "A", "cleanplate.R", "cleanplate.G", "cleanplate.B",
+                           "matte.A", "avatar.R", "avatar.G", "avatar.B", "avatar.A",
+                           "avatar.Z", "occlusion.A"}
+    # the clean plate is the shot's true background (8-bit sRGB frames, half EXR)
+    truth = read_rgb(paths["background"])
+    plate = read_rgb(out / "cleanplate.exr")
+    assert np.mean(np.abs(plate - truth)) < 0.01
+    # the estimated occluder overlaps the pillar of the shot
+    occ = read_image(out / "occlusion.png")[0][..., 0] > 0.5
+    true_occ = read_image(paths["occluder"])[0][..., 0] > 0.5
+    assert (occ & true_occ).sum() / (occ | true_occ).sum() > 0.5
+    # the layering: plate where neither avatar nor occluder, plate over the avatar
+    # where the occluder stands, avatar where it is opaque and unoccluded
+    comp = np.stack([layers[c] for c in "RGB"], axis=-1)
+    cp = np.stack([layers[f"cleanplate.{c}"] for c in "RGB"], axis=-1)
+    av = np.stack([layers[f"avatar.{c}"] for c in "RGB"], axis=-1)
+    alpha, o = layers["avatar.A"], layers["occlusion.A"] > 0.5
+    assert_allclose(layers["A"], 1.0)
+    assert (alpha > 0.99).sum() > 100, "the avatar is on screen"
+    assert_allclose(comp[(alpha == 0) & ~o], cp[(alpha == 0) & ~o], atol=2e-3)
+    assert_allclose(comp[o], cp[o], atol=2e-3)
+    assert_allclose(comp[(alpha == 1) & ~o], av[(alpha == 1) & ~o], atol=2e-3)
+    assert np.all(np.isinf(layers["avatar.Z"][alpha == 0]))
+    assert np.all(layers["avatar.Z"][alpha == 1] > 0)
+
+
+def test_second_run_does_nothing(first_run, capsys):
+    job, _ = first_run
+    before = _mtimes(job.parent / "out")
+    result = run_job(job, progress=True)
+    assert result["stages"] == {s: "skipped" for s in STAGES_RUN}
+    text = capsys.readouterr().out
+    for s in STAGES_RUN:
+        assert f"{s}: up to date" in text
+    assert _mtimes(job.parent / "out") == before
+
+
+def _copy_job(first_run, folder: Path, **kwargs) -> Path:
+    """A second job whose output folder starts as a copy of the first run's."""
+    job, _ = first_run
+    shutil.copytree(job.parent / "out", folder / "out", copy_function=shutil.copy2)
+    return _write_job(folder, **kwargs)
+
+
+def test_changing_only_the_avatar_reruns_render_and_composite(shot, first_run):
+    from walkswap.demo import default_avatar_path
+
+    root, _ = shot
+    rig_dir = root / "rig2"
+    shutil.copytree(os.path.dirname(default_avatar_path()), rig_dir)
+    job = _copy_job(first_run, root / "job2", rig=os.path.relpath(rig_dir / "avatar.yaml",
+                                                                  root / "job2"))
+    before = _mtimes(job.parent / "out")
+    result = run_job(job, progress=False)
+    ran = {s for s, v in result["stages"].items() if v == "ran"}
+    assert ran == {"render", "composite"}
+    after = _mtimes(job.parent / "out")
+    changed = {p.relative_to(job.parent / "out").parts[0] for p in after
+               if after[p] != before[p]}
+    assert changed == {"render", "passes", "composite"}
+
+
+def test_missing_output_and_output_options_rerun_composite_only(shot, first_run):
+    root, _ = shot
+    job = _copy_job(first_run, root / "job3")
+    os.unlink(job.parent / "out" / "composite" / "composite.1010.png")
+    result = run_job(job, progress=False)
+    assert {s for s, v in result["stages"].items() if v == "ran"} == {"composite"}
+    assert (job.parent / "out" / "composite" / "composite.1010.png").is_file()
+    job.write_text(job.read_text() + "  compression: piz\n")
+    result = run_job(job, progress=False)
+    assert {s for s, v in result["stages"].items() if v == "ran"} == {"composite"}
+
+
+def test_force_reruns_everything(shot, first_run):
+    root, _ = shot
+    job = _copy_job(first_run, root / "job4")
+    result = run_job(job, force=True, progress=False)
+    assert result["stages"] == {s: "ran" for s in STAGES_RUN}
+
+
+def test_defaults_and_relative_paths(shot):
+    from walkswap.demo import default_avatar_path
+
+    root, _ = shot
+    folder = root / "defaults"
+    folder.mkdir()
+    job_path = folder / "job.yaml"
+    job_path.write_text("input: {pattern: ../shot/frames/shot.####.png}\n")
+    job = load_job(job_path)
+    assert job.input.spec == str(root / "shot" / "frames" / "shot.####.png")
+    assert job.camera.estimate and job.camera.file is None
+    assert job.avatar.rig == default_avatar_path()
+    assert job.output.dir == str(folder / "walkswap-out")
+    assert job.output.passes == PASSES and job.output.formats == FORMATS
+    assert job.output.compression == "zip" and job.output.qc is False
+    assert job.occlusion.mode == "estimated"
+    assert job.matcher.name == "stepwise" and job.matcher.options["refine_sweeps"] == 2
+    assert job.background.model == "histogram-mode"
+
+
+GOOD = "input: {pattern: ../shot/frames/shot.####.png}\n"
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("input: [unclosed\n", "invalid YAML at line 2, column 1"),
+    ("input:\n  pattern: a\n   frames: 3\n", "invalid YAML at line 3"),
+    (GOOD + "matcher: {options: {refine_sweep: 3}}\n",
+     "matcher.options.refine_sweep: unknown key; did you mean 'refine_sweeps'?"),
+    (GOOD + "outptu: {dir: x}\n", "outptu: unknown key; did you mean 'output'?"),
+    (GOOD + "output: {qc: 'yes'}\n", "output.qc: expected true or false, got a string"),
+    (GOOD + "output: {formats: [exr, jpg]}\n", "output.formats[1]: expected one of exr, png"),
+    (GOOD + "output: {compression: lzma}\n", "output.compression: unknown EXR compression"),
+    (GOOD + "camera: {estimate: true, focal_px: -800}\n",
+     "camera.focal_px: must be positive, got -800"),
+    (GOOD + "camera: {height_m: tall}\n", "camera.height_m: expected a number, got a string"),
+    (GOOD + "matte: {threshold: 1.5}\n", "matte.threshold: must be between 0 and 1"),
+    ("input: {pattern: ../shot/frames/shot.####.png, frames: 990-1010}\n", "input.frames: "),
+    (GOOD + "matcher: {options: {refine_sweeps: two}}\n",
+     "matcher.options.refine_sweeps: option 'refine_sweeps' must be an integer"),
+    (GOOD + "background: {model: histogram-mod}\n",
+     "background.model: unknown background plugin 'histogram-mod'; did you mean "
+     "'histogram-mode'?"),
+    ("input: {pattern: ../nowhere/shot.####.png}\n",
+     "input.pattern: no file matches the pattern"),
+    ("camera: {estimate: true}\n", "input: missing"),
+    (GOOD + "avatar: {rig: missing/avatar.yaml}\n",
+     "avatar.rig: file not found: missing/avatar.yaml"),
+    (GOOD + "camera: {file: nocamera.yaml}\n", "camera.file: file not found: nocamera.yaml"),
+    (GOOD + "occlusion: {mode: given}\n", "occlusion: mode 'given' needs exactly one of"),
+    (GOOD + "occlusion: {mode: given, polygons: [[[0, 0], [1, 0]]]}\n",
+     "occlusion.polygons[0]: expected a list of at least 3"),
+    (GOOD + "occlusion: {mode: guess}\n", "occlusion.mode: expected one of none, given, "
+                                          "estimated"),
+])
+def test_job_file_errors_name_file_and_key(shot, text, expected):
+    root, _ = shot
+    folder = root / "bad"
+    folder.mkdir(exist_ok=True)
+    path = folder / "job.yaml"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        load_job(path)
+    assert info.value.path == str(path)
+    assert str(info.value).startswith(f"{path}: {expected}"), str(info.value)
+
+
+def test_given_polygon_occlusion(shot, first_run):
+    from walkswap.io.images import read_image
+
+    root, _ = shot
+    job = _copy_job(first_run, root / "job5",
+                    extra="occlusion:\n  mode: given\n  polygons: [[[10, 20], [60, 20], "
+                          "[60, 120], [10, 120]]]\n")
+    result = run_job(job, progress=False)
+    assert {s for s, v in result["stages"].items() if v == "ran"} == {"occlusion",
+                                                                       "composite"}
+    occ = read_image(job.parent / "out" / "occlusion.png")[0][..., 0] > 0.5
+    expected = np.zeros((180, 320), bool)
+    expected[20:121, 10:61] = True   # the outline's pixels belong to the mask
+    assert np.array_equal(occ, expected)

@@ -1,0 +1,477 @@
+"""The job file: one YAML file that describes a whole ``walkswap run``.
+
+:func:`load_job` reads and validates it into frozen dataclasses.  Every
+mistake raises :class:`~walkswap.errors.InputError` naming the job file and
+the key path, e.g. ``job.yaml: matcher.options.refine_sweep: unknown key;
+did you mean 'refine_sweeps'?``.  Relative paths in the file resolve
+against the job file's folder.  See docs/jobfile.md.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import os
+from dataclasses import dataclass, field
+
+from walkswap.errors import InputError, WalkswapError
+
+__all__ = ["PASSES", "FORMATS", "OCCLUSION_MODES", "Job", "InputSection", "CameraSection",
+           "BackgroundSection", "MatteSection", "MatcherSection", "AvatarSection",
+           "OcclusionSection", "OutputSection", "load_job", "parse_job"]
+
+#: Passes that can go into the multichannel EXR.
+PASSES = ("composite", "cleanplate", "matte", "avatar", "occlusion")
+#: Output formats: the passes EXR and the composite PNG.
+FORMATS = ("exr", "png")
+OCCLUSION_MODES = ("none", "given", "estimated")
+
+_SECTIONS = ("input", "camera", "background", "matte", "matcher", "avatar", "occlusion",
+             "output")
+
+
+@dataclass(frozen=True)
+class InputSection:
+    """The shot: ``spec`` is a frame pattern or movie file (absolute or job-relative)."""
+
+    spec: str
+    is_movie: bool = False
+    frames: object = None          # fileseq range text, a list of ints, or None (all)
+    allow_gaps: bool = False
+
+
+@dataclass(frozen=True)
+class CameraSection:
+    """A camera file, or estimation from the shot (``file`` None)."""
+
+    file: str | None = None
+    focal_px: float | None = None
+    height_m: float | None = None
+    fps: float | None = None
+
+    @property
+    def estimate(self) -> bool:
+        return self.file is None
+
+
+@dataclass(frozen=True)
+class BackgroundSection:
+    """Background-model plugin and its validated options (defaults merged)."""
+
+    model: str = "histogram-mode"
+    options: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class MatteSection:
+    """Matte threshold: a number in (0, 1), ``"auto"``, or None (the default 0.08)."""
+
+    threshold: float | str | None = None
+
+
+@dataclass(frozen=True)
+class MatcherSection:
+    """Matcher plugin and its validated options (defaults merged)."""
+
+    name: str = "stepwise"
+    options: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class AvatarSection:
+    """The avatar's rig file."""
+
+    rig: str
+
+
+@dataclass(frozen=True)
+class OcclusionSection:
+    """``none``, ``given`` (``mask`` image or ``polygons`` in plate pixels) or ``estimated``."""
+
+    mode: str = "estimated"
+    mask: str | None = None
+    polygons: tuple = ()
+
+
+@dataclass(frozen=True)
+class OutputSection:
+    """Output folder and what goes into it."""
+
+    dir: str
+    passes: tuple = PASSES
+    formats: tuple = FORMATS
+    compression: str = "zip"
+    qc: bool = False
+
+
+@dataclass(frozen=True)
+class Job:
+    """A validated job file.
+
+    Attributes
+    ----------
+    path : str
+        The job file as given.
+    root : str
+        Its folder (absolute): relative paths in the file resolve here.
+    """
+
+    path: str
+    root: str
+    input: InputSection
+    camera: CameraSection
+    background: BackgroundSection
+    matte: MatteSection
+    matcher: MatcherSection
+    avatar: AvatarSection
+    occlusion: OcclusionSection
+    output: OutputSection
+
+
+# -- checking helpers ---------------------------------------------------------------
+
+class _Checker:
+    """Raises InputError naming the job file and the key path."""
+
+    def __init__(self, label: str, root: str):
+        self.label = label
+        self.root = root
+
+    def fail(self, key: str, message: str):
+        raise InputError(f"{key}: {message}" if key else message, path=self.label)
+
+    def mapping(self, value, key, allowed=None) -> dict:
+        if value is None:
+            return {}
+        if not isinstance(value, dict):
+            self.fail(key, f"expected a mapping, got {_describe(value)}")
+        for k in value:
+            if not isinstance(k, str):
+                self.fail(key, f"keys must be strings, got {k!r}")
+        if allowed is not None:
+            self.keys(value, allowed, key)
+        return value
+
+    def keys(self, mapping, allowed, key) -> None:
+        for k in mapping:
+            if k not in allowed:
+                close = difflib.get_close_matches(k, list(allowed), n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else \
+                    f" (expected some of: {', '.join(allowed)})"
+                self.fail(_join(key, k), f"unknown key{hint}")
+
+    def string(self, value, key, *, choices=None) -> str:
+        if not isinstance(value, str) or not value.strip():
+            self.fail(key, f"expected a non-empty string, got {_describe(value)}")
+        if choices is not None and value not in choices:
+            close = difflib.get_close_matches(value, list(choices), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            self.fail(key, f"expected one of {', '.join(choices)}, got {value!r}{hint}")
+        return value
+
+    def boolean(self, value, key) -> bool:
+        if not isinstance(value, bool):
+            self.fail(key, f"expected true or false, got {_describe(value)}")
+        return value
+
+    def number(self, value, key, *, positive=False, lo=None, hi=None) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(key, f"expected a number, got {_describe(value)}")
+        value = float(value)
+        if not math.isfinite(value):
+            self.fail(key, f"expected a finite number, got {value}")
+        if positive and not value > 0:
+            self.fail(key, f"must be positive, got {value:g}")
+        if lo is not None and not value > lo or hi is not None and not value < hi:
+            self.fail(key, f"must be between {lo:g} and {hi:g} (exclusive), got {value:g}")
+        return value
+
+    def path(self, value, key, *, must_exist=True) -> str:
+        value = self.string(value, key)
+        resolved = os.path.normpath(os.path.join(self.root, os.path.expanduser(value)))
+        if must_exist and not os.path.exists(resolved):
+            self.fail(key, f"file not found: {value}")
+        return resolved
+
+
+def _join(key, sub) -> str:
+    return f"{key}.{sub}" if key else str(sub)
+
+
+def _describe(value) -> str:
+    if value is None:
+        return "nothing (null)"
+    kind = {bool: "a boolean", int: "a number", float: "a number", str: "a string",
+            list: "a list", dict: "a mapping"}.get(type(value), type(value).__name__)
+    text = repr(value)
+    return f"{kind} {text if len(text) <= 40 else text[:37] + '...'}"
+
+
+# -- sections -----------------------------------------------------------------------
+
+def _input(c: _Checker, raw) -> InputSection:
+    if isinstance(raw, str):
+        raw = {"pattern": raw}
+    if raw is None:
+        c.fail("input", "missing: give input.pattern (a frame pattern) or input.movie")
+    raw = c.mapping(raw, "input", ("pattern", "movie", "frames", "allow_gaps"))
+    given = [k for k in ("pattern", "movie") if k in raw]
+    if len(given) != 1:
+        c.fail("input", "give exactly one of 'pattern' (frame pattern) and 'movie'"
+               + (", not both" if len(given) > 1 else ""))
+    key = f"input.{given[0]}"
+    spec = c.path(raw[given[0]], key, must_exist=False)
+    frames = raw.get("frames")
+    if frames is not None:
+        if isinstance(frames, bool) or not isinstance(frames, (str, int, list)):
+            c.fail("input.frames", "expected a range such as '1001-1120' or a list of frame "
+                                   f"numbers, got {_describe(frames)}")
+        if isinstance(frames, int):
+            frames = [frames]
+        if isinstance(frames, list) and not all(isinstance(f, int) and not isinstance(f, bool)
+                                                for f in frames):
+            c.fail("input.frames", "expected a list of integer frame numbers")
+    allow_gaps = c.boolean(raw.get("allow_gaps", False), "input.allow_gaps")
+    from walkswap.io import open_sequence
+    from walkswap.io.movie import is_movie_path
+
+    is_movie = given[0] == "movie"
+    if is_movie and not is_movie_path(spec):
+        c.fail(key, f"not a movie file (.mp4, .avi, .mov, .mkv): {raw[given[0]]}")
+    try:
+        seq = open_sequence(spec, allow_gaps=True)
+    except WalkswapError as exc:
+        c.fail(key, exc.message + f" ({raw[given[0]]})")
+    if frames is not None or not allow_gaps:
+        try:
+            open_sequence(spec, frames=frames, allow_gaps=allow_gaps)
+        except WalkswapError as exc:
+            from walkswap.io import format_frames
+
+            have = format_frames(seq.frames, limit=5)
+            note = "" if have in exc.message else f" (the shot has frames {have})"
+            c.fail("input.frames" if frames is not None else key, exc.message + note)
+    return InputSection(spec=spec, is_movie=is_movie,
+                        frames=tuple(frames) if isinstance(frames, list) else frames,
+                        allow_gaps=allow_gaps)
+
+
+def _camera(c: _Checker, raw) -> CameraSection:
+    if isinstance(raw, str):
+        raw = {"file": raw}
+    raw = c.mapping(raw, "camera", ("file", "estimate", "focal_px", "height_m", "fps"))
+    file = None
+    if "file" in raw:
+        file = c.path(raw["file"], "camera.file")
+    estimate = c.boolean(raw.get("estimate", file is None), "camera.estimate")
+    if estimate and file is not None:
+        c.fail("camera", "give either 'file' or 'estimate: true', not both")
+    if not estimate and file is None:
+        c.fail("camera", "'estimate: false' needs a camera 'file'")
+    focal = height = fps = None
+    if raw.get("focal_px") is not None:
+        focal = c.number(raw["focal_px"], "camera.focal_px", positive=True)
+        if file is not None:
+            c.fail("camera.focal_px", "is for shots without a camera file; the camera file "
+                                      "gives the focal length")
+    if raw.get("height_m") is not None:
+        height = c.number(raw["height_m"], "camera.height_m", positive=True)
+        if not 0.3 < height < 3.0:
+            c.fail("camera.height_m", f"{height:g} m is not a plausible height")
+    if raw.get("fps") is not None:
+        fps = c.number(raw["fps"], "camera.fps", positive=True)
+    if file is not None:
+        from walkswap.camera import load_camera_file
+
+        try:
+            load_camera_file(file)
+        except WalkswapError as exc:
+            c.fail("camera.file", str(exc))
+    return CameraSection(file=file, focal_px=focal, height_m=height, fps=fps)
+
+
+def _plugin_section(c: _Checker, raw, section, kind, name_key, default):
+    raw = c.mapping(raw, section, (name_key, "options"))
+    name = c.string(raw.get(name_key, default), f"{section}.{name_key}")
+    given = c.mapping(raw.get("options"), f"{section}.options")
+    from walkswap.options import validate_options
+    from walkswap.plugins import load_plugin
+
+    try:
+        cls = load_plugin(kind, name)
+    except WalkswapError as exc:
+        c.fail(f"{section}.{name_key}", exc.message)
+    declared = getattr(cls, "options", None) or {}
+    c.keys(given, list(declared), f"{section}.options")
+    try:
+        options = validate_options(declared, {}, plugin=name)
+    except WalkswapError as exc:
+        c.fail(f"{section}.options", exc.message)
+    for key, value in given.items():
+        try:
+            options.update({key: validate_options(declared, {key: value}, plugin=name)[key]})
+        except WalkswapError as exc:
+            c.fail(f"{section}.options.{key}", exc.message)
+    return name, options
+
+
+def _matte(c: _Checker, raw) -> MatteSection:
+    raw = c.mapping(raw, "matte", ("threshold",))
+    t = raw.get("threshold")
+    if t is None or t == "auto":
+        return MatteSection(threshold=t)
+    if isinstance(t, str):
+        c.fail("matte.threshold", f"expected a number or 'auto', got {t!r}")
+    return MatteSection(threshold=c.number(t, "matte.threshold", lo=0.0, hi=1.0))
+
+
+def _avatar(c: _Checker, raw) -> AvatarSection:
+    raw = c.mapping(raw, "avatar", ("rig",))
+    if raw.get("rig") is None:
+        from walkswap.demo import default_avatar_path
+
+        try:
+            return AvatarSection(rig=default_avatar_path())
+        except WalkswapError as exc:
+            c.fail("avatar.rig", str(exc))
+    return AvatarSection(rig=c.path(raw["rig"], "avatar.rig"))
+
+
+def _occlusion(c: _Checker, raw) -> OcclusionSection:
+    raw = c.mapping(raw, "occlusion", ("mode", "mask", "polygons"))
+    mode = c.string(raw.get("mode", "estimated"), "occlusion.mode", choices=OCCLUSION_MODES)
+    extra = [k for k in ("mask", "polygons") if k in raw]
+    if mode != "given":
+        if extra:
+            c.fail(f"occlusion.{extra[0]}", f"only used with mode 'given', not {mode!r}")
+        return OcclusionSection(mode=mode)
+    if len(extra) != 1:
+        c.fail("occlusion", "mode 'given' needs exactly one of 'mask' (an image) and "
+                            "'polygons'")
+    if extra[0] == "mask":
+        return OcclusionSection(mode=mode, mask=c.path(raw["mask"], "occlusion.mask"))
+    polys = raw["polygons"]
+    if not isinstance(polys, list) or not polys:
+        c.fail("occlusion.polygons", "expected a list of polygons [[x, y], ...], got "
+                                     f"{_describe(polys)}")
+    out = []
+    for i, poly in enumerate(polys):
+        key = f"occlusion.polygons[{i}]"
+        if not isinstance(poly, list) or len(poly) < 3:
+            c.fail(key, "expected a list of at least 3 [x, y] points")
+        pts = []
+        for j, pt in enumerate(poly):
+            if not isinstance(pt, list) or len(pt) != 2:
+                c.fail(f"{key}[{j}]", f"expected an [x, y] point, got {_describe(pt)}")
+            pts.append(tuple(c.number(v, f"{key}[{j}]") for v in pt))
+        out.append(tuple(pts))
+    return OcclusionSection(mode=mode, polygons=tuple(out))
+
+
+def _output(c: _Checker, raw) -> OutputSection:
+    raw = c.mapping(raw, "output", ("dir", "passes", "formats", "compression", "qc"))
+    directory = c.path(raw.get("dir", "walkswap-out"), "output.dir", must_exist=False)
+    if os.path.exists(directory) and not os.path.isdir(directory):
+        c.fail("output.dir", f"is a file, not a folder: {raw.get('dir')}")
+
+    def subset(key, allowed, default):
+        value = raw.get(key, list(default))
+        if isinstance(value, str):
+            value = [value]
+        if not isinstance(value, list) or not value:
+            c.fail(f"output.{key}", f"expected a non-empty list of {', '.join(allowed)}")
+        for i, v in enumerate(value):
+            c.string(v, f"output.{key}[{i}]", choices=allowed)
+        return tuple(a for a in allowed if a in value)
+
+    passes = subset("passes", PASSES, PASSES)
+    formats = subset("formats", FORMATS, FORMATS)
+    compression = c.string(raw.get("compression", "zip"), "output.compression").lower()
+    from walkswap.io import EXR_COMPRESSIONS
+
+    base, _, level = compression.partition(":")
+    if base not in EXR_COMPRESSIONS or (level and not level.isdigit()):
+        c.fail("output.compression", f"unknown EXR compression {compression!r}; choose one "
+                                     f"of {', '.join(EXR_COMPRESSIONS)} (optionally "
+                                     "name:level)")
+    qc = c.boolean(raw.get("qc", False), "output.qc")
+    return OutputSection(dir=directory, passes=passes, formats=formats,
+                         compression=compression, qc=qc)
+
+
+# -- entry points ---------------------------------------------------------------------
+
+def parse_job(data, *, path="job.yaml", root=None) -> Job:
+    """Validate an already parsed job mapping.
+
+    Parameters
+    ----------
+    data : dict
+        The YAML document.
+    path : str
+        How to name the job file in errors.
+    root : str, optional
+        Folder that relative paths resolve against; default ``path``'s folder.
+
+    Raises
+    ------
+    InputError
+        Naming ``path`` and the key path.
+    """
+    label = os.fspath(path)
+    root = os.path.abspath(root if root is not None else os.path.dirname(os.path.abspath(label)))
+    c = _Checker(label, root)
+    if not isinstance(data, dict):
+        c.fail("", f"expected a mapping with the sections {', '.join(_SECTIONS)}; got "
+                   f"{_describe(data)}")
+    c.mapping(data, "", _SECTIONS)
+    bg_model, bg_options = _plugin_section(c, data.get("background"), "background",
+                                           "background", "model", "histogram-mode")
+    m_name, m_options = _plugin_section(c, data.get("matcher"), "matcher", "matcher", "name",
+                                        "stepwise")
+    return Job(path=label, root=root,
+               input=_input(c, data.get("input")),
+               camera=_camera(c, data.get("camera")),
+               background=BackgroundSection(model=bg_model, options=bg_options),
+               matte=_matte(c, data.get("matte")),
+               matcher=MatcherSection(name=m_name, options=m_options),
+               avatar=_avatar(c, data.get("avatar")),
+               occlusion=_occlusion(c, data.get("occlusion")),
+               output=_output(c, data.get("output")))
+
+
+def load_job(path) -> Job:
+    """Read and validate a job file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The YAML job file.
+
+    Returns
+    -------
+    Job
+
+    Raises
+    ------
+    InputError
+        Unreadable file, invalid YAML (with line and column), unknown keys
+        (with a "did you mean"), wrong types, impossible values, missing
+        input files; the message names the file and the key path.
+    """
+    import yaml
+
+    label = os.fspath(path)
+    try:
+        with open(label, encoding="utf-8") as fh:
+            text = fh.read()
+    except OSError as exc:
+        raise InputError(f"cannot read the job file: {exc.strerror or exc}", path=label) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise InputError(f"invalid YAML{where}: {problem}", path=label) from None
+    return parse_job(data, path=label)

@@ -1,0 +1,431 @@
+"""``walkswap run JOB``: the whole pipeline from one job file, with skipping.
+
+Stages, in order: plate, matte, track (and qc when asked), occlusion, render,
+composite.  Each stage's key is a hash of its part of the job, the files it
+reads (sizes and modification times, or the content of small files) and the
+keys of the stages it depends on.  ``walkswap-manifest.json`` in the output
+folder records the key and the outputs of every finished stage; a stage
+whose key is unchanged and whose outputs all exist is skipped.  Changing the
+avatar therefore reruns render and composite only.  See docs/jobfile.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import time
+
+from walkswap.errors import InputError
+
+__all__ = ["MANIFEST_NAME", "STAGES", "run_job"]
+
+MANIFEST_NAME = "walkswap-manifest.json"
+MANIFEST_VERSION = 1
+#: Every stage in run order (qc only runs when the job asks for it).
+STAGES = ("plate", "matte", "track", "qc", "occlusion", "render", "composite")
+
+# Files up to this size are fingerprinted by content, larger ones by size and mtime.
+_SMALL_FILE = 1 << 20
+
+
+def _hash(obj) -> str:
+    text = json.dumps(obj, sort_keys=True, default=str, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:20]
+
+
+def _fingerprint(path) -> list:
+    """Identify a file's content cheaply: a content hash when small, else size and mtime."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return [os.fspath(path), None]
+    if st.st_size <= _SMALL_FILE:
+        with open(path, "rb") as fh:
+            return [os.fspath(path), hashlib.sha256(fh.read()).hexdigest()[:20]]
+    return [os.fspath(path), st.st_size, st.st_mtime_ns]
+
+
+def _tree_fingerprint(directory) -> list:
+    out = []
+    for base, dirs, files in os.walk(directory):
+        dirs.sort()
+        out.extend(_fingerprint(os.path.join(base, f)) for f in sorted(files))
+    return out
+
+
+def _section(obj) -> dict:
+    return dataclasses.asdict(obj)
+
+
+class _Run:
+    """One pipeline run: the manifest, the stage bookkeeping and the lazy data."""
+
+    def __init__(self, job, *, force, progress, log):
+        self.job = job
+        self.force = force
+        self.progress = progress
+        self.log = log if progress else (lambda _text: None)
+        self.out = job.output.dir
+        self.manifest_path = os.path.join(self.out, MANIFEST_NAME)
+        self.manifest = self._read_manifest()
+        self.status = {}
+        self.keys = {}
+        self._cache = {}
+
+    # -- manifest -----------------------------------------------------------------
+    def _read_manifest(self) -> dict:
+        empty = {"walkswap_manifest": MANIFEST_VERSION, "job": self.job.path, "stages": {}}
+        try:
+            with open(self.manifest_path, encoding="utf-8") as fh:
+                data = json.load(fh)
+        except (OSError, ValueError):
+            return empty   # none yet, or unreadable: everything reruns
+        if not isinstance(data, dict) or data.get("walkswap_manifest") != MANIFEST_VERSION \
+                or not isinstance(data.get("stages"), dict):
+            return empty
+        return data
+
+    def _save_manifest(self) -> None:
+        from walkswap.io import atomic_write_text
+
+        self.manifest["job"] = self.job.path
+        atomic_write_text(self.manifest_path, json.dumps(self.manifest, indent=1,
+                                                         sort_keys=True) + "\n")
+
+    def path(self, rel) -> str:
+        return os.path.join(self.out, rel)
+
+    def bar(self, label, total):
+        from walkswap.progress import Progress
+
+        return Progress(label, total, enabled=None if self.progress else False)
+
+    def stage(self, name, key, outputs, fn) -> None:
+        """Run ``fn()`` unless the recorded key matches and ``outputs`` (relative) exist."""
+        h = _hash(key)
+        self.keys[name] = h
+        entry = self.manifest["stages"].get(name)
+        if not self.force and isinstance(entry, dict) and entry.get("key") == h \
+                and entry.get("outputs") == list(outputs) \
+                and all(os.path.exists(self.path(o)) for o in outputs):
+            self.status[name] = "skipped"
+            self.log(f"{name}: up to date")
+            return
+        # Forget the old record first: a stage killed half-way must not look
+        # finished when its old key comes back.
+        if self.manifest["stages"].pop(name, None) is not None:
+            self._save_manifest()
+        t0 = time.monotonic()
+        fn()
+        seconds = time.monotonic() - t0
+        self.manifest["stages"][name] = {"key": h, "outputs": list(outputs),
+                                         "seconds": round(seconds, 3),
+                                         "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        self._save_manifest()
+        self.status[name] = "ran"
+        self.log(f"{name}: done ({seconds:.1f} s)")
+
+    # -- lazily loaded data ---------------------------------------------------------
+    def cached(self, name, load):
+        if name not in self._cache:
+            self._cache[name] = load()
+        return self._cache[name]
+
+    @property
+    def seq(self):
+        from walkswap.io import open_sequence
+
+        inp = self.job.input
+        frames = list(inp.frames) if isinstance(inp.frames, tuple) else inp.frames
+        return self.cached("seq", lambda: open_sequence(inp.spec, frames=frames,
+                                                        allow_gaps=inp.allow_gaps))
+
+    @property
+    def plate(self):
+        from walkswap.io import read_rgb
+
+        # Always the plate as stored (half float), so a rerun of a later
+        # stage sees the same plate as a first run.
+        return self.cached("plate", lambda: read_rgb(self.path("cleanplate.exr")))
+
+    @property
+    def mattes(self):
+        from walkswap.cli import load_mattes
+
+        return self.cached("mattes", lambda: load_mattes(self.seq, self.path(MATTE_PATTERN)))
+
+    @property
+    def track(self):
+        from walkswap.tracks import read_tracks
+
+        return self.cached("track", lambda: read_tracks(self.path("tracks.json")))
+
+    @property
+    def occlusion(self):
+        from walkswap.io import read_image
+
+        def load():
+            img, _names = read_image(self.path("occlusion.png"))
+            return img[..., 0] > 0.5
+
+        return self.cached("occlusion", load)
+
+
+MATTE_PATTERN = os.path.join("matte", "matte.####.png")
+RENDER_PATTERN = os.path.join("render", "avatar.####.exr")
+PASSES_PATTERN = os.path.join("passes", "walkswap.####.exr")
+COMPOSITE_PATTERN = os.path.join("composite", "composite.####.png")
+
+
+def _frames_of(pattern, frames) -> list:
+    from walkswap.io import frame_path
+
+    return [frame_path(pattern, f) for f in frames]
+
+
+def _model_silhouettes(track, shape):
+    """The fitted body model's silhouette per frame, (H, W) bool each."""
+    import numpy as np
+
+    from walkswap.body.model import BodyModel
+    from walkswap.body.raster import SilhouetteRasterizer
+
+    setup = track.setup
+    girth = 1.0
+    radii = (track.body or {}).get("radii", {})
+    if "thigh_radius" in radii:
+        girth = radii["thigh_radius"] / (0.050 * setup.height_m)
+    raster = SilhouetteRasterizer(setup.camera, BodyModel(setup.height_m,
+                                                          girth=float(np.clip(girth, 0.5, 2))),
+                                  setup.walk, scale=1.0)
+    for p in track.params:
+        yield raster.render(p) > 0 if np.all(np.isfinite(p)) else np.zeros(shape, bool)
+
+
+def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> dict:
+    """Run (or bring up to date) every stage of a job.
+
+    Parameters
+    ----------
+    job : walkswap.jobfile.Job or str or os.PathLike
+        A loaded job, or the job file to load.
+    force : bool
+        Rerun every stage even where the manifest says it is up to date.
+    progress : bool
+        Show progress bars (on a terminal) and one line per stage
+        (``plate: up to date``, ``track: done (12.3 s)``) through ``log``.
+    log : callable
+        Receives the per-stage lines; default ``print``.
+
+    Returns
+    -------
+    dict
+        ``output`` (the folder), ``manifest`` (its path), ``stages``
+        (stage -> ``"ran"`` or ``"skipped"``, in run order) and ``files``
+        (what -> path or pattern).
+
+    Raises
+    ------
+    InputError
+        Invalid job file, unwritable output folder, bad inputs.
+    WalkswapError
+        From the stages (PluginError, MatchError, RenderError, ...).
+    """
+    from walkswap.jobfile import Job, load_job
+
+    if not isinstance(job, Job):
+        job = load_job(job)
+    out = job.output.dir
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create the output folder: {exc.strerror or exc}",
+                         path=out) from None
+    if not os.access(out, os.W_OK):
+        raise InputError("output folder is not writable", path=out)
+    run = _Run(job, force=force, progress=progress, log=log)
+    seq = run.seq
+    frames = list(seq.frames)
+
+    # -- plate
+    def plate():
+        from walkswap.cli import run_plate
+        from walkswap.plugins import load_plugin
+
+        passes = int(getattr(load_plugin("background", job.background.model), "passes", 1)
+                     or 1)
+        with run.bar("plate", passes * len(seq)) as bar:
+            run_plate(seq, run.path("cleanplate.exr"), model_name=job.background.model,
+                      options=job.background.options, progress=bar)
+        run._cache.pop("plate", None)
+
+    if seq.is_movie:
+        source = [_fingerprint(seq.pattern)]
+    else:
+        source = [_fingerprint(seq.path(f))[1:] + [f] for f in frames]
+    run.stage("plate", {"input": _section(job.input), "frames": frames, "source": source,
+                        "background": _section(job.background)}, ["cleanplate.exr"], plate)
+
+    # -- matte
+    matte_files = _frames_of(MATTE_PATTERN, frames)
+
+    def matte():
+        from walkswap.cli import run_matte
+
+        os.makedirs(run.path("matte"), exist_ok=True)
+        with run.bar("matte", len(seq)) as bar:
+            run_matte(seq, run.plate, run.path(MATTE_PATTERN), threshold=job.matte.threshold,
+                      progress=bar)
+        run._cache.pop("mattes", None)
+
+    run.stage("matte", {"plate": run.keys["plate"], "matte": _section(job.matte)},
+              matte_files, matte)
+
+    # -- track (+ BVH)
+    def track():
+        from walkswap.cli import run_track
+        from walkswap.tracks import write_tracks
+        from walkswap.tracks.bvh import write_bvh
+
+        cam = job.camera
+        with run.bar("track", None) as bar:
+            result = run_track(seq, mattes=run.mattes, camera=cam.file, height_m=cam.height_m,
+                               focal_px=cam.focal_px, fps=cam.fps, matcher=job.matcher.name,
+                               options=job.matcher.options, progress=bar)
+        write_tracks(run.path("tracks.json"), result)
+        write_bvh(run.path("tracks.bvh"), result)
+        for note in result.summary.get("warnings", []):
+            run.log(f"note: {note}")
+        run._cache["track"] = result
+
+    camera_files = [_fingerprint(job.camera.file)] if job.camera.file else []
+    run.stage("track", {"matte": run.keys["matte"], "camera": _section(job.camera),
+                        "camera_file": camera_files, "matcher": _section(job.matcher)},
+              ["tracks.json", "tracks.bvh"], track)
+
+    # -- qc (optional)
+    if job.output.qc:
+        qc_files = [os.path.join("qc", f"qc.{f:04d}.png") for f in frames] \
+            + [os.path.join("qc", "params.png")]
+
+        def qc():
+            from walkswap.cli import write_track_qc
+
+            write_track_qc(run.path("qc"), seq, run.track, run.mattes)
+
+        run.stage("qc", {"track": run.keys["track"]}, qc_files, qc)
+
+    # -- occlusion
+    def occlusion():
+        import numpy as np
+
+        from walkswap.io import read_image, write_image
+        from walkswap.occlusion import estimate_occlusion, polygon_mask
+
+        h, w = run.plate.shape[:2]
+        occ = job.occlusion
+        if occ.mode == "none":
+            mask = np.zeros((h, w), bool)
+        elif occ.mode == "estimated":
+            mattes = run.mattes
+            mask = estimate_occlusion(run.plate, mattes,
+                                      list(_model_silhouettes(run.track, mattes.shape[1:])))
+        elif occ.mask is not None:
+            img, _names = read_image(occ.mask)
+            if img.shape[:2] != (h, w):
+                raise InputError(f"occlusion mask is {img.shape[1]}x{img.shape[0]} but the "
+                                 f"plate is {w}x{h}", path=occ.mask)
+            mask = img[..., -1] > 0.5 if img.shape[2] in (2, 4) else img[..., 0] > 0.5
+        else:
+            mask = polygon_mask([list(p) for p in occ.polygons], w, h)
+        write_image(run.path("occlusion.png"), mask)
+        run._cache["occlusion"] = mask
+
+    occ_upstream = {"plate": run.keys["plate"]}
+    if job.occlusion.mode == "estimated":
+        occ_upstream.update(matte=run.keys["matte"], track=run.keys["track"])
+    run.stage("occlusion", {**occ_upstream, "occlusion": _section(job.occlusion),
+                            "mask_file": [_fingerprint(job.occlusion.mask)]
+                            if job.occlusion.mask else []},
+              ["occlusion.png"], occlusion)
+
+    # -- render
+    render_files = _frames_of(RENDER_PATTERN, frames)
+
+    def render():
+        from walkswap.avatar import load_rig, render_sequence
+
+        os.makedirs(run.path("render"), exist_ok=True)
+        rig = load_rig(job.avatar.rig)
+        with run.bar("render", len(frames)) as bar:
+            render_sequence(rig, run.track, run.path(RENDER_PATTERN), frames=frames,
+                            progress=bar)
+
+    run.stage("render", {"track": run.keys["track"], "avatar": _section(job.avatar),
+                         "rig_files": _tree_fingerprint(os.path.dirname(job.avatar.rig))},
+              render_files, render)
+
+    # -- composite
+    o = job.output
+    comp_files = []
+    if "exr" in o.formats:
+        comp_files += _frames_of(PASSES_PATTERN, frames)
+    if "png" in o.formats:
+        comp_files += _frames_of(COMPOSITE_PATTERN, frames)
+
+    def composite():
+        import numpy as np
+
+        from walkswap.composite import composite_frame, pass_layers
+        from walkswap.io import frame_path, read_layers, write_image, write_layers
+
+        for sub in ("passes", "composite"):
+            if (sub == "passes" and "exr" in o.formats) or (sub == "composite"
+                                                           and "png" in o.formats):
+                os.makedirs(run.path(sub), exist_ok=True)
+        plate, mattes = run.plate, run.mattes
+        occ = run.occlusion if job.occlusion.mode != "none" else None
+        with run.bar("composite", len(frames)) as bar:
+            for i, frame in enumerate(frames):
+                layers = read_layers(run.path(frame_path(RENDER_PATTERN, frame)))
+                rgba = np.stack([layers[f"avatar.{c}"] for c in "RGBA"], axis=-1)
+                comp = composite_frame(plate, rgba, occ)
+                if "exr" in o.formats:
+                    ch = pass_layers(
+                        composite=comp,
+                        cleanplate=plate if "cleanplate" in o.passes else None,
+                        matte=mattes[i] if "matte" in o.passes else None,
+                        avatar_rgba=rgba if "avatar" in o.passes else None,
+                        avatar_z=layers["avatar.Z"] if "avatar" in o.passes else None,
+                        occlusion=(run.occlusion if "occlusion" in o.passes else None))
+                    if "composite" not in o.passes:
+                        for c in "RGBA":
+                            del ch[c]
+                    if ch:
+                        write_layers(run.path(frame_path(PASSES_PATTERN, frame)), ch,
+                                     compression=o.compression)
+                if "png" in o.formats:
+                    write_image(run.path(frame_path(COMPOSITE_PATTERN, frame)), comp[..., :3])
+                bar(1)
+
+    run.stage("composite", {"plate": run.keys["plate"], "matte": run.keys["matte"],
+                            "occlusion": run.keys["occlusion"], "render": run.keys["render"],
+                            "output": {"passes": o.passes, "formats": o.formats,
+                                       "compression": o.compression}},
+              comp_files, composite)
+
+    files = {"cleanplate": run.path("cleanplate.exr"), "matte": run.path(MATTE_PATTERN),
+             "tracks": run.path("tracks.json"), "bvh": run.path("tracks.bvh"),
+             "occlusion": run.path("occlusion.png"), "render": run.path(RENDER_PATTERN)}
+    if "exr" in o.formats:
+        files["passes"] = run.path(PASSES_PATTERN)
+    if "png" in o.formats:
+        files["composite"] = run.path(COMPOSITE_PATTERN)
+    if o.qc:
+        files["qc"] = run.path(os.path.join("qc", "qc.####.png"))
+    ran = [s for s in STAGES if run.status.get(s) == "ran"]
+    run.log("everything up to date" if not ran else f"ran {', '.join(ran)}; results in {out}")
+    return {"output": out, "manifest": run.manifest_path,
+            "stages": {s: run.status[s] for s in STAGES if s in run.status}, "files": files}
