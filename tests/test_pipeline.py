@@ -249,3 +249,14 @@ def test_given_polygon_occlusion(shot, first_run):
     expected = np.zeros((180, 320), bool)
     expected[20:121, 10:61] = True   # the outline's pixels belong to the mask
     assert np.array_equal(occ, expected)
+
+
+def test_run_command_line(tmp_path, capsys):
+    from walkswap.cli import main
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("input: [unclosed\n")
+    assert main(["run", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.yaml" in err and len(err.strip().splitlines()) == 1
+    assert main(["run", "--help"]) == 0

@@ -147,6 +147,16 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_cmd_plugins)
 
+    p = sub.add_parser("run", help="run the whole pipeline from a job file",
+                       description="Run plate, matte, track, occlusion, render and composite "
+                                   "as a job file (YAML, see docs/jobfile.md) describes; "
+                                   "stages that are up to date are skipped.")
+    p.add_argument("job", metavar="JOB", help="job file (.yaml)")
+    p.add_argument("--force", action="store_true",
+                   help="rerun every stage, even those that are up to date")
+    _add_common(p)
+    p.set_defaults(func=_cmd_run)
+
     p = sub.add_parser("demo", help="run the pipeline on the bundled sample shot",
                        description="Generate the bundled synthetic sample shot if missing and "
                                    "run the pipeline on it.")
@@ -527,6 +537,15 @@ def _cmd_plugins(args) -> int:
                 help_ = getattr(opt, "help", "")
                 setting = f"{oname}={default}"
                 out.write(f"      --option {setting:<28} {help_}\n")
+    return EXIT_OK
+
+
+def _cmd_run(args) -> int:
+    from walkswap.jobfile import load_job
+    from walkswap.pipeline import run_job
+
+    job = load_job(args.job)
+    run_job(job, force=args.force, progress=not args.quiet)
     return EXIT_OK
 
 
