@@ -98,3 +98,29 @@ def test_composite_layering_by_hand():
 def test_polygon_mask():
     m = polygon_mask([[[2, 2], [8, 2], [8, 6], [2, 6]]], 10, 8)
     assert m[4, 5] and not m[0, 0] and m.sum() == pytest.approx(6 * 4, abs=12)
+
+
+def test_passes_exr_layers_read_back(tmp_path):
+    import shutil
+    import subprocess
+
+    from walkswap.io import read_layers, write_layers
+
+    h, w = 8, 10
+    comp = np.ones((h, w, 4), np.float32)
+    layers = pass_layers(composite=comp, cleanplate=comp[..., :3], matte=np.zeros((h, w)),
+                         avatar_rgba=np.zeros((h, w, 4), np.float32),
+                         avatar_z=np.full((h, w), np.inf, np.float32),
+                         occlusion=np.zeros((h, w)))
+    path = tmp_path / "walkswap.1001.exr"
+    write_layers(str(path), layers)
+    back = read_layers(str(path))
+    assert set(back) == set(layers)
+    assert np.all(np.isinf(back["avatar.Z"]))
+    tool = shutil.which("oiiotool")
+    if tool is None:
+        pytest.skip("oiiotool is not installed (Debian package openimageio-tools)")
+    info = subprocess.run([tool, "--info", "-v", str(path)], capture_output=True, text=True,
+                          check=True).stdout
+    for name in ("cleanplate.R", "matte.A", "avatar.Z", "occlusion.A"):
+        assert name in info

@@ -123,6 +123,10 @@ def run_demo(output, *, quiet=False) -> dict:
         track = run_track(seq, mattes=mattes, camera=shot["camera"], progress=bar)
     tracks_path = os.path.join(output, "tracks.json")
     write_tracks(tracks_path, track)
+    from walkswap.tracks.bvh import write_bvh
+
+    bvh_path = os.path.join(output, "tracks.bvh")
+    write_bvh(bvh_path, track)
     qc_dir = os.path.join(output, "qc")
     write_track_qc(qc_dir, seq, track, mattes)
     # contact sheet: plate frame, matte, model overlay for four frames
@@ -144,7 +148,8 @@ def run_demo(output, *, quiet=False) -> dict:
     sheet_path = os.path.join(output, "contact_sheet.png")
     _write_png_u8(sheet_path, sheet)
     results = {"shot": shot["frames"], "cleanplate": plate_path, "matte": matte_pattern,
-               "tracks": tracks_path, "qc": os.path.join(qc_dir, "qc.####.png"),
+               "tracks": tracks_path, "bvh": bvh_path,
+               "qc": os.path.join(qc_dir, "qc.####.png"),
                "passes": passes["pattern"], "composite": passes["png_pattern"],
                "occlusion": passes["occlusion"], "contact sheet": sheet_path}
     if not quiet:
