@@ -100,11 +100,8 @@ def test_polygon_mask():
     assert m[4, 5] and not m[0, 0] and m.sum() == pytest.approx(6 * 4, abs=12)
 
 
-def test_passes_exr_layers_read_back(tmp_path):
-    import shutil
-    import subprocess
-
-    from walkswap.io import read_layers, write_layers
+def _write_passes(tmp_path):
+    from walkswap.io import write_layers
 
     h, w = 8, 10
     comp = np.ones((h, w, 4), np.float32)
@@ -114,9 +111,23 @@ def test_passes_exr_layers_read_back(tmp_path):
                          occlusion=np.zeros((h, w)))
     path = tmp_path / "walkswap.1001.exr"
     write_layers(str(path), layers)
+    return path, layers
+
+
+def test_passes_exr_layers_read_back(tmp_path):
+    from walkswap.io import read_layers
+
+    path, layers = _write_passes(tmp_path)
     back = read_layers(str(path))
     assert set(back) == set(layers)
     assert np.all(np.isinf(back["avatar.Z"]))
+
+
+def test_passes_exr_layers_in_oiiotool(tmp_path):
+    import shutil
+    import subprocess
+
+    path, _ = _write_passes(tmp_path)
     tool = shutil.which("oiiotool")
     if tool is None:
         pytest.skip("oiiotool is not installed (Debian package openimageio-tools)")
