@@ -855,17 +855,3 @@ def _smooth_by_segment(z, w, segments, *, lam, prior=None, rho=0.0):
             out[sl] = whittaker(out[sl], w[sl], lam=lam,
                                 prior=None if prior is None else prior[sl], rho=rho)
     return out
-
-
-def _neighbour_mean(x, valid):
-    """Mean of each frame's valid neighbours (itself where it has none)."""
-    x = np.asarray(x, float)
-    left = np.roll(x, 1)
-    right = np.roll(x, -1)
-    vl = np.roll(valid, 1)
-    vr = np.roll(valid, -1)
-    vl[0] = False
-    vr[-1] = False
-    num = np.where(vl, left, 0) + np.where(vr, right, 0)
-    den = vl.astype(int) + vr.astype(int)
-    return np.where(den > 0, num / np.maximum(den, 1), x)
