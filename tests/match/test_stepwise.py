@@ -178,3 +178,38 @@ def test_smoothness_weight_smooths_the_refined_motion():
                           options={"w_spline": w})
         rough[w] = float(np.sum(e_spline(track.params[:, 1:5])))    # the arms
     assert rough[2.0] < rough[0.0005]
+
+
+@pytest.fixture(scope="module")
+def small_walk():
+    from walkswap.testing import synthetic_walker
+
+    shot = synthetic_walker(n_frames=40, width=320, height=180, seed=1)
+    return shot, np.stack([shot.true_matte(f) for f in shot.frame_numbers])
+
+
+def test_shot_shorter_than_a_gait_cycle(small_walk):
+    shot, mattes = small_walk
+    track = fit_track(mattes[:10], shot.frame_numbers[:10], shot.setup)
+    assert np.all(np.isfinite(track.params))
+    assert any("gait period uncertain" in w for w in track.summary["warnings"])
+
+
+def test_two_people_fit_the_largest_and_say_so(small_walk):
+    shot, mattes = small_walk
+    two = mattes | np.roll(mattes, 120, axis=2)          # a second walker 120 px behind
+    track = fit_track(two, shot.frame_numbers, shot.setup)
+    assert any(r and "more than one person" in r for r in track.reasons)
+    assert np.mean(track.scores) > 0.6
+    s = score_motion(track.params, shot.params)
+    assert s["rmse"]["position"] < 0.1
+
+
+def test_walker_who_stops_is_reported(small_walk):
+    shot, mattes = small_walk
+    stopped = mattes.copy()
+    stopped[15:30] = mattes[15]                          # stands still for 0.6 s
+    track = fit_track(stopped, shot.frame_numbers, shot.setup)
+    assert np.all(np.isfinite(track.params))
+    flagged = [i for i, r in enumerate(track.reasons) if r and "not walking" in r]
+    assert flagged and all(12 <= i <= 32 for i in flagged)

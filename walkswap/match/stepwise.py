@@ -308,8 +308,9 @@ class StepwiseMatcher:
         raster = SilhouetteRasterizer(cam, body, setup.walk, scale=scale)
         small = np.stack([raster.downscale_matte(m) for m in mattes]) if n else \
             np.zeros((0,) + raster.shape, bool)
-        sarea = small.reshape(n, -1).sum(axis=1)
         reasons = [None] * n
+        crowded = _keep_one_person(small)
+        sarea = small.reshape(n, -1).sum(axis=1)
         med = np.median(sarea[sarea > 0]) if np.any(sarea > 0) else 0
         valid = np.zeros(n, bool)
         h, w = raster.shape
@@ -319,7 +320,9 @@ class StepwiseMatcher:
                 continue
             valid[i] = True
             m = small[i]
-            if m[:, 0].any() or m[:, -1].any() or m[0].any() or m[-1].any():
+            if crowded[i]:
+                reasons[i] = "more than one person in the matte: fitted the largest"
+            elif m[:, 0].any() or m[:, -1].any() or m[0].any() or m[-1].any():
                 reasons[i] = "person partly outside the frame"
         # A short run of frames without enough person inside the walk (the
         # walker behind a pillar) is bridged: the whole-sequence model
@@ -405,6 +408,12 @@ class StepwiseMatcher:
             cycle = 1.1 * st.fps if not np.isfinite(cycle) else cycle
         st.cycle = float(cycle)
         st.params[:, 0] = np.where(st.out, q_s, np.nan)
+        # The walking functions assume walking: flag where the walker stands.
+        q_fast, _ = robust_whittaker(q_meas, lam=cutoff_to_lambda(0.4 * st.fps))
+        speed = np.abs(np.gradient(q_fast)) * st.fps if len(q_s) > 1 else np.zeros(len(q_s))
+        for i in np.flatnonzero(st.valid & (speed < 0.15)):
+            if st.reasons[i] is None:
+                st.reasons[i] = "walker not walking (standing still): pose approximate"
 
     # -- step 2: legs ----------------------------------------------------------
     def _contact_evidence(self, st: _State):
@@ -842,6 +851,48 @@ class StepwiseMatcher:
         return MatchResult(params=params, scores=scores, reasons=tuple(st.reasons),
                            stance=stance, gait=gait,
                            evaluations=int(st.raster.evaluations), summary=summary)
+
+
+def _keep_one_person(mattes) -> np.ndarray:
+    """Keep the largest person of each matte (in place); flag frames with several.
+
+    Pieces of one walker (split by a pillar, a limb cut off by the matte)
+    lie within the walker's own width of each other; a blob farther away
+    that is at least a third of the largest is another person.
+
+    Returns
+    -------
+    (N,) bool ndarray
+        Frames that had more than one person.
+    """
+    import cv2
+
+    crowded = np.zeros(len(mattes), bool)
+    for i, m in enumerate(mattes):
+        if not m.any():
+            continue
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(m.view(np.uint8), connectivity=8)
+        if n <= 2:
+            continue
+        areas = stats[1:, cv2.CC_STAT_AREA]
+        big = 1 + int(np.argmax(areas))
+        x0 = stats[big, cv2.CC_STAT_LEFT]
+        x1 = x0 + stats[big, cv2.CC_STAT_WIDTH]
+        reach = max(stats[big, cv2.CC_STAT_WIDTH], 0.3 * stats[big, cv2.CC_STAT_HEIGHT])
+        keep = np.zeros(n, bool)
+        keep[big] = True
+        for j in range(1, n):
+            if j == big:
+                continue
+            a0 = stats[j, cv2.CC_STAT_LEFT]
+            a1 = a0 + stats[j, cv2.CC_STAT_WIDTH]
+            gap = max(a0 - x1, x0 - a1, 0)
+            if gap <= reach:
+                keep[j] = True
+            elif areas[j - 1] >= areas[big - 1] / 3:
+                crowded[i] = True
+        m[...] = keep[labels]
+    return crowded
 
 
 def _smooth_by_segment(z, w, segments, *, lam, prior=None, rho=0.0):

@@ -82,6 +82,10 @@ def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher:
     unfitted = int((~ok).sum())
     if unfitted:
         warnings.append(f"{unfitted} of {n} frames not fitted")
+    from collections import Counter
+
+    for reason, count in Counter(r for r in reasons if r).most_common():
+        warnings.append(f"{count} frame(s): {reason}")
     summary["warnings"] = warnings
     summary["evaluations"] = int(result.evaluations)
     summary["message"] = (f"{int(ok.sum())}/{n} frames fitted, mean score "
