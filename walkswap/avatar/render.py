@@ -29,6 +29,8 @@ __all__ = ["Light", "Lighting", "default_lighting", "AvatarRenderer", "render_av
            "render_sequence"]
 
 _ZNEAR, _ZFAR = 0.05, 1000.0
+#: 8-bit colour from pyrender's shader (gamma 1/2.2) back to linear.
+_DECODE = ((np.arange(256, dtype=np.float64) / 255.0) ** 2.2).astype(np.float32)
 _SMOOTH_ANGLE = math.radians(35.0)  # creases sharper than this keep hard normals
 
 
@@ -286,21 +288,34 @@ class AvatarRenderer:
             return np.zeros((H, W, 4), np.float32), np.full((H, W), np.inf, np.float32)
         colour, depth = self._draw(transforms)
         s = self.ss
+        rgba = np.zeros((H, W, 4), np.float32)
+        zout = np.full((H, W), np.inf, np.float32)
         seen = depth > 0
+        rows = np.flatnonzero(seen.any(axis=1))
+        if rows.size == 0:
+            return rgba, zout
+        cols = np.flatnonzero(seen.any(axis=0))
+        # Only the avatar's box (whole output pixels) needs filtering: it is
+        # a small part of the frame.
+        y0, y1 = rows[0] // s, rows[-1] // s + 1
+        x0, x1 = cols[0] // s, cols[-1] // s + 1
+        sl = (slice(y0 * s, y1 * s), slice(x0 * s, x1 * s))
+        seen = seen[sl]
         # pyrender's shader writes colour ** (1 / 2.2); undo it exactly
-        lin = np.power(colour[..., :3].astype(np.float32) * np.float32(1 / 255.0),
-                       np.float32(2.2))
+        lin = _DECODE[colour[sl][..., :3]]
         lin *= seen[..., None]
-        z = np.where(seen, depth, np.inf).astype(np.float32)
+        z = np.where(seen, depth[sl], np.inf).astype(np.float32)
+        h, w = y1 - y0, x1 - x0
 
         def blocks(a):
-            return a.reshape((H, s, W, s) + a.shape[2:])
+            return a.reshape((h, s, w, s) + a.shape[2:])
 
-        rgba = np.empty((H, W, 4), np.float32)
-        rgba[..., :3] = blocks(lin).mean(axis=(1, 3), dtype=np.float32)
-        rgba[..., 3] = blocks(seen.astype(np.float32)).mean(axis=(1, 3), dtype=np.float32)
-        rgba[..., :3] = np.minimum(rgba[..., :3], rgba[..., 3:4])
-        return rgba, blocks(z).min(axis=(1, 3))
+        out = rgba[y0:y1, x0:x1]
+        out[..., :3] = blocks(lin).mean(axis=(1, 3), dtype=np.float32)
+        out[..., 3] = blocks(seen.astype(np.float32)).mean(axis=(1, 3), dtype=np.float32)
+        out[..., :3] = np.minimum(out[..., :3], out[..., 3:4])
+        zout[y0:y1, x0:x1] = blocks(z).min(axis=(1, 3))
+        return rgba, zout
 
 
 def render_avatar(rig, track, frame_index: int, *, width=None, height=None, lights=None,
