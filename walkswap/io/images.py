@@ -439,6 +439,9 @@ def _exr_spec(width: int, height: int, names: Sequence[str], *, compression: str
     spec.z_channel = names.index("Z") if "Z" in names else -1
     spec.attribute("compression", compression)
     spec.attribute("oiio:ColorSpace", colorspace)
+    # No write-time stamp: a rerun writes the same bytes (resumed runs are
+    # checked against uninterrupted ones); the file's mtime says when.
+    spec.attribute("DateTime", "")
     return spec
 
 
