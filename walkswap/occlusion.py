@@ -138,6 +138,9 @@ def _grabcut_refine(plate, mask, walked) -> np.ndarray:
     sub = gc[y0:y1, x0:x1].copy()
     bgd = np.zeros((1, 65), np.float64)
     fgd = np.zeros((1, 65), np.float64)
+    # GrabCut seeds its colour models from OpenCV's global RNG: fix it, so a
+    # resumed run (a fresh process) gives the same mask as an unbroken one.
+    cv2.setRNGSeed(12345)
     try:
         cv2.grabCut(np.ascontiguousarray(img[y0:y1, x0:x1]), sub, None, bgd, fgd, 4,
                     cv2.GC_INIT_WITH_MASK)

@@ -295,10 +295,12 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
                                focal_px=cam.focal_px, fps=cam.fps, matcher=job.matcher.name,
                                options=job.matcher.options, progress=bar)
         write_tracks(run.path("tracks.json"), result)
-        write_bvh(run.path("tracks.bvh"), result)
         for note in result.summary.get("warnings", []):
             run.log(f"note: {note}")
-        run._cache["track"] = result
+        # Later stages use the track as stored (rounded in the file), so that
+        # a resumed run renders exactly what an unbroken one does.
+        run._cache.pop("track", None)
+        write_bvh(run.path("tracks.bvh"), run.track)
 
     camera_files = [_fingerprint(job.camera.file)] if job.camera.file else []
     run.stage("track", {"matte": run.keys["matte"], "camera": _section(job.camera),

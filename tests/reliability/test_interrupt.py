@@ -18,7 +18,7 @@ import pytest
 pytestmark = pytest.mark.slow
 
 KILLS = 20
-TIME_LIMIT_S = 240
+TIME_LIMIT_S = 150
 
 
 def _job(shot_dir: Path, out: Path) -> Path:
@@ -88,7 +88,9 @@ def test_killed_runs_leave_no_partial_files_and_resume_to_the_same_result(tmp_pa
     kills = 0
     while kills < KILLS and time.monotonic() - env_start < TIME_LIMIT_S:
         proc = _run(job)
-        time.sleep(float(rng.uniform(0.2, max(duration, 0.5))))
+        # kill early in each run: resumed runs start later in the pipeline,
+        # so the kills still reach every stage
+        time.sleep(float(rng.uniform(0.2, max(0.6 * duration, 0.5))))
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL)
             _finish(proc)
@@ -111,9 +113,8 @@ def test_killed_runs_leave_no_partial_files_and_resume_to_the_same_result(tmp_pa
     got, want = _files(out), _files(ref)
     visible = {k: v for k, v in got.items() if not Path(k).name.startswith(".")}
     assert set(visible) == set(want)
-    for name, path in want.items():
-        if name.endswith("manifest.json"):
-            continue                    # records paths of its own folder
-        assert visible[name].read_bytes() == path.read_bytes(), name
+    bad = [name for name, path in want.items() if not name.endswith("manifest.json")
+           and visible[name].read_bytes() != path.read_bytes()]
+    assert not bad, f"differ from the uninterrupted run: {bad[:5]}"
     leftovers = [k for k in got if Path(k).name.startswith(".")]
     assert all(".tmp-" in k for k in leftovers), leftovers
