@@ -22,7 +22,7 @@ import numpy as np
 
 from walkswap.camera import CameraSetup
 
-__all__ = ["API_VERSION", "MatchProblem", "MatchResult", "Matcher"]
+__all__ = ["API_VERSION", "MatchProblem", "MatchResult", "Matcher", "processing_mattes"]
 
 API_VERSION = 1
 
@@ -104,3 +104,34 @@ class Matcher(Protocol):
 
     def fit(self, problem: MatchProblem, *,
             progress: Callable[[int], None] | None = None) -> MatchResult: ...
+
+
+def processing_mattes(problem: MatchProblem, *, target_height_px: int,
+                      min_area_frac: float):
+    """The rasterizer at the processing scale, the mattes there, and who is empty.
+
+    The scale puts the walker's median matte height at ``target_height_px``.
+    A frame whose downscaled matte has fewer than ``max(10, min_area_frac ×
+    median area)`` pixels has no person.
+
+    Returns
+    -------
+    raster : SilhouetteRasterizer
+        For ``BodyModel(setup.height_m)`` at the processing scale.
+    small : list of (h, w) bool ndarray
+    empty : (N,) bool ndarray
+    """
+    from walkswap.body.model import BodyModel
+    from walkswap.body.raster import SilhouetteRasterizer
+
+    setup = problem.setup
+    mattes = problem.mattes
+    heights = [np.ptp(np.flatnonzero(m.any(axis=1))) + 1 for m in mattes if m.any()]
+    px_h = float(np.median(heights)) if heights else setup.camera.height / 2
+    scale = float(np.clip(target_height_px / max(px_h, 1.0), 0.05, 1.0))
+    raster = SilhouetteRasterizer(setup.camera, BodyModel(setup.height_m), setup.walk,
+                                  scale=scale)
+    small = [raster.downscale_matte(m) for m in mattes]
+    area = np.array([s.sum() for s in small])
+    med = np.median(area[area > 0]) if np.any(area > 0) else 0
+    return raster, small, area < max(10, min_area_frac * med)

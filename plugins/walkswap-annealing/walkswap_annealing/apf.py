@@ -51,8 +51,7 @@ import numpy as np
 
 from walkswap.body.gait import estimate_gait_period
 from walkswap.body.model import PARAM_NAMES, BodyModel
-from walkswap.body.raster import SilhouetteRasterizer
-from walkswap.match.base import API_VERSION, MatchProblem, MatchResult
+from walkswap.match.base import API_VERSION, MatchProblem, MatchResult, processing_mattes
 from walkswap.options import Option, validate_options
 
 __all__ = ["AnnealedParticleFilter", "PROPAGATION_SIGMA", "INITIAL_SPREAD", "NEUTRAL_POSE"]
@@ -118,15 +117,11 @@ class AnnealedParticleFilter:
         rng = np.random.default_rng(cfg["seed"])
         setup = problem.setup
         body = BodyModel(setup.height_m)
-        mattes = problem.mattes
         n = len(problem.frames)
-        heights = [np.ptp(np.flatnonzero(m.any(axis=1))) + 1 for m in mattes if m.any()]
-        px_h = float(np.median(heights)) if heights else setup.camera.height / 2
-        scale = float(np.clip(cfg["target_height_px"] / max(px_h, 1.0), 0.05, 1.0))
-        raster = SilhouetteRasterizer(setup.camera, body, setup.walk, scale=scale)
-        small = [raster.downscale_matte(m) for m in mattes]
-        area = np.array([s.sum() for s in small])
-        med = np.median(area[area > 0]) if np.any(area > 0) else 0
+        raster, small, empty = processing_mattes(problem,
+                                                 target_height_px=cfg["target_height_px"],
+                                                 min_area_frac=cfg["min_area_frac"])
+        scale = raster.scale
         params = np.full((n, 9), np.nan)
         scores = np.zeros(n)
         reasons = [None] * n
@@ -135,7 +130,7 @@ class AnnealedParticleFilter:
         particles = weights = None
         history: list[np.ndarray] = []          # estimates of the current track
         for i in range(n):
-            if area[i] < max(10, cfg["min_area_frac"] * med):
+            if empty[i]:
                 reasons[i] = "no person"
                 particles = weights = None
                 history = []
