@@ -11,7 +11,9 @@ PYTHON   ?= python3
 VENV     := .venv
 BIN      := $(VENV)/bin
 STAMP    := $(VENV)/.walkswap-installed
-SYSPKGS  := libegl1 libegl-mesa0 libgl1-mesa-dri
+# EGL on Mesa for headless rendering; ffmpeg for the H.264 preview movie;
+# openimageio-tools (oiiotool) so the tests can check the passes with a real client.
+SYSPKGS  := libegl1 libegl-mesa0 libgl1-mesa-dri ffmpeg openimageio-tools
 PLUGINS  := $(wildcard plugins/*/pyproject.toml)
 export PYOPENGL_PLATFORM := egl
 
