@@ -19,8 +19,8 @@ What is measured
   arguments) in the temp directory so that a rerun starts at once.
 * Every matcher runs on the same mattes in the same process: ``stepwise``
   with its defaults and ``global`` at three budgets (layers x particles):
-  8 x 120 (its default), 16 x 250 and 20 x 800 (the last not with
-  ``--quick``).  frames/s = frames / the ``time.perf_counter`` time of one
+  8 x 120 (its default), 16 x 250, 20 x 800 and 20 x 1600 (the last two
+  not with ``--quick``).  frames/s = frames / the ``time.perf_counter`` time of one
   :func:`walkswap.match.track.fit_track` call; evaluations/frame =
   ``track.summary["evaluations"]`` / frames (silhouette evaluations, the
   matchers' own count).
@@ -175,6 +175,7 @@ def matcher_runs(quick: bool):
             ("global 16x250", "global", {"layers": 16, "particles": 250})]
     if not quick:
         runs.append(("global 20x800", "global", {"layers": 20, "particles": 800}))
+        runs.append(("global 20x1600", "global", {"layers": 20, "particles": 1600}))
     return runs
 
 

@@ -15,13 +15,17 @@ parameters determine each other:
    two-link inverse kinematics; the swing foot follows the swing-foot
    position function from its last foothold to its next.  Left and right
    follow from the alternation of the footholds, never from the image, so
-   the legs crossing cannot swap them.
+   the legs crossing cannot swap them.  The pelvis's within-step speed
+   change (a harmonic at the step frequency) is fitted with the legs.
 3. **Shoulders**: amplitude, offset and lag of the periodic arm swing, tied
    to the gait phase (anti-phase to the leg of the same side), fitted over
-   the whole sequence.
-4. **Elbows**: mean flexion and swing amplitude, likewise.
+   the whole sequence; then each side's own amplitude and offset.
+4. **Elbows**: mean flexion and swing amplitude (shared and per side), lag
+   and a second harmonic, likewise; then shoulders and elbows once more
+   jointly, because the silhouette trades one against the other.
 5. **Local refinement** (optional): per frame, the stance knee, the swing
-   foot and the four arm angles within small ranges, with the full energy
+   leg and each arm (hip/knee and shoulder/elbow searched jointly) within
+   small ranges, with the full energy
    (matching term plus the smoothness term of DESIGN.md §4), the planted
    foot kept on its foothold.
 
@@ -529,16 +533,18 @@ class StepwiseMatcher:
         # time: swing-foot clearance, peak time and time warp, stance knee.
         H = body.height_m
         shape = {"clearance": clearance0, "peak": 0.35, "warp": 1.0, "amp": 8.0,
-                 "late": 0.0, "base": 5.0, "lift": 2.0}
+                 "late": 0.0, "base": 5.0, "lift": 2.0, "qc": 0.0, "qs": 0.0}
         rounds = [("clearance", (0.05 * H, 0.08 * H, 0.11 * H)), ("peak", (0.25, 0.35, 0.45)),
                   ("lift", (1.0, 1.5, 2.0)),
                   ("warp", (0.8, 1.0, 1.25)), ("base", (0.0, 5.0, 10.0, 15.0)),
                   ("amp", (0.0, 6.0, 12.0, 18.0)), ("late", (0.0, 10.0, 20.0)),
                   ("clearance", (-0.015 * H, 0.0, 0.015 * H)), ("peak", (-0.05, 0.0, 0.05)),
                   ("warp", (-0.1, 0.0, 0.1)), ("base", (-2.5, 0.0, 2.5)),
-                  ("amp", (-3.0, 0.0, 3.0))]
+                  ("amp", (-3.0, 0.0, 3.0)),
+                  ("qc", (-0.02, -0.01, 0.0, 0.01, 0.02)), ("qs", (-0.02, -0.01, 0.0, 0.01, 0.02)),
+                  ("qc", (-0.005, 0.0, 0.005)), ("qs", (-0.005, 0.0, 0.005))]
         for i_round, (name, values) in enumerate(rounds):
-            relative = i_round >= 7
+            relative = 7 <= i_round < 12 or i_round >= 14
             cands, shapes = [], []
             for v in values:
                 trial = dict(shape)
@@ -550,6 +556,7 @@ class StepwiseMatcher:
             shape = shapes[int(np.argmax(e))]
         plan.clearance, plan.peak, plan.warp = shape["clearance"], shape["peak"], shape["warp"]
         plan.lift = shape["lift"]
+        st.q0 = st.q0 + self._step_oscillation(plan, st.t, shape)
         st.plan = plan
         st.walk_shape = shape
         st.stance_knee = stance_knee_template(plan, t, shape["amp"], shape["base"],
@@ -561,8 +568,17 @@ class StepwiseMatcher:
         trial = LegPlan(plan.positions, plan.feet, plan.t_on, shape["clearance"],
                         shape["peak"], shape["warp"], shape["lift"])
         sk = stance_knee_template(trial, st.t, shape["amp"], shape["base"], shape["late"])
-        p, _ = self._legs_params(st, trial, sk)
+        q0 = st.q0 + self._step_oscillation(trial, st.t, shape)
+        p, _ = self._legs_params(st, trial, sk, q0=q0)
         return p
+
+    @staticmethod
+    def _step_oscillation(plan, t, shape):
+        """The pelvis's forward speed varies within each step (fastest in
+        double support): a harmonic at the step frequency, tied to the gait
+        phase, on top of the smooth position curve of step 1 (m)."""
+        ph = 2.0 * gait_phase(plan, t)
+        return shape["qc"] * np.cos(ph) + shape["qs"] * np.sin(ph)
 
     def _make_plan(self, st, pos, first, e, clearance, feet=None):
         """Contact times from the smoothed pelvis curve."""
@@ -653,14 +669,25 @@ class StepwiseMatcher:
     # -- steps 3 and 4: arms ----------------------------------------------------
     def _arm_params(self, st, phase, sh, el):
         """Arm angles from the gait phase: (amp, offset, lag) and (mean, amp)."""
-        amp, off, lag = sh
+        amp, off, lag = sh[:3]
+        # Arms are seldom symmetric: each side's amplitude and offset may
+        # differ from the mean by (d_amp, d_off).
+        d_amp, d_off = sh[3:5] if len(sh) > 3 else (0.0, 0.0)
         # The left arm swings back while the left leg swings forward: the
         # left hip is most forward at phase 0, so the left arm is most back.
-        s_l = off - amp * np.cos(phase - np.radians(lag))
-        s_r = off + amp * np.cos(phase - np.radians(lag))
-        e_mean, e_amp = el
-        e_l = e_mean - e_amp * np.cos(phase - np.radians(lag))
-        e_r = e_mean + e_amp * np.cos(phase - np.radians(lag))
+        c = np.cos(phase - np.radians(lag))
+        s_l = off + d_off - (amp + d_amp) * c
+        s_r = off - d_off + (amp - d_amp) * c
+        e_mean, e_amp = el[:2]
+        de_mean, de_amp = el[2:4] if len(el) > 2 else (0.0, 0.0)
+        # The elbow may lead or lag the shoulder (e_lag), and its flexion is
+        # peaked rather than sinusoidal (second harmonic h2, in phase with
+        # the swing so that positive h2 sharpens both ends).
+        e_lag, h2 = el[4:6] if len(el) > 4 else (0.0, 0.0)
+        ce = np.cos(phase - np.radians(lag + e_lag))
+        c2 = np.cos(2.0 * (phase - np.radians(lag + e_lag)))
+        e_l = e_mean + de_mean - (e_amp + de_amp) * ce + h2 * c2
+        e_r = e_mean - de_mean + (e_amp - de_amp) * ce + h2 * c2
         return s_l, s_r, np.maximum(e_l, 0), np.maximum(e_r, 0)
 
     def _arm_search(self, st, grid_sh, grid_el):
@@ -678,40 +705,75 @@ class StepwiseMatcher:
         return int(np.argmax(e))
 
     def _step_shoulders(self, st: _State) -> None:
-        el = (20.0, 6.0)
-        sh = (15.0, 0.0, 0.0)
-        for name, values in (("amp", (0.0, 8.0, 16.0, 24.0, 32.0)),
-                             ("lag", (-30.0, -15.0, 0.0, 15.0, 30.0)),
-                             ("off", (-12.0, -8.0, -4.0, 0.0, 4.0, 8.0)),
-                             ("amp", (-4.0, 0.0, 4.0))):
-            if name == "amp" and values[0] < 0:
-                grid = [(max(sh[0] + d, 0.0), sh[1], sh[2]) for d in values]
-            elif name == "amp":
-                grid = [(a, sh[1], sh[2]) for a in values]
-            elif name == "lag":
-                grid = [(sh[0], sh[1], lg) for lg in values]
-            else:
-                grid = [(sh[0], o, sh[2]) for o in values]
+        """Shoulder walking function: amplitude, lag and offset shared by both
+        arms, then each side's own amplitude and offset (arms are seldom
+        symmetric), all over the whole sequence."""
+        el = (20.0, 6.0, 0.0, 0.0, 0.0, 0.0)
+        sh = (15.0, 0.0, 0.0, 0.0, 0.0)
+        for k, values, relative in ((0, (0.0, 8.0, 16.0, 24.0, 32.0), False),
+                                    (2, (-30.0, -15.0, 0.0, 15.0, 30.0), False),
+                                    (1, (-12.0, -8.0, -4.0, 0.0, 4.0, 8.0), False),
+                                    (0, (-4.0, 0.0, 4.0), True),
+                                    (3, (-8.0, -4.0, 0.0, 4.0, 8.0), False),
+                                    (4, (-8.0, -4.0, 0.0, 4.0, 8.0), False),
+                                    (3, (-2.0, 0.0, 2.0), True),
+                                    (4, (-2.0, 0.0, 2.0), True)):
+            grid = [_with(sh, k, sh[k] + v if relative else v) for v in values]
+            grid = [g for g in grid if g[0] - abs(g[3]) >= 0.0] or [sh]
             sh = grid[self._arm_search(st, grid, [el])]
         st.arm_shoulder = sh
         st.arm_elbow = el
         self._apply_arms(st)
 
     def _step_elbows(self, st: _State) -> None:
+        """Elbow walking function, then one more joint round of shoulders and
+        elbows.
+
+        Elbow: mean flexion and swing (searched jointly: a larger swing needs
+        a larger mean to stay above the minimum flexion), each side's own
+        mean and swing, the elbow's lag behind the shoulder and a second
+        harmonic (walking elbows flex in a peak, not a sine).  A forward
+        shoulder with a straighter elbow and a vertical upper arm with a bent
+        one put the hand in about the same place: the silhouette energy has
+        a ridge there, so shoulder and elbow are searched once more in pairs
+        that move along it.
+        """
         sh = st.arm_shoulder
         el = st.arm_elbow
         # Walking arms are never locked straight: the elbow's swing stays
         # above a minimum flexion (Winter's gait data: about 10° at the back
         # of the swing), which the silhouette alone cannot tell from 0°.
-        lo = ELBOW_MIN_DEG
-        for grid in ([(m, el[1]) for m in (12.0, 20.0, 28.0, 36.0, 44.0)],
-                     "amp", "fine"):
-            if grid == "amp":
-                grid = [(el[0], a) for a in (0.0, 6.0, 12.0, 18.0, 24.0, 30.0)
-                        if el[0] - a >= lo]
-            elif grid == "fine":
-                grid = [(el[0] + d, el[1]) for d in (-3.0, 0.0, 3.0) if el[0] + d - el[1] >= lo]
-            el = grid[self._arm_search(st, [sh], grid)]
+        phase = np.linspace(0.0, 2.0 * np.pi, 73)
+
+        def ok(s, e):
+            _, _, e_l, e_r = self._arm_params(st, phase, s, e)
+            return min(e_l.min(), e_r.min()) >= ELBOW_MIN_DEG - 1e-9 and s[0] >= abs(s[3])
+
+        def search_el(grid):
+            grid = [g for g in grid if ok(sh, g)]
+            return grid[self._arm_search(st, [sh], grid)] if grid else el
+
+        def search_sh(grid):
+            grid = [g for g in grid if ok(g, el)]
+            return grid[self._arm_search(st, grid, [el])] if grid else sh
+
+        el = search_el([(m, a) + el[2:] for m in (12.0, 20.0, 28.0, 36.0, 44.0, 52.0)
+                        for a in (0.0, 6.0, 12.0, 18.0, 24.0, 30.0)])
+        el = search_el([(el[0] + dm, el[1] + da) + el[2:] for dm in (-4.0, 0.0, 4.0)
+                        for da in (-3.0, 0.0, 3.0)])
+        el = search_el([el[:2] + (dm, da) + el[4:] for dm in (-12.0, -6.0, 0.0, 6.0, 12.0)
+                        for da in (-8.0, -4.0, 0.0, 4.0, 8.0)])
+        # Along the ridge: the shoulder function (shared and per-side
+        # amplitude and offset) jointly, then the elbow function likewise.
+        sh = search_sh([(sh[0] + da, sh[1] + do, sh[2], sh[3] + dd, sh[4] + de)
+                        for da in (-4.0, 0.0, 4.0) for do in (-4.0, 0.0, 4.0)
+                        for dd in (-4.0, 0.0, 4.0) for de in (-4.0, 0.0, 4.0)])
+        el = search_el([(el[0] + dm, el[1] + da, el[2] + ddm, el[3] + dda) + el[4:]
+                        for dm in (-6.0, 0.0, 6.0) for da in (-6.0, 0.0, 6.0)
+                        for ddm in (-6.0, 0.0, 6.0) for dda in (-6.0, 0.0, 6.0)])
+        el = search_el([_with(el, 4, v) for v in (-30.0, -15.0, 0.0, 15.0, 30.0)])
+        el = search_el([_with(el, 5, v) for v in (-10.0, -5.0, 0.0, 5.0, 10.0)])
+        st.arm_shoulder = sh
         st.arm_elbow = el
         self._apply_arms(st)
 
@@ -727,10 +789,12 @@ class StepwiseMatcher:
         """Per-frame corrections of the walking functions, then smoothing.
 
         Variables in turn: the body position, the stance knee (the stance hip
-        follows by IK, so the planted foot stays put), the swing foot's
-        forward and height offsets, and the four arm angles.  Every frame
-        tries a few offsets against its matte (the matching term); the best
-        offset is refined by a parabola through its neighbours' scores; the
+        follows by IK, so the planted foot stays put), the swing leg's hip and
+        knee jointly, and each arm's shoulder and elbow jointly (a 5 x 5 grid
+        of offsets: both pairs have a ridge in the energy along which one
+        angle trades against the other).  Every frame tries the offsets
+        against its matte (the matching term); a 1-D variable's best offset
+        is refined by a parabola through its neighbours' scores; the
         per-frame values are then smoothed over the sequence by the Whittaker
         smoother — data fit plus ``W_s`` times the second-difference energy of
         DESIGN.md §4 — and pulled towards the walking functions of steps 2–4
@@ -748,47 +812,73 @@ class StepwiseMatcher:
         lam_swing = lam * (cutoff_to_lambda(0.12 * st.fps) / cutoff_to_lambda(0.25 * st.fps))
         rho = self.config["prior"]
         arm_cols = [P["shoulder_l"], P["shoulder_r"], P["elbow_l"], P["elbow_r"]]
-        steps = [("q0", 0.015), ("knee", 4.0), ("bend", 5.0), ("dx", 4.0), ("dy", 5.0)] + \
-            [(c, 4.0) for c in arm_cols]
-        prior = {"q0": st.q0.copy(), "knee": st.stance_knee.copy(),
-                 "dx": np.zeros(n), "dy": np.zeros(n), "bend": np.zeros(n)}
+        # (hip or shoulder step, knee or elbow step, grid half-width)
+        steps = [("q0", 0.015), ("knee", 4.0), ("swing", (4.0, 8.0, 2)),
+                 ("arm_l", (4.0, 8.0, 2)), ("arm_r", (4.0, 8.0, 2))]
+        prior = {"q0": st.q0.copy(), "knee": st.stance_knee.copy()}
         prior.update({c: st.params[:, c].copy() for c in arm_cols})
         mult = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
+        # The swing leg's hip and knee are searched jointly: near full
+        # extension the energy has a narrow ridge along "thigh forward, knee
+        # bent" (the foot stays where it is), which one-at-a-time offsets
+        # step across instead of along.
+        grids = {r: [g.ravel() for g in np.meshgrid(np.arange(-r, r + 1.0),
+                                                    np.arange(-r, r + 1.0), indexing="ij")]
+                 for r in (1, 2)}
         # The leg variables change legs at every foot landing: smooth them
         # within each single-support interval only.
         segments = st.plan.stance_index(st.t)
+        col = np.arange(len(idx))
         for sweep in range(self.config["refine_sweeps"]):
             shrink = 0.5 ** sweep
             for var, step in steps:
-                offs = mult * step * shrink
+                if isinstance(step, tuple):
+                    g_h, g_k = grids[int(step[2])]
+                    offs = np.stack([g_h * step[0], g_k * step[1]], -1) * shrink
+                else:
+                    offs = mult * step * shrink
                 cands = []
                 for o in offs:
                     sk, so, q0 = st.stance_knee, st.swing_offset, st.q0
                     if var == "knee":
                         sk = np.clip(st.stance_knee + o, 0.0, 70.0)
-                    elif var in ("dx", "dy"):
-                        so = st.swing_offset.copy()
-                        so[:, 0 if var == "dx" else 1] += o
-                    elif var == "bend":
-                        # hip and knee together: the foot stays about where
-                        # it was while the leg folds (lift-off, landing)
-                        so = st.swing_offset.copy()
-                        so[:, 0] += o
-                        so[:, 1] += 2.0 * o
+                    elif var == "swing":
+                        so = st.swing_offset + o
                     elif var == "q0":
                         q0 = st.q0 + o
                     p, _ = self._legs_params(st, st.plan, sk, so, q0=q0)
-                    if not isinstance(var, str):
-                        p[:, var] += o
+                    if var in ("arm_l", "arm_r"):
+                        side = var[-1]
+                        p[:, P[f"shoulder_{side}"]] += o[0]
+                        p[:, P[f"elbow_{side}"]] += o[1]
                     cands.append(p)
                 cands = np.stack(cands)
                 for c in (P["elbow_l"], P["elbow_r"]):
                     cands[:, :, c] = np.maximum(cands[:, :, c], ELBOW_MIN_DEG)
-                e = self._energies(st, cands[:, idx], idx)          # (5, len(idx))
+                e = self._energies(st, cands[:, idx], idx)          # (C, len(idx))
                 best = np.argmax(e, axis=0)
+                if var == "swing":
+                    for k, lam_k in ((0, lam_swing), (1, lam_swing)):
+                        full = np.zeros(n)
+                        full[idx] = offs[best, k]
+                        st.swing_offset[:, k] += _smooth_by_segment(full, w, segments,
+                                                                    lam=lam_k, rho=rho,
+                                                                    prior=np.zeros(n))
+                    self._apply_legs(st)
+                    continue
+                if var in ("arm_l", "arm_r"):
+                    side = var[-1]
+                    for k, c in enumerate((P[f"shoulder_{side}"], P[f"elbow_{side}"])):
+                        raw = np.where(st.valid, st.params[:, c] + np.bincount(
+                            idx, offs[best, k], minlength=n), np.nan)
+                        sm = whittaker(raw, w, lam=lam, prior=prior[c], rho=rho)
+                        if k == 1:
+                            sm = np.maximum(sm, ELBOW_MIN_DEG)
+                        st.params[:, c] = np.where(st.out, sm, np.nan)
+                    self._apply_legs(st)
+                    continue
                 # parabolic refinement between the neighbours of the best offset
                 j = np.clip(best, 1, len(offs) - 2)
-                col = np.arange(len(idx))
                 e0, e1, e2 = e[j - 1, col], e[j, col], e[j + 1, col]
                 den = e0 - 2 * e1 + e2
                 frac = np.where(den < 0, 0.5 * (e0 - e2) / np.where(den < 0, den, -1.0), 0.0)
@@ -803,16 +893,6 @@ class StepwiseMatcher:
                     st.stance_knee = np.clip(_smooth_by_segment(raw, w, segments, lam=lam,
                                                                 prior=prior["knee"], rho=rho),
                                              0.0, 70.0)
-                elif var in ("dx", "dy"):
-                    k = 0 if var == "dx" else 1
-                    st.swing_offset[:, k] = _smooth_by_segment(
-                        st.swing_offset[:, k] + full, w, segments, lam=lam_swing,
-                        prior=prior[var], rho=rho)
-                elif var == "bend":
-                    bent = _smooth_by_segment(full, w, segments, lam=lam_swing,
-                                              prior=prior[var], rho=rho)
-                    st.swing_offset[:, 0] += bent
-                    st.swing_offset[:, 1] += 2.0 * bent
                 else:
                     raw = np.where(st.valid, st.params[:, var] + full, np.nan)
                     sm = whittaker(raw, w, lam=lam, prior=prior[var], rho=rho)
@@ -851,6 +931,11 @@ class StepwiseMatcher:
         return MatchResult(params=params, scores=scores, reasons=tuple(st.reasons),
                            stance=stance, gait=gait,
                            evaluations=int(st.raster.evaluations), summary=summary)
+
+
+def _with(values: tuple, k: int, v: float) -> tuple:
+    """``values`` with element ``k`` replaced by ``v``."""
+    return values[:k] + (float(v),) + values[k + 1:]
 
 
 def _keep_one_person(mattes) -> np.ndarray:
