@@ -185,10 +185,9 @@ def run_plate(seq, output, *, model_name="histogram-mode", options=None, progres
     """Build and write the clean plate of ``seq``; return the plate array."""
     from walkswap.background import build_plate
     from walkswap.io import write_image
-    from walkswap.plugins import load_plugin
+    from walkswap.plugins import create_plugin
 
-    cls = load_plugin("background", model_name)
-    model = cls(**(options or {}))
+    model = create_plugin("background", model_name, options)
     _check_output(output)
     step = None if progress is None else (lambda _frame: progress(1))
     plate = build_plate(model, lambda: iter(seq), progress=step)
@@ -313,9 +312,9 @@ def compute_mattes(seq, *, model_name="histogram-mode", progress=None):
 
     from walkswap.background import build_plate
     from walkswap.matte import compute_matte
-    from walkswap.plugins import load_plugin
+    from walkswap.plugins import create_plugin
 
-    model = load_plugin("background", model_name)()
+    model = create_plugin("background", model_name)
     step = None if progress is None else (lambda _frame: progress(1))
     plate = build_plate(model, lambda: iter(seq), progress=step)
     out = None
@@ -418,9 +417,9 @@ def _cmd_track(args) -> int:
 
     camera = load_camera_file(args.camera) if args.camera else None
     # Load the matcher before the long work, so a bad name fails at once.
-    from walkswap.plugins import load_plugin
+    from walkswap.plugins import create_plugin
 
-    load_plugin("matcher", args.matcher)(**options)
+    create_plugin("matcher", args.matcher, options)
     if args.matte:
         with _progress(args, "matte", len(seq)) as bar:
             mattes = load_mattes(seq, args.matte, progress=bar)

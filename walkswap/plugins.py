@@ -12,14 +12,18 @@ from __future__ import annotations
 
 import difflib
 import inspect
+import numbers
+import os
 import traceback
+import weakref
 from dataclasses import dataclass, field
 from importlib import metadata
 
-from walkswap.errors import PluginError
+from walkswap.errors import PluginError, WalkswapError
 
 __all__ = ["GROUPS", "API_VERSIONS", "PluginInfo", "list_plugins", "load_plugin",
-           "describe_plugins", "validate_plugin_class", "parse_option_strings"]
+           "create_plugin", "describe_plugins", "validate_plugin_class",
+           "parse_option_strings", "plugin_identity", "plugin_fault", "call_plugin"]
 
 #: kind -> entry-point group
 GROUPS = {
@@ -29,6 +33,10 @@ GROUPS = {
 
 #: kind -> plugin API versions this walkswap can drive
 API_VERSIONS = {"background": (1,), "matcher": (1,)}
+
+#: plugin class -> how it was registered, for error messages (filled by loading; a
+#: class registered under two names is named by the one loaded last)
+_LOADED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 #: kind -> methods a plugin class must provide
 _REQUIRED_METHODS = {
@@ -126,6 +134,13 @@ def validate_plugin_class(kind: str, obj, name: str) -> None:
         if not callable(getattr(obj, method, None)):
             raise PluginError(f"class lacks the method {method}() of the {kind} protocol",
                               plugin=name)
+    passes = inspect.getattr_static(obj, "passes", None) if kind == "background" else None
+    if passes is not None:
+        # The command line sizes its progress bar from the class before any
+        # instance exists; a per-instance count belongs in __init__.
+        if isinstance(passes, bool) or not isinstance(passes, numbers.Integral) or passes < 1:
+            raise PluginError(f"class attribute 'passes' must be a positive integer, got "
+                              f"{passes!r} (set a per-instance count in __init__)", plugin=name)
 
 
 def _load(kind: str, ep: metadata.EntryPoint):
@@ -137,6 +152,7 @@ def _load(kind: str, ep: metadata.EntryPoint):
         raise PluginError(f"failed to import {ep.value}: {type(exc).__name__}: {exc}{where}",
                           plugin=ep.name) from exc
     validate_plugin_class(kind, obj, ep.name)
+    _LOADED[obj] = _info(kind, ep)
     return obj
 
 
@@ -157,6 +173,149 @@ def load_plugin(kind: str, name: str):
         raise PluginError(f"unknown {kind} plugin {name!r}{hint} (available: {available})",
                           plugin=name)
     return _load(kind, eps[name])
+
+
+def create_plugin(kind: str, name: str, options: dict | None = None):
+    """Load the plugin class ``name`` of ``kind`` and construct it with ``options``.
+
+    Parameters
+    ----------
+    kind : {"background", "matcher"}
+    name : str
+        Entry-point name.
+    options : dict, optional
+        Keyword arguments of the constructor (the plugin validates them).
+
+    Returns
+    -------
+    object
+        The plugin instance.
+
+    Raises
+    ------
+    PluginError
+        As :func:`load_plugin`; or the constructor failed: its own
+        :class:`~walkswap.errors.WalkswapError` (a bad option), or any other
+        exception wrapped with the plugin's name (the original is the
+        ``__cause__``).
+    """
+    cls = load_plugin(kind, name)
+    return call_plugin(cls, "__init__()", cls, **(options or {}))
+
+
+def plugin_identity(obj) -> tuple[str, str | None]:
+    """The name and the origin by which error messages name a plugin.
+
+    Parameters
+    ----------
+    obj : object
+        A plugin instance or class.
+
+    Returns
+    -------
+    name : str
+        The entry-point name the class was loaded under (what the user
+        typed); for a class the registry did not load, its ``name``
+        attribute, else the class name.
+    origin : str or None
+        ``"DISTRIBUTION VERSION"`` where the registry knows it.
+    """
+    cls = obj if inspect.isclass(obj) else type(obj)
+    try:
+        info = _LOADED.get(cls)
+    except TypeError:   # a class that cannot be weakly referenced
+        info = None
+    if info is not None:
+        origin = " ".join(v for v in (info.distribution, info.version) if v) or None
+        return info.name, origin
+    name = getattr(obj, "name", None)
+    return (name if isinstance(name, str) and name else cls.__name__), None
+
+
+def plugin_fault(obj, message: str, *, frame: int | None = None,
+                 at: str | None = None) -> PluginError:
+    """A :class:`PluginError` for a plugin that misbehaved, naming it and its distribution.
+
+    Parameters
+    ----------
+    obj : object
+        The plugin instance or class.
+    message : str
+        What it did wrong, e.g. ``"update() failed: ValueError: ..."``.
+    frame : int, optional
+        The plate frame number it was working on.
+    at : str, optional
+        Where in the plugin's code, ``"file.py:LINE"``.
+    """
+    name, origin = plugin_identity(obj)
+    notes = [n for n in (at, origin and f"distribution {origin}") if n]
+    suffix = f" ({'; '.join(notes)})" if notes else ""
+    return PluginError(f"{message}{suffix}", plugin=name, frame=frame)
+
+
+_MAX_CAUSE = 300
+
+
+def _where(exc: BaseException, obj) -> str | None:
+    """``file.py:LINE`` of the innermost traceback entry in the plugin's own module."""
+    cls = obj if inspect.isclass(obj) else type(obj)
+    try:
+        source = inspect.getsourcefile(cls)
+    except (TypeError, OSError):
+        source = None
+    if not source:
+        return None
+    source = os.path.normcase(os.path.abspath(source))
+    for entry in reversed(traceback.extract_tb(exc.__traceback__)):
+        if os.path.normcase(os.path.abspath(entry.filename)) == source:
+            return f"{os.path.basename(entry.filename)}:{entry.lineno}"
+    return None
+
+
+def call_plugin(obj, what: str, fn, *args, frame: int | None = None, **kwargs):
+    """Call ``fn(*args, **kwargs)``, plugin code, so that any failure names the plugin.
+
+    Parameters
+    ----------
+    obj : object
+        The plugin instance (or class) ``fn`` belongs to.
+    what : str
+        The call, for the message: ``"update()"``, ``"fit()"``.
+    fn : callable
+    frame : int, optional
+        The plate frame number the call works on.
+
+    Returns
+    -------
+    object
+        What ``fn`` returns.
+
+    Raises
+    ------
+    WalkswapError
+        One the plugin raised itself passes through, with the plugin's name
+        and the frame filled in where it left them out.
+    PluginError
+        Any other exception, as ``plugin 'NAME' frame N: WHAT failed:
+        TYPE: MESSAGE (file.py:LINE; distribution DIST VERSION)``; the
+        original is the ``__cause__`` (``--debug`` shows it).
+    """
+    try:
+        return fn(*args, **kwargs)
+    except WalkswapError as exc:
+        # The plugin's own message for the user; complete its context only.
+        if exc.plugin is None:
+            exc.plugin = plugin_identity(obj)[0]
+        if exc.frame is None and frame is not None:
+            exc.frame = frame
+        raise
+    except Exception as exc:  # a plugin's bug must not become walkswap's traceback
+        text = " ".join(str(exc).split())
+        if len(text) > _MAX_CAUSE:
+            text = text[:_MAX_CAUSE - 3] + "..."
+        cause = f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+        raise plugin_fault(obj, f"{what} failed: {cause}", frame=frame,
+                           at=_where(exc, obj)) from exc
 
 
 def describe_plugins(kind: str | None = None) -> list[PluginInfo]:

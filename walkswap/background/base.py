@@ -24,9 +24,10 @@ from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from walkswap.errors import InputError, PluginError, SequenceError, WalkswapError
+from walkswap.errors import InputError, SequenceError
 from walkswap.options import Option
 from walkswap.options import validate_options as _validate
+from walkswap.plugins import call_plugin, plugin_fault, plugin_identity
 
 __all__ = [
     "API_VERSION",
@@ -95,10 +96,6 @@ class BackgroundModel(Protocol):
         """After the last pass: the (H, W, 3) float32 scene-linear clean plate."""
 
 
-def _model_name(model) -> str:
-    return str(getattr(model, "name", type(model).__name__))
-
-
 def _check_frame(frame, number, shape) -> np.ndarray:
     arr = np.asarray(frame)
     if arr.ndim != 3 or arr.shape[2] != 3:
@@ -115,16 +112,32 @@ def _check_frame(frame, number, shape) -> np.ndarray:
     return arr
 
 
-def _call(model, what: str, fn, *args, frame=None):
-    # A third-party model's own bug becomes a PluginError naming it (the CLI
-    # prints one line); our errors pass through with their context intact.
+def _check_plate(model, plate, shape) -> np.ndarray:
+    """The plate ``background()`` returned, as float32, or a PluginError naming the model."""
+    what = "background()"
+    if plate is None or isinstance(plate, (str, bytes, dict)):
+        raise plugin_fault(model, f"{what} returned {type(plate).__name__}, expected an "
+                                  f"(H, W, 3) float32 array")
     try:
-        return fn(*args)
-    except WalkswapError:
-        raise
-    except Exception as exc:
-        raise PluginError(f"{what} failed: {type(exc).__name__}: {exc}",
-                          plugin=_model_name(model), frame=frame) from exc
+        plate = np.asarray(plate)
+    except (TypeError, ValueError) as exc:  # ragged nested lists and the like
+        raise plugin_fault(model, f"{what} returned {type(plate).__name__}, not an array: "
+                                  f"{exc}") from None
+    if plate.shape != shape:
+        raise plugin_fault(model, f"{what} returned shape {plate.shape}, expected {shape}, "
+                                  f"the frames' shape")
+    if not np.issubdtype(plate.dtype, np.floating):
+        raise plugin_fault(model, f"{what} returned dtype {plate.dtype}, expected float32")
+    plate = plate.astype(np.float32, copy=False)
+    finite = np.isfinite(plate)
+    if not finite.all():
+        y, x = (int(v) for v in np.argwhere(~finite.all(axis=2))[0])
+        kinds = [k for k, test in (("NaN", np.isnan), ("infinite", np.isinf))
+                 if test(plate).any()]
+        raise plugin_fault(model, f"{what} returned {int(finite.size - finite.sum())} "
+                                  f"non-finite values ({' and '.join(kinds)}; the first at "
+                                  f"x={x}, y={y}); a plate must be finite")
+    return plate
 
 
 def build_plate(model, frames: Callable[[], Iterable[tuple[int, np.ndarray]]], *,
@@ -157,24 +170,33 @@ def build_plate(model, frames: Callable[[], Iterable[tuple[int, np.ndarray]]], *
         A frame has the wrong shape or dtype, or a later pass yields a
         different number of frames than the first.
     PluginError
-        The model fails, or returns a plate of the wrong shape or with
-        non-finite values; the message names the model.
+        The model fails: any exception other than a
+        :class:`~walkswap.errors.WalkswapError` raised by ``begin_pass``,
+        ``update`` or ``background`` (the original is the ``__cause__``;
+        for ``update`` the message names the frame), or ``background``
+        returns something other than a finite floating-point array of the
+        frames' shape.  The message names the model by its entry-point name
+        and distribution (:func:`walkswap.plugins.call_plugin`).  A
+        ``WalkswapError`` the model raises itself passes through, with the
+        model's name and the frame filled in where it has none.
     """
-    name = _model_name(model)
-    passes = getattr(model, "passes", 1)
+    name = plugin_identity(model)[0]
+    passes = call_plugin(model, "passes", getattr, model, "passes", 1)
     if isinstance(passes, bool) or not isinstance(passes, (int, np.integer)) or passes < 1:
-        raise PluginError(f"'passes' must be a positive integer, got {passes!r}", plugin=name)
+        raise plugin_fault(model, f"'passes' must be a positive integer, got {passes!r}")
     begin = getattr(model, "begin_pass", None)
     shape = None
     first_count = None
     for index in range(int(passes)):
         if begin is not None:
-            _call(model, f"begin_pass({index})", begin, index)
+            call_plugin(model, f"begin_pass({index})", begin, index)
         count = 0
         for number, frame in frames():
             arr = _check_frame(frame, number, shape)
             shape = arr.shape
-            _call(model, "update", model.update, arr, frame=number)
+            # update() returns nothing: the model's state is only seen in the
+            # plate, so a failure here is the one thing to pin to a frame.
+            call_plugin(model, "update", model.update, arr, frame=number)
             count += 1
             if progress is not None:
                 progress(number)
@@ -185,16 +207,5 @@ def build_plate(model, frames: Callable[[], Iterable[tuple[int, np.ndarray]]], *
         elif count != first_count:
             raise SequenceError(f"pass {index + 1} of background model {name!r} saw {count} "
                                 f"frames, pass 1 saw {first_count}")
-    plate = _call(model, "background", model.background)
-    plate = np.asarray(plate)
-    if plate.shape != shape:
-        raise PluginError(f"background() returned shape {plate.shape}, expected {shape}",
-                          plugin=name)
-    if not np.issubdtype(plate.dtype, np.floating):
-        raise PluginError(f"background() returned dtype {plate.dtype}, expected float32",
-                          plugin=name)
-    plate = plate.astype(np.float32, copy=False)
-    if not np.all(np.isfinite(plate)):
-        bad = int(np.count_nonzero(~np.isfinite(plate)))
-        raise PluginError(f"background() returned {bad} non-finite values", plugin=name)
-    return plate
+    plate = call_plugin(model, "background", model.background)
+    return _check_plate(model, plate, shape)

@@ -11,6 +11,12 @@ A matcher plugin (entry-point group ``walkswap.matchers``) is a class with
 returns the nine parameters per frame.  ``progress``, when given, is called as
 ``progress(done, total)`` with counts of the matcher's own units of work.  A frame that cannot be fitted is
 data — NaN parameters, score 0 and a reason — not an exception.
+
+walkswap (:func:`walkswap.match.track.fit_track`) hands ``fit`` read-only
+views of the frames and mattes and a copy of the set-up, and checks what it
+returns (:func:`walkswap.match.track.check_result`) before anything is
+written; a matcher that raises or returns a malformed result is stopped
+with a :class:`~walkswap.errors.PluginError` naming it and the first bad frame.
 """
 
 from __future__ import annotations
@@ -37,7 +43,8 @@ class MatchProblem:
         Plate frame numbers, ascending.
     mattes : (N, H, W) ndarray of bool
         The walker's matte per frame at full plate resolution (or any
-        resolution matching ``setup.camera``).
+        resolution matching ``setup.camera``).  Read-only when walkswap
+        calls the matcher: copy before changing them.
     setup : CameraSetup
         Camera with walking line and subject height (given or estimated).
     """

@@ -2,35 +2,199 @@
 
 from __future__ import annotations
 
+import copy
+from numbers import Integral, Real
+
 import numpy as np
 
 from walkswap.body.kinematics import forward_kinematics
-from walkswap.body.model import JOINT_NAMES, BodyModel
+from walkswap.body.model import JOINT_NAMES, PARAM_NAMES, BodyModel
 from walkswap.camera import CameraSetup
-from walkswap.errors import MatchError, PluginError
+from walkswap.errors import InputError, MatchError, PluginError
 from walkswap.match.base import MatchProblem, MatchResult
-from walkswap.plugins import load_plugin
+from walkswap.plugins import call_plugin, create_plugin, plugin_fault
 from walkswap.tracks import PoseTrack
 
 __all__ = ["fit_track", "result_to_track", "check_result"]
 
 
-def check_result(result, n: int, name: str) -> MatchResult:
-    """Stop a matcher plugin that returns the wrong thing, naming it."""
+def _frame_of(frames, i) -> int:
+    return int(frames[i])
+
+
+def _params_array(params, n: int, fault) -> np.ndarray:
+    """The (n, 9) float array of ``params``, or the first thing wrong with it."""
+    names = None
+    if isinstance(params, dict):
+        names = list(params)
+    elif isinstance(params, np.ndarray) and params.dtype.names:
+        names = list(params.dtype.names)
+    if names is not None:
+        unknown = [k for k in names if k not in PARAM_NAMES]
+        missing = [k for k in PARAM_NAMES if k not in names]
+        problems = []
+        if unknown:
+            problems.append(f"unknown name(s) {', '.join(map(repr, unknown))}")
+        if missing:
+            problems.append(f"missing {', '.join(missing)}")
+        what = "; ".join(problems) if problems else "the right names"
+        raise fault(f"fit() returned parameters by name ({what}); expected an (N, 9) array "
+                    f"with the columns {', '.join(PARAM_NAMES)}")
+    try:
+        p = np.asarray(params, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise fault(f"fit() returned parameters that are not an array of numbers: "
+                    f"{type(exc).__name__}: {exc}") from None
+    if p.ndim != 2 or p.shape[1] != len(PARAM_NAMES):
+        raise fault(f"fit() returned parameters of shape {p.shape}, expected ({n}, 9): the "
+                    f"columns {', '.join(PARAM_NAMES)}")
+    if p.shape[0] != n:
+        raise fault(f"fit() returned parameters for {p.shape[0]} frames, the shot has {n}")
+    return p
+
+
+def _per_frame(values, n: int, what: str, fault) -> list:
+    try:
+        out = list(values)
+    except TypeError:
+        raise fault(f"fit() returned {what} as {type(values).__name__}, expected one entry "
+                    f"per frame") from None
+    if len(out) != n:
+        raise fault(f"fit() returned {len(out)} {what} for {n} frames")
+    return out
+
+
+def _check_gait(gait, fault) -> None:
+    if not isinstance(gait, dict):
+        raise fault(f"fit() returned gait as {type(gait).__name__}, expected a dict")
+    period = gait.get("period_frames")
+    if period is not None and (isinstance(period, bool) or not isinstance(period, Real)
+                               or not np.isfinite(period) or period <= 0):
+        raise fault(f"fit() returned gait.period_frames {period!r}, expected a positive "
+                    f"number or None")
+    footholds = gait.get("footholds", [])
+    if not isinstance(footholds, (list, tuple)):
+        raise fault(f"fit() returned gait.footholds as {type(footholds).__name__}, "
+                    f"expected a list")
+    for k, fh in enumerate(footholds):
+        where = f"fit() returned gait.footholds[{k}]"
+        if not isinstance(fh, dict) or not {"foot", "frame_on", "frame_off",
+                                            "position"} <= set(fh):
+            raise fault(f"{where} {fh!r:.80}; expected a dict with foot, frame_on, "
+                        f"frame_off, position")
+        if fh["foot"] not in ("left", "right"):
+            raise fault(f"{where}.foot {fh['foot']!r}, expected 'left' or 'right'")
+        for key in ("frame_on", "frame_off"):
+            v = fh[key]
+            if isinstance(v, bool) or not isinstance(v, Real) or not np.isfinite(v) \
+                    or float(v) != int(v):
+                raise fault(f"{where}.{key} {v!r}, expected a frame number")
+        if fh["frame_off"] < fh["frame_on"]:
+            raise fault(f"{where}: frame_off {fh['frame_off']} is before frame_on "
+                        f"{fh['frame_on']}")
+        try:
+            pos = np.asarray(fh["position"], dtype=float)
+        except (TypeError, ValueError):
+            pos = None
+        if pos is None or pos.shape not in ((), (3,)) or not np.all(np.isfinite(pos)):
+            raise fault(f"{where}.position {fh['position']!r:.80}, expected a finite "
+                        f"position along the walking line or 3 finite world coordinates")
+
+
+def check_result(result, n: int, name, *, frames=None) -> MatchResult:
+    """Stop a matcher plugin that returns the wrong thing, naming it and the first bad frame.
+
+    A frame that could not be fitted is data: NaN parameters with score 0
+    (and, preferably, a reason).  Everything else must be well formed.
+
+    Parameters
+    ----------
+    result : object
+        What the matcher's ``fit`` returned.
+    n : int
+        The number of frames of the problem.
+    name : str or object
+        The matcher's entry-point name, or the matcher instance (whose name
+        and distribution the registry knows: :func:`walkswap.plugins.plugin_identity`).
+    frames : (n,) array_like of int, optional
+        The plate frame numbers, to name frames by; default ``0 .. n-1``.
+
+    Returns
+    -------
+    MatchResult
+        ``result``, unchanged.
+
+    Raises
+    ------
+    PluginError
+        Naming the matcher (and, for a per-frame fault, the plate frame):
+        not a :class:`MatchResult`; parameters that are not an ``(n, 9)``
+        array of numbers in :data:`~walkswap.body.model.PARAM_NAMES` order
+        (also: given by name), infinite, or NaN on a frame with a positive
+        score; scores that are not ``n`` numbers in [0, 1]; reasons that are
+        not text or None; stance other than ``"left"``, ``"right"`` or None;
+        a malformed ``gait``; ``summary`` not a dict (``girth`` a
+        number from 0.5 to 2, ``notes`` a list of text); ``evaluations`` not
+        an int >= 0.
+    """
+    frames = np.arange(n) if frames is None else np.asarray(frames, dtype=int)
+
+    def fault(message, frame=None):
+        if isinstance(name, str):
+            return PluginError(message, plugin=name, frame=frame)
+        return plugin_fault(name, message, frame=frame)
+
     if not isinstance(result, MatchResult):
-        raise PluginError(f"fit() returned {type(result).__name__}, expected MatchResult",
-                          plugin=name)
-    p = np.asarray(result.params, dtype=float)
-    if p.shape != (n, 9):
-        raise PluginError(f"fit() returned params of shape {p.shape}, expected ({n}, 9)",
-                          plugin=name)
-    if np.any(np.isinf(p)):
-        raise PluginError("fit() returned infinite parameters", plugin=name)
-    s = np.asarray(result.scores, dtype=float)
-    if s.shape != (n,) or np.any(~np.isfinite(s)):
-        raise PluginError("fit() returned scores that are not N finite numbers", plugin=name)
-    if len(result.reasons) != n or len(result.stance) != n:
-        raise PluginError("fit() returned reasons/stance of the wrong length", plugin=name)
+        raise fault(f"fit() returned {type(result).__name__}, expected a MatchResult")
+    p = _params_array(result.params, n, fault)
+    bad = ~np.isfinite(p) & ~np.isnan(p)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise fault(f"fit() returned an infinite {PARAM_NAMES[j]} ({p[i, j]}); use NaN "
+                    f"parameters and score 0 for a frame that cannot be fitted",
+                    _frame_of(frames, i))
+    try:
+        s = np.asarray(result.scores, dtype=float)
+    except (TypeError, ValueError):
+        raise fault(f"fit() returned scores that are not numbers: {result.scores!r:.80}") \
+            from None
+    if s.ndim != 1 or s.shape[0] != n:
+        raise fault(f"fit() returned scores of shape {s.shape} for {n} frames")
+    outside = ~((s >= 0.0) & (s <= 1.0))    # NaN is outside too
+    if outside.any():
+        i = int(np.argmax(outside))
+        raise fault(f"fit() returned score {s[i]}, outside [0, 1]", _frame_of(frames, i))
+    nan_scored = np.isnan(p).any(axis=1) & (s > 0)
+    if nan_scored.any():
+        i = int(np.argmax(nan_scored))
+        which = [PARAM_NAMES[j] for j in np.flatnonzero(np.isnan(p[i]))]
+        raise fault(f"fit() returned NaN {', '.join(which)} with score {s[i]:.3g}; a frame "
+                    f"that cannot be fitted has NaN parameters and score 0",
+                    _frame_of(frames, i))
+    reasons = _per_frame(result.reasons, n, "reasons", fault)
+    for i, r in enumerate(reasons):
+        if r is not None and not isinstance(r, str):
+            raise fault(f"fit() returned reason {r!r:.80}, expected text or None",
+                        _frame_of(frames, i))
+    stance = _per_frame(result.stance, n, "stance values", fault)
+    for i, v in enumerate(stance):
+        if v not in ("left", "right", None):
+            raise fault(f"fit() returned stance {v!r:.80}, expected 'left', 'right' or None",
+                        _frame_of(frames, i))
+    _check_gait(result.gait, fault)
+    summary = result.summary
+    if not isinstance(summary, dict):
+        raise fault(f"fit() returned summary as {type(summary).__name__}, expected a dict")
+    girth = summary.get("girth", 1.0)
+    if isinstance(girth, bool) or not isinstance(girth, Real) or not 0.5 <= girth <= 2.0:
+        raise fault(f"fit() returned summary['girth'] {girth!r:.80}, expected a number from "
+                    f"0.5 to 2 (the body model's girth factor)")
+    notes = summary.get("notes", [])
+    if not isinstance(notes, (list, tuple)) or not all(isinstance(t, str) for t in notes):
+        raise fault("fit() returned summary['notes'] that is not a list of text")
+    ev = result.evaluations
+    if isinstance(ev, bool) or not isinstance(ev, Integral) or ev < 0:
+        raise fault(f"fit() returned evaluations {ev!r:.80}, expected an int >= 0")
     return result
 
 
@@ -116,21 +280,34 @@ def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
         Registered matcher name.
     options : dict, optional
         Matcher options.
+
+    Returns
+    -------
+    PoseTrack
+
+    Raises
+    ------
+    PluginError
+        The matcher cannot be loaded or constructed, ``fit`` raises anything
+        but a :class:`~walkswap.errors.WalkswapError` (the original is the
+        ``__cause__``), or it returns a result :func:`check_result` refuses
+        or that makes no valid tracks file; the message names the matcher,
+        its distribution and the first bad frame.
+    MatchError
+        The mattes do not fit the camera, or the matcher cannot run at all.
     """
-    cls = load_plugin("matcher", matcher)
-    instance = cls(**(options or {}))
+    instance = create_plugin("matcher", matcher, options)
     frames = np.asarray(frames, dtype=int)
+    # The matcher sees read-only views and its own copy of the set-up: the
+    # caller's mattes (kept for the QC images, occlusion and composite) and
+    # frame numbers cannot be changed through it.
     try:
-        problem = MatchProblem(frames=frames, mattes=mattes, setup=setup)
+        problem = MatchProblem(frames=_read_only(frames), mattes=_read_only(mattes),
+                               setup=copy.deepcopy(setup))
     except ValueError as exc:
         raise MatchError(str(exc)) from None
-    try:
-        result = instance.fit(problem, progress=progress)
-    except (MatchError, PluginError):
-        raise
-    except Exception as exc:
-        raise PluginError(f"fit() failed: {type(exc).__name__}: {exc}", plugin=matcher) from exc
-    check_result(result, len(frames), matcher)
+    result = call_plugin(instance, "fit()", instance.fit, problem, progress=progress)
+    check_result(result, len(frames), instance, frames=frames)
     cam = setup.camera
     src = {"pattern": None, "first_frame": int(frames[0]), "last_frame": int(frames[-1]),
            "width": cam.width, "height": cam.height, "fps": float(setup.fps)}
@@ -140,4 +317,22 @@ def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
     version = next((p.version for p in list_plugins("matcher") if p.name == matcher), None)
     info = {"name": matcher, "options": dict(getattr(instance, "config", options or {})),
             "version": version}
-    return result_to_track(result, frames, setup, matcher=info, source=src, notes=notes)
+    try:
+        track = result_to_track(result, frames, setup, matcher=info, source=src, notes=notes)
+        # What write_tracks will do: a result that passes check_result but
+        # cannot be written (a summary JSON cannot hold) is the plugin's fault.
+        from walkswap.tracks.io import dumps_tracks, track_to_dict, validate_tracks_dict
+
+        d = track_to_dict(track)
+        validate_tracks_dict(d)
+        dumps_tracks(d)
+    except (TypeError, ValueError, InputError) as exc:
+        raise plugin_fault(instance, f"fit() returned a result that makes no valid tracks "
+                                     f"file: {exc}") from exc
+    return track
+
+
+def _read_only(a) -> np.ndarray:
+    view = np.asarray(a).view()
+    view.flags.writeable = False
+    return view
