@@ -28,7 +28,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 #: Preferred order in BENCHMARKS.md; other bench_*.py scripts follow by name.
-ORDER = ("bench_plate.py", "bench_raster.py", "bench_track.py", "bench_render.py")
+ORDER = ("bench_plate.py", "bench_raster.py", "bench_track.py", "bench_models.py",
+         "bench_render.py")
 
 HEADER = """# walkswap benchmarks
 
