@@ -42,6 +42,21 @@ def synthetic_track():
                            source=source)
 
 
+def expected_points(track, i):
+    """Tracked joints of row ``i``, from the track file's own 3D joints, plus the avatar-only
+    points (toe and hand centre) by docs/avatar.md's definition."""
+    b = BodyModel(track.setup.height_m)
+    h = track.setup.height_m
+    walk = track.setup.walk
+    pts = {name: np.asarray(track.joints3d[name][i]) for name in track.joints3d}
+    for s in "lr":
+        pts[f"toe_{s}"] = (pts[f"ankle_{s}"] + np.array([0, -0.039 * h, 0])
+                           + 0.110 * h * walk.forward)
+        fore = pts[f"wrist_{s}"] - pts[f"elbow_{s}"]
+        pts[f"hand_{s}"] = pts[f"wrist_{s}"] + 0.060 * h * fore / b.forearm_length
+    return pts
+
+
 def _capsule_down(radius, length, *, start=0.0):
     """Capsule whose axis runs from y = -start to y = -(start + length)."""
     import trimesh

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from avatar_helpers import H, LENGTH_FACTOR, synthetic_track, write_capsule_rig
+from avatar_helpers import (H, LENGTH_FACTOR, expected_points, synthetic_track,
+                            write_capsule_rig)
 from numpy.testing import assert_allclose
 
 from walkswap.avatar.pose import pose_avatar, posed_joints, segment_length, tracked_points
@@ -17,24 +18,11 @@ def rig(tmp_path_factory):
     return load_rig(write_capsule_rig(tmp_path_factory.mktemp("rig")))
 
 
-def _expected_points(track, i):
-    """Tracked joints, from the track file's own 3D joints, plus the avatar-only points."""
-    b = BodyModel(H)
-    walk = track.setup.walk
-    pts = {name: np.asarray(track.joints3d[name][i]) for name in track.joints3d}
-    for s in "lr":
-        pts[f"toe_{s}"] = (pts[f"ankle_{s}"] + np.array([0, -0.039 * H, 0])
-                           + 0.110 * H * walk.forward)
-        fore = pts[f"wrist_{s}"] - pts[f"elbow_{s}"]
-        pts[f"hand_{s}"] = pts[f"wrist_{s}"] + 0.060 * H * fore / b.forearm_length
-    return pts
-
-
 def test_every_avatar_joint_lands_on_the_tracked_joint(rig):
     track = synthetic_track()
     checked = 0
     for i in range(len(track.frames)):
-        expected = _expected_points(track, i)
+        expected = expected_points(track, i)
         for part, joints in posed_joints(rig, track, i).items():
             assert len(joints) == 2, part  # pivot and segment end
             for name, p in joints.items():

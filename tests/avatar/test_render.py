@@ -12,6 +12,7 @@ from avatar_helpers import H, synthetic_track, write_capsule_rig
 from numpy.testing import assert_allclose
 
 from walkswap.avatar import gl
+from walkswap.avatar.pose import part_transforms
 from walkswap.avatar.render import AvatarRenderer, render_avatar, render_sequence
 from walkswap.avatar.rig import load_rig
 from walkswap.body import BodyModel
@@ -79,6 +80,54 @@ def test_rgba_is_premultiplied_and_antialiased(rendered):
         edge = (a > 0) & (a < 1)
         assert edge.sum() > 50
         assert_allclose(np.unique(a) * 4, np.round(np.unique(a) * 4), atol=1e-6)
+
+
+def test_cropped_render_equals_the_full_frame_render(rig_path):
+    track = synthetic_track()
+    rig = load_rig(rig_path)
+    full = AvatarRenderer(rig, track, crop=False)
+    cropped = AvatarRenderer(rig, track)
+    W, H = track.setup.camera.width, track.setup.camera.height
+    for i in (0, 9, 17):
+        (ra, da), (rb, db) = full.render(i), cropped.render(i)
+        x0, y0, x1, y1 = cropped._region(part_transforms(rig, track, i))
+        assert (x1 - x0) * (y1 - y0) < 0.5 * W * H  # it did draw a crop
+        outside = np.ones((H, W), bool)
+        outside[y0:y1, x0:x1] = False
+        assert not ra[outside].any()  # and the avatar is all inside it
+        avatar = (ra[..., 3] > 0) | (rb[..., 3] > 0)
+        # the off-centre projection rounds differently: a few edge samples flip
+        differ = np.abs(ra - rb).max(axis=-1) > 1e-3
+        assert differ.sum() <= max(3, 0.005 * avatar.sum()), differ.sum()
+        assert (np.isfinite(da) != np.isfinite(db)).sum() <= max(2, 0.002 * avatar.sum())
+        both = np.isfinite(da) & np.isfinite(db)
+        assert_allclose(db[both], da[both], atol=1e-3)
+
+
+def test_render_without_depth_gives_the_same_rgba(rig_path):
+    track = synthetic_track()
+    renderer = AvatarRenderer(load_rig(rig_path), track, width=160)
+    rgba, depth = renderer.render(3)
+    rgba2, none = renderer.render(3, depth=False)
+    assert none is None
+    np.testing.assert_array_equal(rgba2, rgba)
+    assert np.isfinite(depth).sum() == (rgba[..., 3] > 0).sum() > 100
+
+
+def test_avatar_out_of_view_renders_empty(rig_path):
+    import dataclasses
+
+    from walkswap.camera import Camera
+
+    track = synthetic_track()
+    cam = track.setup.camera
+    # the same camera turned round: the walker is behind it
+    away = Camera(width=cam.width, height=cam.height, focal_px=cam.focal_px,
+                  principal=cam.principal, position=cam.position,
+                  look_at=2 * cam.position - cam.look_at)
+    turned = dataclasses.replace(track, setup=dataclasses.replace(track.setup, camera=away))
+    rgba, depth = render_avatar(load_rig(rig_path), turned, 2)
+    assert not rgba.any() and np.all(np.isinf(depth))
 
 
 def test_unfitted_frame_renders_empty(rig_path):

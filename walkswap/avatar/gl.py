@@ -19,10 +19,12 @@ from __future__ import annotations
 import contextlib
 import os
 
+import numpy as np
+
 from walkswap.errors import RenderError
 
 __all__ = ["import_pyrender", "offscreen", "forget_offscreen", "without_multisampling",
-           "EGL_HINT"]
+           "render_image", "EGL_HINT"]
 
 #: What to tell a user whose machine cannot make an EGL context.
 EGL_HINT = ("headless rendering needs EGL: install the Debian packages libegl1 "
@@ -111,3 +113,174 @@ def without_multisampling():
         yield
     finally:
         pr.glEnable = original
+
+
+class _Target:
+    """walkswap's own framebuffer on the shared context, grown as needed, never shrunk.
+
+    pyrender's offscreen path always draws into a 4-sample framebuffer of
+    exactly the viewport's size (re-made at every size change), resolves it
+    and reads it back as RGB, then converts the whole depth buffer in numpy.
+    Drawing into our own framebuffer instead lets a caller draw a small
+    region (a crop round the avatar) of varying size without re-allocating,
+    choose 1 or N samples, read back only that region, and skip the depth.
+    """
+
+    def __init__(self, samples: int):
+        self.samples = samples
+        self.size = (0, 0)
+        self.fbos = []
+        self.rbs = []
+        self.colour = self.depth = None
+
+    def ensure(self, width: int, height: int) -> None:
+        from OpenGL import GL
+
+        if width <= self.size[0] and height <= self.size[1]:
+            return
+        # a little headroom: a walker's crop changes size every frame
+        w = -(-max(width, self.size[0]) // 64) * 64
+        h = -(-max(height, self.size[1]) // 64) * 64
+        self.release()
+
+        def fbo(samples):
+            cb, db = GL.glGenRenderbuffers(2)
+            for rb, fmt in ((cb, GL.GL_RGBA8), (db, GL.GL_DEPTH_COMPONENT24)):
+                GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, rb)
+                if samples > 1:
+                    GL.glRenderbufferStorageMultisample(GL.GL_RENDERBUFFER, samples, fmt, w, h)
+                else:
+                    GL.glRenderbufferStorage(GL.GL_RENDERBUFFER, fmt, w, h)
+            fb = GL.glGenFramebuffers(1)
+            GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, fb)
+            GL.glFramebufferRenderbuffer(GL.GL_FRAMEBUFFER, GL.GL_COLOR_ATTACHMENT0,
+                                         GL.GL_RENDERBUFFER, cb)
+            GL.glFramebufferRenderbuffer(GL.GL_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT,
+                                         GL.GL_RENDERBUFFER, db)
+            status = GL.glCheckFramebufferStatus(GL.GL_FRAMEBUFFER)
+            self.fbos.append(fb)
+            self.rbs += [cb, db]
+            if status != GL.GL_FRAMEBUFFER_COMPLETE:
+                raise RuntimeError(f"incomplete framebuffer ({samples} samples, {w}x{h}): "
+                                   f"status 0x{int(status):x}")
+            return fb
+
+        self.draw = fbo(self.samples)
+        self.read = fbo(1) if self.samples > 1 else self.draw
+        self.size = (w, h)
+        self.colour = np.empty(w * h * 4, np.uint8)
+        self.depth = np.empty(w * h, np.float32)
+
+    def release(self) -> None:
+        from OpenGL import GL
+
+        if self.fbos:
+            GL.glDeleteFramebuffers(len(self.fbos), self.fbos)
+            GL.glDeleteRenderbuffers(len(self.rbs), self.rbs)
+        self.fbos, self.rbs = [], []
+        self.size = (0, 0)
+
+
+def render_image(gl, scene, width: int, height: int, *, samples: int = 1,
+                 depth: bool = True, prepare=None):
+    """Render ``scene`` at ``width`` x ``height`` into walkswap's own framebuffer.
+
+    The scene's camera projection is computed by pyrender for this
+    viewport size (so an ``IntrinsicsCamera`` whose principal point is
+    shifted by a crop's corner renders that crop).  pyrender's shaders,
+    lights and scene handling are used unchanged; only its framebuffer and
+    read-back are replaced, for this call only.
+
+    Parameters
+    ----------
+    gl : pyrender.OffscreenRenderer
+        The shared renderer (:func:`offscreen`).
+    scene : pyrender.Scene
+    width, height : int
+        Image size in pixels.
+    samples : int
+        1: no multisampling (every pixel is one sample of the scene);
+        more: an MSAA framebuffer of that many samples, resolved (averaged)
+        before reading.
+    depth : bool
+        Read the depth buffer too.
+    prepare : callable, optional
+        Called without arguments just before drawing, with the context
+        current and the scene's meshes in it (to update vertex buffers).
+
+    Returns
+    -------
+    colour : (height, width, 4) uint8 ndarray
+        The shader's output (pyrender's: gamma-1/2.2-encoded RGB, alpha 1
+        where an opaque surface was drawn, 0 elsewhere); top row first.  A
+        view into a buffer that the next call overwrites.
+    window_depth : (height, width) float32 ndarray or None
+        The depth buffer's window values in [0, 1] (1: nothing drawn), top
+        row first; None when ``depth`` is false.  Also a reused buffer.
+    """
+    from OpenGL import GL
+
+    width, height, samples = int(width), int(height), int(samples)
+    targets = getattr(gl, "_walkswap_targets", None)
+    if targets is None:
+        targets = gl._walkswap_targets = {}
+    renderer = gl._renderer
+    out = {}
+
+    def configure(flags):
+        target = targets.get(samples)
+        if target is None:
+            target = targets[samples] = _Target(samples)
+        target.ensure(width, height)
+        out["target"] = target
+        GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, target.draw)
+        GL.glViewport(0, 0, width, height)
+        # the scissor keeps pyrender's glClear to the region we read back
+        GL.glEnable(GL.GL_SCISSOR_TEST)
+        out["scissor"] = True
+        GL.glScissor(0, 0, width, height)
+        GL.glEnable(GL.GL_DEPTH_TEST)
+        GL.glDepthMask(GL.GL_TRUE)
+        GL.glDepthFunc(GL.GL_LESS)
+        GL.glDepthRange(0.0, 1.0)
+        if prepare is not None:
+            prepare()
+
+    def read(scene, flags):
+        target = out["target"]
+        if target.samples > 1:
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, target.draw)
+            GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, target.read)
+            bits = GL.GL_COLOR_BUFFER_BIT | (GL.GL_DEPTH_BUFFER_BIT if depth else 0)
+            GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, bits, GL.GL_NEAREST)
+        GL.glDisable(GL.GL_SCISSOR_TEST)
+        out["scissor"] = False
+        GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, target.read)
+        GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
+        n = width * height
+        colour = target.colour[:4 * n]
+        GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE, array=colour)
+        colour = colour.reshape(height, width, 4)[::-1]
+        z = None
+        if depth:
+            z = target.depth[:n]
+            GL.glReadPixels(0, 0, width, height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT, array=z)
+            z = z.reshape(height, width)[::-1]
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
+        return colour, z
+
+    gl.viewport_width, gl.viewport_height = width, height
+    # instance attributes shadow pyrender's methods for this one call
+    renderer._configure_forward_pass_viewport = configure
+    renderer._read_main_framebuffer = read
+    try:
+        return gl.render(scene)
+    finally:
+        del renderer._configure_forward_pass_viewport
+        del renderer._read_main_framebuffer
+        if out.get("scissor"):
+            # failed half-way: pyrender's own renders must not inherit the scissor
+            with contextlib.suppress(Exception):
+                gl._platform.make_current()
+                GL.glDisable(GL.GL_SCISSOR_TEST)
+                gl._platform.make_uncurrent()

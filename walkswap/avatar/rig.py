@@ -109,7 +109,9 @@ class RigPart:
     name : str
         Part name (a key of :data:`PART_SPECS`).
     mesh : trimesh.Trimesh
-        The part's mesh in its own coordinates (m).
+        The part's mesh in its own coordinates (m): all of the file's
+        triangles in one mesh (with the file's visual only when the file
+        holds a single mesh; the materials live on :attr:`pieces`).
     mesh_path : str
         The ``mesh`` entry as written in the rig file.
     pivot : (3,) ndarray
@@ -128,6 +130,16 @@ class RigPart:
         sRGB base-colour texture (needs UV coordinates on the mesh).
     metallic, roughness : float
         PBR factors in [0, 1].
+    pieces : tuple of trimesh.Trimesh
+        The file's meshes, each with its own visual (material, texture and
+        UVs, vertex colours), in part coordinates: a GLB/glTF scene's
+        geometries with their node transforms applied.  One for PLY/STL/OFF.
+        Empty when the part was built by hand: then :attr:`mesh` is the one
+        piece.
+    overrides : frozenset of str
+        The material keys (``color``, ``texture``, ``metallic``,
+        ``roughness``) the rig file sets for this part; the others come from
+        the mesh's own material where it has one.
     """
 
     name: str
@@ -142,10 +154,17 @@ class RigPart:
     texture: np.ndarray | None = None
     metallic: float = 0.0
     roughness: float = 0.6
+    pieces: tuple = ()
+    overrides: frozenset = frozenset()
 
     @property
     def spec(self) -> PartSpec:
         return PART_SPECS[self.name]
+
+    @property
+    def meshes(self) -> tuple:
+        """:attr:`pieces`, or ``(mesh,)`` for a part built without them."""
+        return self.pieces or (self.mesh,)
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,18 +192,71 @@ def _is_number(v) -> bool:
     return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _load_mesh(file: Path, err):
+def _flatten(loaded):
+    """The triangle meshes of a loaded file, each in the file's (part) coordinates.
+
+    A scene (what trimesh makes of a GLB/glTF, or of an OBJ with several
+    materials) is walked through its graph: every geometry instance gets its
+    node's world transform, and keeps its own visual (material, texture,
+    UVs, vertex colours) — trimesh's ``force="mesh"`` would concatenate them
+    and drop every material.  Point clouds and paths are left out.
+    """
     import trimesh
 
+    if isinstance(loaded, trimesh.Trimesh):
+        return [loaded]
+    if not isinstance(loaded, trimesh.Scene):
+        return []
+    pieces = []
+    for node in loaded.graph.nodes_geometry:
+        transform, geom_name = loaded.graph[node]
+        geom = loaded.geometry.get(geom_name)
+        if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
+            continue
+        geom = geom.copy()
+        if not np.allclose(transform, np.eye(4)):
+            geom.apply_transform(transform)
+        pieces.append(geom)
+    return pieces
+
+
+def _merged(pieces):
+    """One mesh of all the pieces' triangles (their visuals kept only for a single piece)."""
+    import trimesh
+
+    if len(pieces) == 1:
+        return pieces[0]
+    offsets = np.cumsum([0] + [len(p.vertices) for p in pieces[:-1]])
+    return trimesh.Trimesh(vertices=np.concatenate([p.vertices for p in pieces]),
+                           faces=np.concatenate([p.faces + o for p, o in zip(pieces, offsets)]),
+                           process=False)
+
+
+def _load_mesh(file: Path, shown: str, err):
+    """``(merged mesh, pieces)`` of a mesh file; see :attr:`RigPart.pieces`.
+
+    ``shown`` names the file in messages (as the rig file writes it).
+    """
+    import trimesh
+
+    if file.stat().st_size == 0:
+        err(f"mesh {shown} is an empty file")
     try:
         # process=False keeps the file's vertices as modelled: unmerged ones
         # are how a mesh asks for hard edges (and per-piece vertex colours)
-        mesh = trimesh.load(str(file), force="mesh", process=False)
+        loaded = trimesh.load(str(file), process=False)
+        pieces = _flatten(loaded)
     except Exception as exc:  # trimesh raises many kinds on a bad file
-        err(f"cannot load mesh {file.name}: {exc}")
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        err(f"mesh {file.name} holds no triangles")
-    return mesh
+        lines = str(exc).strip().splitlines()
+        detail = lines[0] if lines else type(exc).__name__
+        err(f"cannot load mesh {shown}: {detail} (not a valid "
+            f"{file.suffix.lstrip('.').upper()} file?)")
+    if not pieces:
+        err(f"mesh {shown} holds no triangles")
+    for piece in pieces:
+        if not np.all(np.isfinite(piece.vertices)):
+            err(f"mesh {shown} has non-finite vertex coordinates")
+    return _merged(pieces), tuple(pieces)
 
 
 def _load_texture(file: Path, err):
@@ -242,7 +314,7 @@ def _part(name, entry, root: Path, label, parts_in_rig):
     file = root / mesh_rel
     if not file.is_file():
         fail("mesh")(f"file not found: {mesh_rel}")
-    mesh = _load_mesh(file, fail("mesh"))
+    mesh, pieces = _load_mesh(file, mesh_rel, fail("mesh"))
 
     pivot = _vector(entry["pivot"], fail("pivot"))
     length = entry.get("length")
@@ -277,9 +349,11 @@ def _part(name, entry, root: Path, label, parts_in_rig):
             fail("texture")(f"expected a PNG or JPEG file name, got {tex_rel!r}")
         if not (root / tex_rel).is_file():
             fail("texture")(f"file not found: {tex_rel}")
-        uv = getattr(mesh.visual, "uv", None)
-        if uv is None or len(uv) != len(mesh.vertices):
-            fail("texture")(f"mesh {mesh_rel} has no UV coordinates to map the texture with")
+        for piece in pieces:
+            uv = getattr(piece.visual, "uv", None)
+            if uv is None or len(uv) != len(piece.vertices):
+                fail("texture")(f"mesh {mesh_rel} has no UV coordinates to map the texture "
+                                f"with")
         texture = _load_texture(root / tex_rel, fail("texture"))
     factors = {}
     for key, default in (("metallic", 0.0), ("roughness", 0.6)):
@@ -287,9 +361,12 @@ def _part(name, entry, root: Path, label, parts_in_rig):
         if not (_is_number(v) and 0.0 <= v <= 1.0):
             fail(key)(f"expected a number in [0, 1], got {v!r}")
         factors[key] = float(v)
+    overrides = frozenset(k for k in ("color", "texture", "metallic", "roughness")
+                          if entry.get(k) is not None)
     return RigPart(name=name, mesh=mesh, mesh_path=mesh_rel, pivot=pivot, axis=axis,
                    length=None if length is None else float(length), parent=parent,
-                   scaling=scaling, color=color, texture=texture, **factors)
+                   scaling=scaling, color=color, texture=texture, **factors,
+                   pieces=pieces, overrides=overrides)
 
 
 def load_rig(path) -> Rig:
