@@ -763,14 +763,17 @@ class StepwiseMatcher:
                         for da in (-3.0, 0.0, 3.0)])
         el = search_el([el[:2] + (dm, da) + el[4:] for dm in (-12.0, -6.0, 0.0, 6.0, 12.0)
                         for da in (-8.0, -4.0, 0.0, 4.0, 8.0)])
-        # Along the ridge: the shoulder function (shared and per-side
-        # amplitude and offset) jointly, then the elbow function likewise.
-        sh = search_sh([(sh[0] + da, sh[1] + do, sh[2], sh[3] + dd, sh[4] + de)
-                        for da in (-4.0, 0.0, 4.0) for do in (-4.0, 0.0, 4.0)
-                        for dd in (-4.0, 0.0, 4.0) for de in (-4.0, 0.0, 4.0)])
-        el = search_el([(el[0] + dm, el[1] + da, el[2] + ddm, el[3] + dda) + el[4:]
-                        for dm in (-6.0, 0.0, 6.0) for da in (-6.0, 0.0, 6.0)
-                        for ddm in (-6.0, 0.0, 6.0) for dda in (-6.0, 0.0, 6.0)])
+        # Along the ridge: the shoulder functions, then the elbow functions
+        # once more.
+        # One arm at a time (the two arms' silhouettes hardly interact):
+        # that arm's amplitude and offset on a 3 x 3 grid, the shared and
+        # per-side parameters moving together so the other arm stays put.
+        for side in (1.0, -1.0):
+            sh = search_sh([(sh[0] + u, sh[1] + v, sh[2], sh[3] + side * u, sh[4] + side * v)
+                            for u in (-4.0, 0.0, 4.0) for v in (-4.0, 0.0, 4.0)])
+        for side in (1.0, -1.0):
+            el = search_el([(el[0] + u, el[1] + v, el[2] + side * u, el[3] + side * v) + el[4:]
+                            for u in (-6.0, 0.0, 6.0) for v in (-6.0, 0.0, 6.0)])
         el = search_el([_with(el, 4, v) for v in (-30.0, -15.0, 0.0, 15.0, 30.0)])
         el = search_el([_with(el, 5, v) for v in (-10.0, -5.0, 0.0, 5.0, 10.0)])
         st.arm_shoulder = sh
