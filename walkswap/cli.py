@@ -189,6 +189,11 @@ def run_plate(seq, output, *, model_name="histogram-mode", options=None, progres
 
     model = create_plugin("background", model_name, options)
     _check_output(output)
+    if progress is not None and hasattr(progress, "total"):
+        # a model's passes may depend on its options (the instance knows)
+        passes = getattr(model, "passes", 1)
+        if isinstance(passes, int) and not isinstance(passes, bool) and passes >= 1:
+            progress.total = len(seq) * passes
     step = None if progress is None else (lambda _frame: progress(1))
     plate = build_plate(model, lambda: iter(seq), progress=step)
     write_image(output, plate)
