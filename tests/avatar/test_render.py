@@ -247,3 +247,44 @@ def test_default_avatar_loads_and_renders():
     rgba, depth = render_avatar(rig, track, 4, width=320)
     assert (rgba[..., 3] > 0.5).sum() > 500
     np.testing.assert_array_equal(np.isfinite(depth), rgba[..., 3] > 0)
+
+
+_RENDER_ONE = """
+import sys
+import numpy as np
+from walkswap.avatar.render import AvatarRenderer
+from walkswap.avatar.rig import load_rig
+from walkswap.demo import default_avatar_path
+from walkswap.tracks import read_tracks
+track = read_tracks(sys.argv[1])
+r = AvatarRenderer(load_rig(default_avatar_path()), track, width=1280, height=720)
+rows = [int(x) for x in sys.argv[3].split(",")]
+out = {k: r.render(k)[0] for k in rows}
+np.save(sys.argv[2], np.stack([out[k] for k in (9, 10, 11, 12)]))
+"""
+
+
+def test_frames_render_identically_in_every_process(tmp_path):
+    """A frame's pixels depend on nothing but the frame: not on the process
+    (pyrender iterates its lights and meshes as sets) nor on the frames
+    rendered before it -- a resumed run must equal an uninterrupted one."""
+    import os
+    import subprocess
+
+    from walkswap.tracks import write_tracks
+
+    tracks = tmp_path / "tracks.json"
+    write_tracks(tracks, synthetic_track())
+    script = tmp_path / "render_one.py"
+    script.write_text(_RENDER_ONE)
+    images = []
+    for i, (seed, rows) in enumerate((("1", "0,5,9,10,11,12"), ("2", "9,10,11,12"),
+                                      ("3", "3,9,10,11,12"), ("4", "9,10,11,12"))):
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        out = tmp_path / f"frame{i}.npy"
+        subprocess.run([sys.executable, str(script), str(tracks), str(out), rows], env=env,
+                       check=True, timeout=120)
+        images.append(np.load(out))
+    assert images[0][..., 3].max() > 0.5              # the avatar is in the frame
+    for other in images[1:]:
+        assert np.array_equal(images[0], other)

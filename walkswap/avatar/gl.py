@@ -269,18 +269,50 @@ def render_image(gl, scene, width: int, height: int, *, samples: int = 1,
         GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
         return colour, z
 
+    def sorted_nodes(scene):
+        # pyrender sorts the meshes by their node's distance to the camera,
+        # ties in the order of a set (of id-hashed nodes: different in every
+        # process); where two surfaces tie in depth the drawing order picks
+        # the pixel, so order by name to make every render reproducible
+        return sorted(scene.mesh_nodes,
+                      key=lambda n: (bool(n.mesh.is_transparent), n.name or ""))
+
     gl.viewport_width, gl.viewport_height = width, height
     # instance attributes shadow pyrender's methods for this one call
     renderer._configure_forward_pass_viewport = configure
     renderer._read_main_framebuffer = read
+    renderer._sorted_mesh_nodes = sorted_nodes
     try:
         return gl.render(scene)
     finally:
         del renderer._configure_forward_pass_viewport
         del renderer._read_main_framebuffer
+        del renderer._sorted_mesh_nodes
         if out.get("scissor"):
             # failed half-way: pyrender's own renders must not inherit the scissor
             with contextlib.suppress(Exception):
                 gl._platform.make_current()
                 GL.glDisable(GL.GL_SCISSOR_TEST)
                 gl._platform.make_uncurrent()
+
+
+def stable_node(pyrender, name: str, **kwargs):
+    """A pyrender ``Node`` whose hash is fixed by its name.
+
+    pyrender keeps lights and meshes in sets and iterates them in the
+    shader's order: with nodes hashed by identity that order changes from
+    process to process, and so do the last bits of a sum of lights.  A hash
+    from the name makes the order, and every pixel, reproducible.
+    """
+    import zlib
+
+    cls = _STABLE_NODE_CLASSES.get(pyrender.Node)
+    if cls is None:
+        cls = type("StableNode", (pyrender.Node,),
+                   {"__hash__": lambda self: zlib.crc32(self.name.encode()),
+                    "__eq__": lambda self, other: self is other})
+        _STABLE_NODE_CLASSES[pyrender.Node] = cls
+    return cls(name=name, **kwargs)
+
+
+_STABLE_NODE_CLASSES = {}

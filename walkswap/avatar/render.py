@@ -393,8 +393,10 @@ class AvatarRenderer:
         # track, but checked so that a changed track cannot go unnoticed
         self._locals = np.stack([local for _p, _r, local in transforms])
         self._batches, self._corners = _avatar_batches(pyrender, transforms)
-        for batch in self._batches:
-            self.scene.add(pyrender.Mesh(primitives=[batch.primitive]))
+        for i, batch in enumerate(self._batches):
+            # named: render_image draws in name order (reproducible)
+            self.scene.add_node(_gl.stable_node(
+                pyrender, f"avatar{i:03d}", mesh=pyrender.Mesh(primitives=[batch.primitive])))
         for light in lt.lights:
             z = -np.asarray(light.direction, float)  # a directional light shines along -z
             x = np.cross((0.0, 1.0, 0.0), z)
@@ -403,8 +405,9 @@ class AvatarRenderer:
             x /= np.linalg.norm(x)
             pose = np.eye(4)
             pose[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
-            self.scene.add(pyrender.DirectionalLight(color=light.color,
-                                                     intensity=light.intensity), pose=pose)
+            self.scene.add_node(_gl.stable_node(
+                pyrender, f"light{len(self.scene.light_nodes):03d}", matrix=pose,
+                light=pyrender.DirectionalLight(color=light.color, intensity=light.intensity)))
         # pyrender puts pixel centres at i + 0.5, OpenCV at i; the principal
         # point moves with the crop (see _draw)
         self._cam = pyrender.IntrinsicsCamera(fx=self.hi.focal_px, fy=self.hi.focal_px,
