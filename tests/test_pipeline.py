@@ -14,7 +14,11 @@ from walkswap.errors import InputError
 from walkswap.jobfile import FORMATS, PASSES, load_job
 from walkswap.pipeline import MANIFEST_NAME, run_job
 
-STAGES_RUN = ["plate", "matte", "track", "qc", "occlusion", "render", "composite"]
+HAVE_FFMPEG = shutil.which("ffmpeg") is not None
+# the preview stage runs only where ffmpeg is installed
+STAGES_RUN = ["plate", "matte", "track", "qc", "occlusion", "render", "composite"] \
+    + (["preview"] if HAVE_FFMPEG else [])
+PREVIEW = {"preview"} if HAVE_FFMPEG else set()
 N_FRAMES = 30
 FIRST = 1001
 
@@ -90,7 +94,7 @@ def test_run_writes_every_output(shot, first_run):
     layers = read_layers(out / "passes" / "walkswap.1015.exr")
     assert set(layers) == {"R", "G", "B", "A", "cleanplate.R", "cleanplate.G", "cleanplate.B",
                            "matte.A", "avatar.R", "avatar.G", "avatar.B", "avatar.A",
-                           "avatar.Z", "occlusion.A"}
+                           "avatar.Z", "occlusion.A", "shadow.A"}
     # the clean plate is the shot's true background (8-bit sRGB frames, half EXR)
     truth = read_rgb(paths["background"])
     plate = read_rgb(out / "cleanplate.exr")
@@ -99,19 +103,52 @@ def test_run_writes_every_output(shot, first_run):
     occ = read_image(out / "occlusion.png")[0][..., 0] > 0.5
     true_occ = read_image(paths["occluder"])[0][..., 0] > 0.5
     assert (occ & true_occ).sum() / (occ | true_occ).sum() > 0.5
-    # the layering: plate where neither avatar nor occluder, plate over the avatar
-    # where the occluder stands, avatar where it is opaque and unoccluded
+    # the layering: plate where neither avatar nor occluder (darkened by the
+    # contact shadow near the feet), plate over the avatar where the occluder
+    # stands, avatar where it is opaque and unoccluded
     comp = np.stack([layers[c] for c in "RGB"], axis=-1)
     cp = np.stack([layers[f"cleanplate.{c}"] for c in "RGB"], axis=-1)
     av = np.stack([layers[f"avatar.{c}"] for c in "RGB"], axis=-1)
     alpha, o = layers["avatar.A"], layers["occlusion.A"] > 0.5
+    shadow = layers["shadow.A"]
     assert_allclose(layers["A"], 1.0)
     assert (alpha > 0.99).sum() > 100, "the avatar is on screen"
-    assert_allclose(comp[(alpha == 0) & ~o], cp[(alpha == 0) & ~o], atol=2e-3)
+    assert shadow.max() > 0.2 and (shadow > 0.01).sum() > 20, "a contact shadow is cast"
+    bare = (alpha == 0) & ~o
+    assert_allclose(comp[bare & (shadow == 0)], cp[bare & (shadow == 0)], atol=2e-3)
+    assert_allclose(comp[bare], cp[bare] * (1 - shadow[bare, None]), atol=2e-3)
     assert_allclose(comp[o], cp[o], atol=2e-3)
     assert_allclose(comp[(alpha == 1) & ~o], av[(alpha == 1) & ~o], atol=2e-3)
     assert np.all(np.isinf(layers["avatar.Z"][alpha == 0]))
     assert np.all(layers["avatar.Z"][alpha == 1] > 0)
+    # the shadow lies on the floor under the avatar: below the middle of the
+    # frame, and never above the avatar's lowest pixel by more than its height
+    rows = np.flatnonzero((shadow > 0.01).any(axis=1))
+    arows = np.flatnonzero((alpha > 0).any(axis=1))
+    assert rows.min() > arows.min() + 0.7 * (arows.max() - arows.min())
+
+    if HAVE_FFMPEG:
+        import cv2
+
+        from walkswap.io.color import linear_to_srgb_codes
+
+        assert result["files"]["preview"] == str(out / "preview.mp4")
+        cap = cv2.VideoCapture(str(out / "preview.mp4"))
+        try:
+            assert cap.get(cv2.CAP_PROP_FPS) == pytest.approx(25.0)
+            decoded = []
+            while True:
+                ok, bgr = cap.read()
+                if not ok:
+                    break
+                decoded.append(bgr[..., ::-1])
+        finally:
+            cap.release()
+        assert len(decoded) == N_FRAMES and decoded[0].shape == (180, 320, 3)
+        codes = linear_to_srgb_codes(comp, 8).astype(int)
+        assert np.abs(decoded[1015 - FIRST].astype(int) - codes).mean() < 3
+    else:
+        assert not (out / "preview.mp4").exists()
 
 
 def test_second_run_does_nothing(first_run, capsys):
@@ -143,11 +180,12 @@ def test_changing_only_the_avatar_reruns_render_and_composite(shot, first_run):
     before = _mtimes(job.parent / "out")
     result = run_job(job, progress=False)
     ran = {s for s, v in result["stages"].items() if v == "ran"}
-    assert ran == {"render", "composite"}
+    assert ran == {"render", "composite"} | PREVIEW
     after = _mtimes(job.parent / "out")
     changed = {p.relative_to(job.parent / "out").parts[0] for p in after
                if after[p] != before[p]}
-    assert changed == {"render", "passes", "composite"}
+    assert changed == {"render", "passes", "composite"} | ({"preview.mp4"} if HAVE_FFMPEG
+                                                           else set())
 
 
 def test_missing_output_and_output_options_rerun_composite_only(shot, first_run):
@@ -159,7 +197,16 @@ def test_missing_output_and_output_options_rerun_composite_only(shot, first_run)
     assert (job.parent / "out" / "composite" / "composite.1010.png").is_file()
     job.write_text(job.read_text() + "  compression: piz\n")
     result = run_job(job, progress=False)
+    # the movie shows the same pixels: it is not encoded again
     assert {s for s, v in result["stages"].items() if v == "ran"} == {"composite"}
+    if HAVE_FFMPEG:
+        streamed = (job.parent / "out" / "preview.mp4").read_bytes()
+        os.unlink(job.parent / "out" / "preview.mp4")
+        result = run_job(job, progress=False)
+        assert {s for s, v in result["stages"].items() if v == "ran"} == {"preview"}
+        # encoded again from the PNGs on disk: the very movie encoded while
+        # compositing (so a resumed run writes the same bytes)
+        assert (job.parent / "out" / "preview.mp4").read_bytes() == streamed
 
 
 def test_force_reruns_everything(shot, first_run):
@@ -184,6 +231,13 @@ def test_defaults_and_relative_paths(shot):
     assert job.output.dir == str(folder / "walkswap-out")
     assert job.output.passes == PASSES and job.output.formats == FORMATS
     assert job.output.compression == "zip" and job.output.qc is False
+    assert job.output.preview is True
+    assert job.shadow.enabled and job.shadow.strength == 0.6
+    # short forms; without composite frames there is no preview by default
+    job_path.write_text("input: {pattern: ../shot/frames/shot.####.png}\nshadow: false\n"
+                        "output: {formats: [exr], passes: [avatar, matte]}\n")
+    job = load_job(job_path)
+    assert job.shadow.enabled is False and job.output.preview is False
     assert job.occlusion.mode == "estimated"
     assert job.matcher.name == "stepwise" and job.matcher.options["refine_sweeps"] == 2
     assert job.background.model == "histogram-mode"
@@ -222,6 +276,11 @@ GOOD = "input: {pattern: ../shot/frames/shot.####.png}\n"
      "occlusion.polygons[0]: expected a list of at least 3"),
     (GOOD + "occlusion: {mode: guess}\n", "occlusion.mode: expected one of none, given, "
                                           "estimated"),
+    (GOOD + "shadow: {strength: 2}\n", "shadow.strength: must be between 0 and 1, got 2"),
+    (GOOD + "shadow: {enabled: 'yes'}\n", "shadow.enabled: expected true or false"),
+    (GOOD + "shadow: {radius: 0.1}\n", "shadow.radius: unknown key; did you mean 'radius_m'?"),
+    (GOOD + "output: {formats: [exr], passes: [avatar], preview: true}\n",
+     "output.preview: needs the composite frames"),
 ])
 def test_job_file_errors_name_file_and_key(shot, text, expected):
     root, _ = shot
@@ -244,7 +303,7 @@ def test_given_polygon_occlusion(shot, first_run):
                           "[60, 120], [10, 120]]]\n")
     result = run_job(job, progress=False)
     assert {s for s, v in result["stages"].items() if v == "ran"} == {"occlusion",
-                                                                       "composite"}
+                                                                       "composite"} | PREVIEW
     occ = read_image(job.parent / "out" / "occlusion.png")[0][..., 0] > 0.5
     expected = np.zeros((180, 320), bool)
     expected[20:121, 10:61] = True   # the outline's pixels belong to the mask
@@ -260,3 +319,38 @@ def test_run_command_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "bad.yaml" in err and len(err.strip().splitlines()) == 1
     assert main(["run", "--help"]) == 0
+
+
+def test_shadow_off_and_no_preview(shot, first_run):
+    from walkswap.io import read_layers
+
+    root, _ = shot
+    job = _copy_job(first_run, root / "job6",
+                    extra="  preview: false\nshadow:\n  enabled: false\n")
+    if HAVE_FFMPEG:
+        os.unlink(job.parent / "out" / "preview.mp4")
+    result = run_job(job, progress=False)
+    assert {s for s, v in result["stages"].items() if v == "ran"} == {"composite"}
+    assert "preview" not in result["stages"] and "preview" not in result["files"]
+    assert not (job.parent / "out" / "preview.mp4").exists()
+    layers = read_layers(job.parent / "out" / "passes" / "walkswap.1015.exr")
+    assert "shadow.A" not in layers
+    comp = np.stack([layers[c] for c in "RGB"], axis=-1)
+    cp = np.stack([layers[f"cleanplate.{c}"] for c in "RGB"], axis=-1)
+    bare = (layers["avatar.A"] == 0) & (layers["occlusion.A"] < 0.5)
+    # no shadow: the plate itself wherever the avatar is not (half-float EXR)
+    assert_allclose(comp[bare], cp[bare], atol=1e-6)
+
+
+def test_missing_ffmpeg_warns_and_skips_the_preview(shot, first_run, monkeypatch, capsys):
+    root, _ = shot
+    job = _copy_job(first_run, root / "job7")
+    if HAVE_FFMPEG:
+        os.unlink(job.parent / "out" / "preview.mp4")
+    monkeypatch.setenv("PATH", str(root / "no-tools-here"))
+    result = run_job(job, progress=False)
+    assert "preview" not in result["stages"]
+    assert {s for s, v in result["stages"].items() if v == "ran"} == set()
+    assert not (job.parent / "out" / "preview.mp4").exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("warning: ffmpeg is not on PATH")

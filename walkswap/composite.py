@@ -1,9 +1,12 @@
 """Layering of plate, avatar and occluders (DESIGN.md §1, §7).
 
-Per frame, in linear light with premultiplied alpha: the clean plate, the
+Per frame, in linear light with premultiplied alpha: the clean plate
+(darkened by the contact shadow, walkswap.shadow, where there is one), the
 avatar over it, then the plate's pixels back over the avatar where a static
-object stands in front of the walker.  Where the avatar does not cover the
-original walker, the clean plate shows: the walker is removed.
+object stands in front of the walker: the unshadowed plate, so that nothing
+of the avatar, its shadow included, shows on an occluder.  Where the avatar
+and its shadow do not reach, the clean plate shows as it is: the walker is
+removed.  See docs/compositing.md.
 """
 
 from __future__ import annotations
@@ -25,7 +28,8 @@ def composite_frame(clean_plate, avatar_rgba, occlusion=None, *, shadow=None) ->
     occlusion : (H, W) bool or float, optional
         Occluder mask (1 = the plate's object is in front).
     shadow : (H, W) float, optional
-        Contact-shadow density 0..1, multiplied onto the plate under the avatar.
+        Contact shadow 0..1 (``strength * density``): the plate under the
+        avatar is multiplied by ``1 - shadow``.
 
     Returns
     -------
@@ -51,12 +55,14 @@ def composite_frame(clean_plate, avatar_rgba, occlusion=None, *, shadow=None) ->
 
 
 def pass_layers(*, composite, cleanplate=None, matte=None, avatar_rgba=None, avatar_z=None,
-                occlusion=None) -> dict:
+                occlusion=None, shadow=None) -> dict:
     """The channels of one multichannel EXR of passes, named for Nuke/Natron.
 
     The composite is the unprefixed ``R, G, B, A``; the other passes are the
     layers ``cleanplate``, ``matte``, ``avatar`` (premultiplied RGBA and Z,
-    metres along the camera axis) and ``occlusion``.
+    metres along the camera axis), ``occlusion`` and ``shadow`` (``shadow.A``,
+    the amount the plate is darkened: composite = plate x (1 - shadow.A)
+    under the avatar).  Each is (H, W[, C]) and optional except the composite.
     """
     ch = {"R": composite[..., 0], "G": composite[..., 1], "B": composite[..., 2],
           "A": composite[..., 3]}
@@ -72,4 +78,6 @@ def pass_layers(*, composite, cleanplate=None, matte=None, avatar_rgba=None, ava
         ch["avatar.Z"] = np.asarray(avatar_z, np.float32)
     if occlusion is not None:
         ch["occlusion.A"] = np.asarray(occlusion, np.float32)
+    if shadow is not None:
+        ch["shadow.A"] = np.asarray(shadow, np.float32)
     return ch

@@ -7,6 +7,7 @@ is generated on first use into ``<output>/shot`` and reused afterwards.
 from __future__ import annotations
 
 import os
+import sys
 import time
 
 from walkswap.errors import InputError
@@ -47,8 +48,12 @@ def default_avatar_path() -> str:
     return str(path)
 
 
-def _render_and_composite(output, seq, track, mattes, plate, *, quiet=False) -> dict:
-    """Occlusion mask, avatar renders, composites and the multichannel passes."""
+def _render_and_composite(output, seq, track, mattes, plate, *, keep=(), quiet=False) -> dict:
+    """Occlusion mask, avatar renders, contact shadow, composites, passes and the preview.
+
+    ``keep``: list indices of the frames whose composite is returned (for
+    the contact sheet) under ``composites``.
+    """
     import numpy as np
 
     from walkswap.avatar import AvatarRenderer, load_rig
@@ -57,7 +62,9 @@ def _render_and_composite(output, seq, track, mattes, plate, *, quiet=False) -> 
     from walkswap.composite import composite_frame, pass_layers
     from walkswap.io import frame_path, write_image, write_layers
     from walkswap.occlusion import estimate_occlusion
+    from walkswap.preview import MISSING_FFMPEG, PreviewWriter, find_ffmpeg
     from walkswap.progress import Progress
+    from walkswap.shadow import ContactShadow
 
     setup = track.setup
     girth = float(track.summary.get("girth", 1.0)) if isinstance(track.summary, dict) else 1.0
@@ -71,30 +78,51 @@ def _render_and_composite(output, seq, track, mattes, plate, *, quiet=False) -> 
     write_image(occ_path, occlusion)
     rig = load_rig(default_avatar_path())
     renderer = AvatarRenderer(rig, track)
+    shadow = ContactShadow(rig, track)
     os.makedirs(os.path.join(output, "passes"), exist_ok=True)
     os.makedirs(os.path.join(output, "composite"), exist_ok=True)
     pattern = os.path.join(output, "passes", "walkswap.####.exr")
     png_pattern = os.path.join(output, "composite", "composite.####.png")
-    composites = []
-    with Progress("render", len(seq), enabled=None if not quiet else False) as bar:
-        for i, frame in enumerate(seq.frames):
-            rgba, depth = renderer.render(i)
-            comp = composite_frame(plate, rgba, occlusion)
-            composites.append(comp[..., :3])
-            write_layers(frame_path(pattern, frame),
-                         pass_layers(composite=comp, cleanplate=plate, matte=mattes[i],
-                                     avatar_rgba=rgba, avatar_z=depth, occlusion=occlusion))
-            write_image(frame_path(png_pattern, frame), comp[..., :3])
-            bar(1)
+    preview_path = os.path.join(output, "preview.mp4")
+    movie = None
+    if find_ffmpeg() is None:
+        print(MISSING_FFMPEG, file=sys.stderr, flush=True)
+    else:
+        h, w = plate.shape[:2]
+        movie = PreviewWriter(preview_path, width=w, height=h, fps=float(track.setup.fps))
+    composites = {}
+    try:
+        with Progress("render", len(seq), enabled=None if not quiet else False) as bar:
+            for i, frame in enumerate(seq.frames):
+                rgba, depth = renderer.render(i)
+                sh = shadow.render(i)
+                comp = composite_frame(plate, rgba, occlusion, shadow=sh)
+                if i in keep:
+                    composites[i] = comp[..., :3]
+                write_layers(frame_path(pattern, frame),
+                             pass_layers(composite=comp, cleanplate=plate, matte=mattes[i],
+                                         avatar_rgba=rgba, avatar_z=depth, occlusion=occlusion,
+                                         shadow=sh))
+                write_image(frame_path(png_pattern, frame), comp[..., :3])
+                if movie is not None:
+                    movie.write(comp)
+                bar(1)
+    except BaseException:
+        if movie is not None:
+            movie.abort()
+        raise
+    if movie is not None:
+        movie.close()
     return {"pattern": pattern, "png_pattern": png_pattern, "occlusion": occ_path,
-            "composites": composites}
+            "composites": composites, "preview": preview_path if movie is not None else None}
 
 
 def run_demo(output, *, quiet=False) -> dict:
     """The pipeline on the demo shot: plate, matte, track, occlusion, avatar, composite.
 
-    Writes QC images, a contact sheet and per frame one multichannel EXR of
-    passes plus a PNG of the composite.
+    Writes QC images, a contact sheet, per frame one multichannel EXR of
+    passes (contact shadow included) plus a PNG of the composite, and
+    ``preview.mp4`` where ffmpeg is installed.
     """
     import numpy as np
 
@@ -139,7 +167,8 @@ def run_demo(output, *, quiet=False) -> dict:
                                                                    track.joints2d.items()},
                                 label=str(frame), score=float(track.scores[i]))
         rows.append([overlay_frame(image, label=str(frame)), matte_image(mattes[i]), overlay])
-    passes = _render_and_composite(output, seq, track, mattes, plate, quiet=quiet)
+    passes = _render_and_composite(output, seq, track, mattes, plate, keep=set(picks.tolist()),
+                                   quiet=quiet)
     for row, i in zip(rows, picks):
         row.append(overlay_frame(passes["composites"][i], label=str(seq.frames[i])))
     sheet = contact_sheet(rows, labels=["plate", "matte", "model fit", "composite"],
@@ -152,6 +181,8 @@ def run_demo(output, *, quiet=False) -> dict:
                "qc": os.path.join(qc_dir, "qc.####.png"),
                "passes": passes["pattern"], "composite": passes["png_pattern"],
                "occlusion": passes["occlusion"], "contact sheet": sheet_path}
+    if passes["preview"] is not None:
+        results["preview"] = passes["preview"]
     if not quiet:
         print(f"demo finished in {time.monotonic() - t0:.0f} s; results in {output}:")
         for key, value in results.items():

@@ -18,16 +18,16 @@ from walkswap.errors import InputError, WalkswapError
 
 __all__ = ["PASSES", "FORMATS", "OCCLUSION_MODES", "Job", "InputSection", "CameraSection",
            "BackgroundSection", "MatteSection", "MatcherSection", "AvatarSection",
-           "OcclusionSection", "OutputSection", "load_job", "parse_job"]
+           "OcclusionSection", "ShadowSection", "OutputSection", "load_job", "parse_job"]
 
 #: Passes that can go into the multichannel EXR.
-PASSES = ("composite", "cleanplate", "matte", "avatar", "occlusion")
+PASSES = ("composite", "cleanplate", "matte", "avatar", "occlusion", "shadow")
 #: Output formats: the passes EXR and the composite PNG.
 FORMATS = ("exr", "png")
 OCCLUSION_MODES = ("none", "given", "estimated")
 
 _SECTIONS = ("input", "camera", "background", "matte", "matcher", "avatar", "occlusion",
-             "output")
+             "shadow", "output")
 
 
 @dataclass(frozen=True)
@@ -94,14 +94,36 @@ class OcclusionSection:
 
 
 @dataclass(frozen=True)
+class ShadowSection:
+    """The contact shadow under the avatar (walkswap.shadow.ShadowOptions, metres)."""
+
+    enabled: bool = True
+    strength: float = 0.6
+    radius_m: float = 0.05
+    spread: float = 1.0
+    falloff_m: float = 0.25
+
+    def options(self):
+        """The shape as :class:`walkswap.shadow.ShadowOptions`."""
+        from walkswap.shadow import ShadowOptions
+
+        return ShadowOptions(strength=self.strength, radius_m=self.radius_m,
+                             spread=self.spread, falloff_m=self.falloff_m)
+
+
+@dataclass(frozen=True)
 class OutputSection:
-    """Output folder and what goes into it."""
+    """Output folder and what goes into it.
+
+    ``preview``: write ``preview.mp4`` (H.264 through ffmpeg) of the composite.
+    """
 
     dir: str
     passes: tuple = PASSES
     formats: tuple = FORMATS
     compression: str = "zip"
     qc: bool = False
+    preview: bool = True
 
 
 @dataclass(frozen=True)
@@ -126,6 +148,7 @@ class Job:
     avatar: AvatarSection
     occlusion: OcclusionSection
     output: OutputSection
+    shadow: ShadowSection = ShadowSection()
 
 
 # -- checking helpers ---------------------------------------------------------------
@@ -368,8 +391,26 @@ def _occlusion(c: _Checker, raw) -> OcclusionSection:
     return OcclusionSection(mode=mode, polygons=tuple(out))
 
 
+def _shadow(c: _Checker, raw) -> ShadowSection:
+    if isinstance(raw, bool):
+        raw = {"enabled": raw}
+    raw = c.mapping(raw, "shadow", ("enabled", "strength", "radius_m", "spread", "falloff_m"))
+    default = ShadowSection()
+    enabled = c.boolean(raw.get("enabled", default.enabled), "shadow.enabled")
+    limits = {"strength": (0.0, 1.0), "radius_m": (0.001, 1.0), "spread": (0.0, 5.0),
+              "falloff_m": (0.005, 2.0)}
+    values = {}
+    for key, (lo, hi) in limits.items():
+        value = c.number(raw.get(key, getattr(default, key)), f"shadow.{key}")
+        if not lo <= value <= hi:
+            c.fail(f"shadow.{key}", f"must be between {lo:g} and {hi:g}, got {value:g}")
+        values[key] = value
+    return ShadowSection(enabled=enabled, **values)
+
+
 def _output(c: _Checker, raw) -> OutputSection:
-    raw = c.mapping(raw, "output", ("dir", "passes", "formats", "compression", "qc"))
+    raw = c.mapping(raw, "output", ("dir", "passes", "formats", "compression", "qc",
+                                    "preview"))
     directory = c.path(raw.get("dir", "walkswap-out"), "output.dir", must_exist=False)
     if os.path.exists(directory) and not os.path.isdir(directory):
         c.fail("output.dir", f"is a file, not a folder: {raw.get('dir')}")
@@ -395,8 +436,15 @@ def _output(c: _Checker, raw) -> OutputSection:
                                      f"of {', '.join(EXR_COMPRESSIONS)} (optionally "
                                      "name:level)")
     qc = c.boolean(raw.get("qc", False), "output.qc")
+    # the preview is made from the composite frames, so by default only
+    # where they are written
+    has_composite = "png" in formats or ("exr" in formats and "composite" in passes)
+    preview = c.boolean(raw.get("preview", has_composite), "output.preview")
+    if preview and not has_composite:
+        c.fail("output.preview", "needs the composite frames: add png to output.formats or "
+                                 "composite to output.passes (with exr), or set preview: false")
     return OutputSection(dir=directory, passes=passes, formats=formats,
-                         compression=compression, qc=qc)
+                         compression=compression, qc=qc, preview=preview)
 
 
 # -- entry points ---------------------------------------------------------------------
@@ -437,6 +485,7 @@ def parse_job(data, *, path="job.yaml", root=None) -> Job:
                matcher=MatcherSection(name=m_name, options=m_options),
                avatar=_avatar(c, data.get("avatar")),
                occlusion=_occlusion(c, data.get("occlusion")),
+               shadow=_shadow(c, data.get("shadow")),
                output=_output(c, data.get("output")))
 
 

@@ -1,12 +1,14 @@
 """``walkswap run JOB``: the whole pipeline from one job file, with skipping.
 
 Stages, in order: plate, matte, track (and qc when asked), occlusion, render,
-composite.  Each stage's key is a hash of its part of the job, the files it
-reads (sizes and modification times, or the content of small files) and the
-keys of the stages it depends on.  ``walkswap-manifest.json`` in the output
+composite, preview (the H.264 movie, where ffmpeg is installed).  Each
+stage's key is a hash of its part of the job, the files it reads (sizes and
+modification times, or the content of small files) and the keys of the
+stages it depends on.  ``walkswap-manifest.json`` in the output
 folder records the key and the outputs of every finished stage; a stage
 whose key is unchanged and whose outputs all exist is skipped.  Changing the
-avatar therefore reruns render and composite only.  See docs/jobfile.md.
+avatar therefore reruns render, composite and preview only.  See
+docs/jobfile.md.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import sys
 import time
 
 from walkswap.errors import InputError
@@ -23,8 +26,9 @@ __all__ = ["MANIFEST_NAME", "STAGES", "run_job"]
 
 MANIFEST_NAME = "walkswap-manifest.json"
 MANIFEST_VERSION = 1
-#: Every stage in run order (qc only runs when the job asks for it).
-STAGES = ("plate", "matte", "track", "qc", "occlusion", "render", "composite")
+#: Every stage in run order (qc only runs when the job asks for it, preview
+#: only where ffmpeg is on PATH).
+STAGES = ("plate", "matte", "track", "qc", "occlusion", "render", "composite", "preview")
 
 # Files up to this size are fingerprinted by content, larger ones by size and mtime.
 _SMALL_FILE = 1 << 20
@@ -96,6 +100,11 @@ class _Run:
 
     def path(self, rel) -> str:
         return os.path.join(self.out, rel)
+
+    @staticmethod
+    def warn(text) -> None:
+        """A warning line on standard error, shown with ``-q`` too."""
+        print(text, file=sys.stderr, flush=True)
 
     def bar(self, label, total):
         from walkswap.progress import Progress
@@ -177,6 +186,104 @@ MATTE_PATTERN = os.path.join("matte", "matte.####.png")
 RENDER_PATTERN = os.path.join("render", "avatar.####.exr")
 PASSES_PATTERN = os.path.join("passes", "walkswap.####.exr")
 COMPOSITE_PATTERN = os.path.join("composite", "composite.####.png")
+PREVIEW_NAME = "preview.mp4"
+
+
+#: How the preview movie is encoded (part of the preview stage's key).
+_PREVIEW_SETTINGS = {"crf": 18, "preset": "fast"}
+
+
+class _PreviewStream:
+    """The preview movie fed while compositing, so its frames need not be read back.
+
+    The frames are the composite as stored: the PNG's codes, or the passes
+    EXR's half floats where no PNG is written, so that a movie encoded later
+    from the files (:func:`_preview_from_files`) is byte for byte the same.
+    A failure here only drops the stream; the preview stage then tries again
+    from the files and reports the error.
+    """
+
+    def __init__(self, run, shape):
+        from walkswap.preview import PreviewWriter, find_ffmpeg
+
+        self.run = run
+        self.half = "png" not in run.job.output.formats
+        self.writer = None
+        if find_ffmpeg() is None:
+            return
+        try:
+            self.writer = PreviewWriter(run.path(PREVIEW_NAME), width=shape[1],
+                                        height=shape[0], fps=float(run.track.setup.fps),
+                                        **_PREVIEW_SETTINGS)
+        except InputError as exc:
+            run.log(f"note: {exc.message}; the preview stage tries again")
+
+    def write(self, comp) -> None:
+        import numpy as np
+
+        if self.writer is None:
+            return
+        rgb = comp[..., :3]
+        if self.half:
+            rgb = rgb.astype(np.float16).astype(np.float32)
+        try:
+            self.writer.write(rgb)
+        except InputError as exc:      # the writer has cleaned up after itself
+            self.writer = None
+            self.run.log(f"note: {exc.message}; the preview stage tries again")
+
+    def finish(self) -> None:
+        if self.writer is None:
+            return
+        writer, self.writer = self.writer, None
+        try:
+            writer.close()
+        except InputError as exc:
+            self.run.log(f"note: {exc.message}; the preview stage tries again")
+            return
+        self.run._cache["preview_streamed"] = True
+
+    def abort(self) -> None:
+        if self.writer is not None:
+            self.writer.abort()
+            self.writer = None
+
+
+def _read_png_codes(path):
+    """An 8-bit RGB PNG's codes, (H, W, 3) uint8 (no decoding to linear and back)."""
+    import cv2
+
+    from walkswap.errors import SequenceError
+
+    bgr = cv2.imread(os.fspath(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise SequenceError("cannot read the composite frame", path=path)
+    return bgr[..., ::-1]
+
+
+def _preview_from_files(run, frames, fps) -> None:
+    """Encode the preview from the composite frames on disk (PNG, else the passes EXR)."""
+    import numpy as np
+
+    from walkswap.io import frame_path, read_layers
+    from walkswap.preview import PreviewWriter
+
+    use_png = "png" in run.job.output.formats
+    h, w = run.plate.shape[:2]
+    try:
+        with run.bar("preview", len(frames)) as bar, \
+                PreviewWriter(run.path(PREVIEW_NAME), width=w, height=h, fps=fps,
+                              **_PREVIEW_SETTINGS) as movie:
+            for frame in frames:
+                if use_png:
+                    movie.write(_read_png_codes(run.path(frame_path(COMPOSITE_PATTERN, frame))))
+                else:
+                    layers = read_layers(run.path(frame_path(PASSES_PATTERN, frame)))
+                    movie.write(np.stack([layers[c] for c in "RGB"], axis=-1))
+                bar(1)
+    except InputError as exc:
+        raise InputError(f"{exc.message} (output.preview: false skips the movie)",
+                         path=exc.path) from None
 
 
 def _frames_of(pattern, frames) -> list:
@@ -389,34 +496,78 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
                 os.makedirs(run.path(sub), exist_ok=True)
         plate, mattes = run.plate, run.mattes
         occ = run.occlusion if job.occlusion.mode != "none" else None
-        with run.bar("composite", len(frames)) as bar:
-            for i, frame in enumerate(frames):
-                layers = read_layers(run.path(frame_path(RENDER_PATTERN, frame)))
-                rgba = np.stack([layers[f"avatar.{c}"] for c in "RGBA"], axis=-1)
-                comp = composite_frame(plate, rgba, occ)
-                if "exr" in o.formats:
-                    ch = pass_layers(
-                        composite=comp,
-                        cleanplate=plate if "cleanplate" in o.passes else None,
-                        matte=mattes[i] if "matte" in o.passes else None,
-                        avatar_rgba=rgba if "avatar" in o.passes else None,
-                        avatar_z=layers["avatar.Z"] if "avatar" in o.passes else None,
-                        occlusion=(run.occlusion if "occlusion" in o.passes else None))
-                    if "composite" not in o.passes:
-                        for c in "RGBA":
-                            del ch[c]
-                    if ch:
-                        write_layers(run.path(frame_path(PASSES_PATTERN, frame)), ch,
-                                     compression=o.compression)
-                if "png" in o.formats:
-                    write_image(run.path(frame_path(COMPOSITE_PATTERN, frame)), comp[..., :3])
-                bar(1)
+        shadow = None
+        if job.shadow.enabled:
+            from walkswap.avatar import load_rig
+            from walkswap.shadow import ContactShadow
+
+            shadow = ContactShadow(load_rig(job.avatar.rig), run.track,
+                                   options=job.shadow.options())
+        index = {f: i for i, f in enumerate(run.track.frames)}
+        movie = _PreviewStream(run, plate.shape[:2]) if o.preview else None
+        try:
+            with run.bar("composite", len(frames)) as bar:
+                for i, frame in enumerate(frames):
+                    layers = read_layers(run.path(frame_path(RENDER_PATTERN, frame)))
+                    rgba = np.stack([layers[f"avatar.{c}"] for c in "RGBA"], axis=-1)
+                    sh = shadow.render(index[frame]) if shadow is not None else None
+                    comp = composite_frame(plate, rgba, occ, shadow=sh)
+                    if "exr" in o.formats:
+                        ch = pass_layers(
+                            composite=comp,
+                            cleanplate=plate if "cleanplate" in o.passes else None,
+                            matte=mattes[i] if "matte" in o.passes else None,
+                            avatar_rgba=rgba if "avatar" in o.passes else None,
+                            avatar_z=layers["avatar.Z"] if "avatar" in o.passes else None,
+                            occlusion=(run.occlusion if "occlusion" in o.passes else None),
+                            shadow=sh if "shadow" in o.passes else None)
+                        if "composite" not in o.passes:
+                            for c in "RGBA":
+                                del ch[c]
+                        if ch:
+                            write_layers(run.path(frame_path(PASSES_PATTERN, frame)), ch,
+                                         compression=o.compression)
+                    if "png" in o.formats:
+                        write_image(run.path(frame_path(COMPOSITE_PATTERN, frame)),
+                                    comp[..., :3])
+                    if movie is not None:
+                        movie.write(comp)
+                    bar(1)
+        except BaseException:
+            if movie is not None:
+                movie.abort()
+            raise
+        if movie is not None:
+            movie.finish()
 
     run.stage("composite", {"plate": run.keys["plate"], "matte": run.keys["matte"],
                             "occlusion": run.keys["occlusion"], "render": run.keys["render"],
+                            "shadow": _section(job.shadow),
                             "output": {"passes": o.passes, "formats": o.formats,
                                        "compression": o.compression}},
               comp_files, composite)
+
+    # -- preview (H.264 movie; skipped with a warning where ffmpeg is missing)
+    from walkswap.preview import MISSING_FFMPEG, find_ffmpeg
+
+    preview_ok = o.preview and find_ffmpeg() is not None
+    if o.preview and not preview_ok:
+        run.warn(MISSING_FFMPEG)
+    if preview_ok:
+        fps = float(run.track.setup.fps)
+
+        def preview():
+            if run._cache.pop("preview_streamed", False):
+                return      # the composite stage has just written it
+            _preview_from_files(run, frames, fps)
+
+        # keyed on what the composite's pixels depend on, not on the composite
+        # stage's own key: a new EXR compression does not change the movie
+        run.stage("preview", {"plate": run.keys["plate"], "occlusion": run.keys["occlusion"],
+                              "render": run.keys["render"], "shadow": _section(job.shadow),
+                              "source": "png" if "png" in o.formats else "exr",
+                              "fps": fps, "encoder": _PREVIEW_SETTINGS},
+                  [PREVIEW_NAME], preview)
 
     files = {"cleanplate": run.path("cleanplate.exr"), "matte": run.path(MATTE_PATTERN),
              "tracks": run.path("tracks.json"), "bvh": run.path("tracks.bvh"),
@@ -427,6 +578,8 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
         files["composite"] = run.path(COMPOSITE_PATTERN)
     if o.qc:
         files["qc"] = run.path(os.path.join("qc", "qc.####.png"))
+    if preview_ok:
+        files["preview"] = run.path(PREVIEW_NAME)
     ran = [s for s in STAGES if run.status.get(s) == "ran"]
     run.log("everything up to date" if not ran else f"ran {', '.join(ran)}; results in {out}")
     return {"output": out, "manifest": run.manifest_path,
