@@ -99,6 +99,14 @@ def estimate_occlusion(plate, mattes, models, *, min_frames: int = 3,
     if not mask.any() or not refine:
         return mask
     refined = _grabcut_refine(plate, mask, covered >= min_frames)
+    # GrabCut can run a thin spur along a strong plate edge next to the
+    # object (a skirting board behind the walker): open it away again, as
+    # the evidence was, and keep only what still touches the evidence.
+    refined = cv2.morphologyEx(refined.astype(np.uint8), cv2.MORPH_OPEN, kernel)
+    n, labels = cv2.connectedComponents(refined, connectivity=8)
+    touching = np.zeros(n, bool)
+    touching[np.unique(labels[mask & (labels > 0)])] = True
+    refined = touching[labels]
     # The object's antialiased rim belongs to it: one pixel of margin so the
     # avatar never shows through the outline.
     return cv2.dilate(refined.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
