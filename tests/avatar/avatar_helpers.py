@@ -57,10 +57,20 @@ def expected_points(track, i):
     return pts
 
 
-def _capsule_down(radius, length, *, start=0.0):
-    """Capsule whose axis runs from y = -start to y = -(start + length)."""
+def _capsule_down(radius, length, *, start=0.0, taper=(1.0, 1.0)):
+    """Capsule whose axis runs from y = -start to y = -(start + length).
+
+    ``taper``: the radius at the top and the bottom end as factors of
+    ``radius`` (the hull of the two end spheres, like the silhouette model's
+    leg capsules)."""
     import trimesh
 
+    if tuple(taper) != (1.0, 1.0):
+        top = trimesh.creation.icosphere(subdivisions=3, radius=radius * taper[0])
+        bottom = trimesh.creation.icosphere(subdivisions=3, radius=radius * taper[1])
+        top.apply_translation((0.0, -start, 0.0))
+        bottom.apply_translation((0.0, -start - length, 0.0))
+        return trimesh.convex.convex_hull(np.vstack([top.vertices, bottom.vertices]))
     cap = trimesh.creation.capsule(height=length, radius=radius, count=[24, 24])
     # trimesh's capsule is centred on the origin along z: turn it to -y
     cap.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (1, 0, 0)))
@@ -101,7 +111,8 @@ def write_capsule_rig(directory, *, height_m=H, length_factor=LENGTH_FACTOR):
              "shank": (b.shank_radius, b.shank_length, 0.0)}
     for s in "lr":
         for name, (r, length, extra) in limbs.items():
-            add(f"{name}_{s}", _capsule_down(r, k * (length + extra)), k * length)
+            add(f"{name}_{s}", _capsule_down(r, k * (length + extra),
+                                             taper=b.taper(f"{name}_radius")), k * length)
         foot = trimesh.creation.capsule(height=b.heel_back + b.toe_reach, radius=b.foot_radius,
                                         count=[16, 16])
         foot.apply_translation((0.0, -b.foot_drop, (b.toe_reach - b.heel_back) / 2.0))

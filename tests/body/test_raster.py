@@ -31,6 +31,18 @@ def _ray_segment_distance(origin, d, a, b):
     return np.linalg.norm(ap + s[..., None] * e, axis=-1)
 
 
+def _ray_hits_tapered_capsule(origin, d, a, b, ra, rb, samples=161):
+    """Does the line origin + t d meet the convex hull of the spheres (a, ra), (b, rb)?
+
+    The hull is the union of the spheres centred on the segment with the
+    radius varying linearly along it; sampled finely along the segment."""
+    hit = np.zeros(d.shape[:-1], bool)
+    for s in np.linspace(0.0, 1.0, samples):
+        c = a + s * (b - a)
+        hit |= _ray_segment_distance(origin, d, c, c) <= ra + s * (rb - ra)
+    return hit
+
+
 def _reference_mask(camera, body, walk, q, *, margin=12):
     """Per-pixel ray test, evaluated inside the joints' bounding box (+ margin)."""
     pose = forward_kinematics(body, walk, q)
@@ -49,9 +61,12 @@ def _reference_mask(camera, body, walk, q, *, margin=12):
             ("shoulder_l", "elbow_l", body.upper_arm_radius),
             ("elbow_l", "hand_l", body.forearm_radius),
             ("shoulder_r", "elbow_r", body.upper_arm_radius),
-            ("elbow_r", "hand_r", body.forearm_radius),
-            ("hip_l", "knee_l", body.thigh_radius), ("knee_l", "ankle_l", body.shank_radius),
-            ("hip_r", "knee_r", body.thigh_radius), ("knee_r", "ankle_r", body.shank_radius)]
+            ("elbow_r", "hand_r", body.forearm_radius)]
+    # the legs taper: (proximal, distal) radii, documented in docs/body-model.md
+    legs = [(hip, knee, body.thigh_radius * 1.2, body.thigh_radius * 0.8)
+            for hip, knee in (("hip_l", "knee_l"), ("hip_r", "knee_r"))]
+    legs += [(knee, ankle, body.shank_radius * 1.1, body.shank_radius * 0.8)
+             for knee, ankle in (("knee_l", "ankle_l"), ("knee_r", "ankle_r"))]
     def point(name):
         if name.startswith("hand_"):  # the hand's centre, on past the wrist
             e, w = jt[joint_index("elbow" + name[4:])], jt[joint_index("wrist" + name[4:])]
@@ -60,6 +75,8 @@ def _reference_mask(camera, body, walk, q, *, margin=12):
 
     for a, b, r in caps:
         inside |= _ray_segment_distance(o, d, point(a), point(b)) <= r
+    for a, b, ra, rb in legs:
+        inside |= _ray_hits_tapered_capsule(o, d, point(a), point(b), ra, rb)
     # flat feet: the axis from behind the ankle to the toe, below the ankle
     for ankle in ("ankle_l", "ankle_r"):
         a = jt[joint_index(ankle)] - [0.0, body.foot_drop, 0.0]

@@ -164,6 +164,20 @@ class BodyModel:
     toe_reach = _fraction_property("toe_reach", "Ankle to the toe end of the foot axis")
     hand_reach = _fraction_property("hand_reach", "Wrist to the hand's centre, along the forearm")
 
+    #: Radius at the proximal and the distal end of the leg capsules, as
+    #: factors of ``thigh_radius`` / ``shank_radius``: thighs and shanks taper
+    #: (thigh circumference at the groin about 1.5 times that above the knee;
+    #: the shank from the calf to the ankle).  Measured on the synthetic
+    #: walker and the motion-capture shot (docs/matching.md): untapered leg
+    #: capsules are too thick at the knee and bias the knee about 3° straight.
+    thigh_taper = (1.2, 0.8)
+    shank_taper = (1.1, 0.8)
+
+    def taper(self, radius_key: str) -> tuple[float, float]:
+        """End factors ``(proximal, distal)`` of the capsule whose radius is
+        ``radius_key`` (``"thigh_radius"`` ...); ``(1, 1)`` for untapered ones."""
+        return tuple(getattr(self, radius_key.removesuffix("_radius") + "_taper", (1.0, 1.0)))
+
     @property
     def torso_length(self) -> float:
         """Pelvis to shoulder height (m): (0.818 − 0.530) H."""

@@ -13,7 +13,9 @@ matte.  :class:`SilhouetteRasterizer` does it in two stages:
 Outlines (the projection of each convex primitive is convex):
 
 - capsules (neck, arms, legs): the convex hull of the two end circles of
-  radius ``f·r/z`` (a tapered capsule), exact tangent lines;
+  radius ``f·r/z`` (perspective tapers them), exact tangent lines; the leg
+  capsules also taper in 3-D (``BodyModel.thigh_taper``, ``shank_taper``:
+  the end radii are ``r`` times those factors);
 - head sphere: the exact outline, the projection of the circle where the
   viewing cone touches the sphere;
 - torso elliptic cylinder: the exact outline, two vertical generator lines
@@ -178,6 +180,7 @@ class SilhouetteRasterizer:
         self._cap_joints = np.array([[_point_index(a), _point_index(b)]
                                      for _n, a, b, _r in _CAPSULES])
         self._cap_radius = np.array([getattr(body, r) for *_x, r in _CAPSULES])
+        self._cap_taper = np.array([body.taper(r) for *_x, r in _CAPSULES], float)
 
     # -- projection --------------------------------------------------------
     def _parts(self, parts):
@@ -226,9 +229,10 @@ class SilhouetteRasterizer:
         ua, za = self._pix(self._to_cam(joints[:, ja[:, 0]]))
         ub, zb = self._pix(self._to_cam(joints[:, ja[:, 1]]))
         rad = self._cap_radius[idx]
+        tap = self._cap_taper[idx]
         with np.errstate(divide="ignore", invalid="ignore"):
-            ra = np.maximum(self._f * rad / za - _DILATION_PX, 0.0)
-            rb = np.maximum(self._f * rad / zb - _DILATION_PX, 0.0)
+            ra = np.maximum(self._f * rad * tap[:, 0] / za - _DILATION_PX, 0.0)
+            rb = np.maximum(self._f * rad * tap[:, 1] / zb - _DILATION_PX, 0.0)
         vec = ub - ua
         dist = np.hypot(vec[..., 0], vec[..., 1])
         safe = dist > 1e-9
