@@ -26,8 +26,8 @@ What is measured
   matchers' own count).
 * "Matte given" throughput on the side-on shot: its mattes are written as
   8-bit PNG files (untimed), then each matcher run first reads them back
-  with :func:`walkswap.io.open_sequence` (``read`` of every frame, the
-  threshold of ``walkswap track --matte``) and fits the mattes it read; the
+  with :func:`walkswap.io.open_sequence` (``read_mask`` of every frame, as
+  ``walkswap track --matte`` reads them) and fits the mattes it read; the
   read is timed separately, so fit-only and read+fit frames/s come from the
   same run.  The files were just written, so they are read from the page
   cache.
@@ -162,8 +162,7 @@ def read_mattes(pattern: str, frames) -> np.ndarray:
     w, h = seq.resolution
     out = np.zeros((len(seq), h, w), dtype=bool)
     for i, f in enumerate(seq.frames):
-        img = seq.read(f)
-        out[i] = img[..., 0] > 0.5 if img.ndim == 3 else img > 0.5
+        out[i] = seq.read_mask(f)
     return out
 
 

@@ -299,13 +299,14 @@ def load_mattes(seq, matte_spec, *, progress=None):
 
     mseq = open_sequence(matte_spec, frames=list(seq.frames))
     out = None
-    for i, (frame, img) in enumerate(mseq):
+    for i, frame in enumerate(mseq.frames):
+        mask = mseq.read_mask(frame)
         if out is None:
-            out = np.zeros((len(seq),) + img.shape[:2], dtype=bool)
-        if img.shape[:2] != out.shape[1:]:
-            raise InputError(f"matte is {img.shape[1]}x{img.shape[0]}, expected "
+            out = np.zeros((len(seq),) + mask.shape, dtype=bool)
+        if mask.shape != out.shape[1:]:
+            raise InputError(f"matte is {mask.shape[1]}x{mask.shape[0]}, expected "
                              f"{out.shape[2]}x{out.shape[1]}", path=mseq.path(frame), frame=frame)
-        out[i] = img[..., 0] > 0.5 if img.ndim == 3 else img > 0.5
+        out[i] = mask
         if progress is not None:
             progress(1)
     return out

@@ -21,7 +21,7 @@ import fileseq
 import numpy as np
 
 from walkswap.errors import InputError, SequenceError
-from walkswap.io.images import read_header, read_rgb
+from walkswap.io.images import read_header, read_mask, read_rgb
 from walkswap.io.movie import MovieCursor, is_movie_path, probe_movie
 
 __all__ = [
@@ -296,6 +296,19 @@ class FrameSequence:
         path = self.path(frame)
         return self._check_finite(self._check_size(read_rgb(path, frame=frame), path, frame),
                                   path, frame)
+
+    def read_mask(self, frame: int, *, threshold: float = 0.5) -> np.ndarray:
+        """Read one frame of a matte sequence as an (H, W) bool mask.
+
+        The first channel's stored value above ``threshold`` (no colour
+        decoding: see :func:`walkswap.io.images.read_mask`); a movie's frames
+        are decoded as by :meth:`read`.  Errors as for :meth:`read`.
+        """
+        frame = self._check_member(frame)
+        if self.is_movie:
+            return self.read(frame)[..., 0] > threshold
+        path = self.path(frame)
+        return self._check_size(read_mask(path, frame=frame, threshold=threshold), path, frame)
 
     @staticmethod
     def _check_finite(image, path, frame):
