@@ -361,25 +361,13 @@ def run_track(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=Non
 
 def write_track_qc(directory, seq, track, mattes) -> list:
     """Per-frame overlays and the parameter plot; returns the files written."""
-    import numpy as np
-
-    from walkswap.body.model import PARAM_NAMES, BodyModel
-    from walkswap.body.raster import SilhouetteRasterizer
+    from walkswap.body.model import PARAM_NAMES
+    from walkswap.match.track import model_silhouettes
     from walkswap.qc import overlay_frame, plot_params
 
     os.makedirs(directory, exist_ok=True)
-    setup = track.setup
-    girth = 1.0
-    radii = track.body.get("radii", {})
-    if "thigh_radius" in radii:
-        girth = radii["thigh_radius"] / (0.050 * setup.height_m)
-    raster = SilhouetteRasterizer(setup.camera, BodyModel(setup.height_m,
-                                                          girth=float(np.clip(girth, 0.5, 2))),
-                                  setup.walk, scale=1.0)
     written = []
-    for i, (frame, image) in enumerate(seq):
-        p = track.params[i]
-        model = raster.render(p) > 0 if np.all(np.isfinite(p)) else None
+    for i, ((frame, image), model) in enumerate(zip(seq, model_silhouettes(track))):
         j2 = {k: v[i] for k, v in (track.joints2d or {}).items()}
         img = overlay_frame(image, matte=mattes[i], model=model, joints2d=j2,
                             label=str(frame), score=float(track.scores[i]),

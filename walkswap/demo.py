@@ -54,26 +54,16 @@ def _render_and_composite(output, seq, track, mattes, plate, *, keep=(), quiet=F
     ``keep``: list indices of the frames whose composite is returned (for
     the contact sheet) under ``composites``.
     """
-    import numpy as np
-
     from walkswap.avatar import AvatarRenderer, load_rig
-    from walkswap.body.model import BodyModel
-    from walkswap.body.raster import SilhouetteRasterizer
     from walkswap.composite import composite_frame, pass_layers
     from walkswap.io import frame_path, write_image, write_layers
+    from walkswap.match.track import model_silhouettes
     from walkswap.occlusion import estimate_occlusion
     from walkswap.preview import MISSING_FFMPEG, PreviewWriter, find_ffmpeg
     from walkswap.progress import Progress
     from walkswap.shadow import ContactShadow
 
-    setup = track.setup
-    girth = float(track.summary.get("girth", 1.0)) if isinstance(track.summary, dict) else 1.0
-    raster = SilhouetteRasterizer(setup.camera, BodyModel(setup.height_m,
-                                                          girth=float(np.clip(girth, 0.5, 2))),
-                                  setup.walk, scale=1.0)
-    models = [raster.render(p) > 0 if np.all(np.isfinite(p)) else np.zeros(mattes.shape[1:], bool)
-              for p in track.params]
-    occlusion = estimate_occlusion(plate, mattes, models)
+    occlusion = estimate_occlusion(plate, mattes, list(model_silhouettes(track)))
     occ_path = os.path.join(output, "occlusion.png")
     write_image(occ_path, occlusion)
     rig = load_rig(default_avatar_path())

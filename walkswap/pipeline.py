@@ -292,25 +292,6 @@ def _frames_of(pattern, frames) -> list:
     return [frame_path(pattern, f) for f in frames]
 
 
-def _model_silhouettes(track, shape):
-    """The fitted body model's silhouette per frame, (H, W) bool each."""
-    import numpy as np
-
-    from walkswap.body.model import BodyModel
-    from walkswap.body.raster import SilhouetteRasterizer
-
-    setup = track.setup
-    girth = 1.0
-    radii = (track.body or {}).get("radii", {})
-    if "thigh_radius" in radii:
-        girth = radii["thigh_radius"] / (0.050 * setup.height_m)
-    raster = SilhouetteRasterizer(setup.camera, BodyModel(setup.height_m,
-                                                          girth=float(np.clip(girth, 0.5, 2))),
-                                  setup.walk, scale=1.0)
-    for p in track.params:
-        yield raster.render(p) > 0 if np.all(np.isfinite(p)) else np.zeros(shape, bool)
-
-
 def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> dict:
     """Run (or bring up to date) every stage of a job.
 
@@ -431,6 +412,7 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
         import numpy as np
 
         from walkswap.io import read_image, write_image
+        from walkswap.match.track import model_silhouettes
         from walkswap.occlusion import estimate_occlusion, polygon_mask
 
         h, w = run.plate.shape[:2]
@@ -440,7 +422,7 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
         elif occ.mode == "estimated":
             mattes = run.mattes
             mask = estimate_occlusion(run.plate, mattes,
-                                      list(_model_silhouettes(run.track, mattes.shape[1:])))
+                                      list(model_silhouettes(run.track)))
         elif occ.mask is not None:
             img, _names = read_image(occ.mask)
             if img.shape[:2] != (h, w):

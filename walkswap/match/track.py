@@ -15,7 +15,7 @@ from walkswap.match.base import MatchProblem, MatchResult
 from walkswap.plugins import call_plugin, create_plugin, plugin_fault
 from walkswap.tracks import PoseTrack
 
-__all__ = ["fit_track", "result_to_track", "check_result"]
+__all__ = ["fit_track", "result_to_track", "check_result", "model_silhouettes"]
 
 
 def _frame_of(frames, i) -> int:
@@ -330,6 +330,32 @@ def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
         raise plugin_fault(instance, f"fit() returned a result that makes no valid tracks "
                                      f"file: {exc}") from exc
     return track
+
+
+def model_silhouettes(track):
+    """The fitted standard model's silhouette for every row of ``track``.
+
+    The body is the one the track was fitted with: its height, and the
+    girth its recorded thigh radius implies (``result_to_track`` writes the
+    fitted body's radii).
+
+    Yields
+    ------
+    (H, W) bool ndarray
+        At the track camera's full resolution; all False for unfitted rows.
+    """
+    from walkswap.body.raster import SilhouetteRasterizer
+
+    setup = track.setup
+    girth = 1.0
+    radii = (track.body or {}).get("radii", {})
+    if "thigh_radius" in radii:
+        girth = radii["thigh_radius"] / BodyModel(setup.height_m).thigh_radius
+    body = BodyModel(setup.height_m, girth=float(np.clip(girth, 0.5, 2.0)))
+    raster = SilhouetteRasterizer(setup.camera, body, setup.walk, scale=1.0)
+    empty = (setup.camera.height, setup.camera.width)
+    for p in track.params:
+        yield raster.render(p) > 0 if np.all(np.isfinite(p)) else np.zeros(empty, bool)
 
 
 def _read_only(a) -> np.ndarray:
