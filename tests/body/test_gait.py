@@ -181,74 +181,14 @@ def test_step_plan_identity_follows_step_order():
 
 
 # -- real gait (CMU 02_01, 120 fps) -----------------------------------------------------
-def _read_bvh(path):
-    toks = path.read_text().split()
-    joints, stack, n_ch, i = [], [], 0, 0
-    while toks[i] != "MOTION":
-        t = toks[i]
-        if t in ("ROOT", "JOINT", "End"):
-            joints.append({"name": toks[i + 1] if t != "End" else None,
-                           "parent": stack[-1] if stack else -1, "channels": []})
-            i += 2
-        elif t == "{":
-            stack.append(len(joints) - 1)
-            i += 1
-        elif t == "}":
-            stack.pop()
-            i += 1
-        elif t == "OFFSET":
-            joints[-1]["offset"] = np.array(toks[i + 1:i + 4], float)
-            i += 4
-        elif t == "CHANNELS":
-            n = int(toks[i + 1])
-            joints[-1]["channels"] = toks[i + 2:i + 2 + n]
-            joints[-1]["first"] = n_ch
-            n_ch += n
-            i += 2 + n
-        else:
-            i += 1
-    n_frames, frame_time = int(toks[i + 2]), float(toks[i + 5])
-    data = np.array(toks[i + 6:i + 6 + n_frames * n_ch], float).reshape(n_frames, n_ch)
-    return joints, data, 1.0 / frame_time
-
-
-def _rotation(axis, deg):
-    a = np.radians(deg)
-    c, s = np.cos(a), np.sin(a)
-    r = np.zeros(a.shape + (3, 3))
-    i, j = {"X": (1, 2), "Y": (2, 0), "Z": (0, 1)}[axis]
-    k = 3 - i - j
-    r[:, k, k] = 1
-    r[:, i, i], r[:, i, j], r[:, j, i], r[:, j, j] = c, -s, s, c
-    return r
-
-
-def _bvh_positions(path):
-    joints, data, fps = _read_bvh(path)
-    n = data.shape[0]
-    pos, rot = [], []
-    for jt in joints:
-        r = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
-        p = np.broadcast_to(jt["offset"], (n, 3)).copy()
-        for k, ch in enumerate(jt["channels"]):
-            v = data[:, jt["first"] + k]
-            if ch.endswith("position"):
-                p[:, "XYZ".index(ch[0])] += v
-            else:
-                r = r @ _rotation(ch[0], v)
-        if jt["parent"] >= 0:
-            p = pos[jt["parent"]] + np.einsum("nij,nj->ni", rot[jt["parent"]], p)
-            r = rot[jt["parent"]] @ r
-        pos.append(p)
-        rot.append(r)
-    return {jt["name"]: p for jt, p in zip(joints, pos) if jt["name"]}, fps
-
-
 @pytest.fixture(scope="module")
 def mocap():
     if not MOCAP.is_file():
         pytest.skip("../shared/realdata/mocap/cmu_02_01_walk.bvh is absent")
-    pos, fps = _bvh_positions(MOCAP)
+    from walkswap.tracks.bvh import read_bvh
+
+    bvh = read_bvh(MOCAP)
+    pos, fps = bvh.trajectories(), 1.0 / bvh.frame_time
 
     def angle(a, b):  # sagittal angle from vertical, forward (+Z) positive
         v = pos[b] - pos[a]

@@ -253,20 +253,22 @@ Frame Time: 0.5
 def test_bvh_forward_kinematics_by_hand(tmp_path):
     path = tmp_path / "tiny.bvh"
     path.write_text(TINY_BVH)
-    bvh = M.read_bvh(path)
-    assert bvh.names == ("Hips", "Arm", "Arm_end")
-    assert bvh.parents == (-1, 0, 1)
+    bvh = M.read_bvh(path)      # walkswap.tracks.bvh's reader, as mocap_motion uses it
+    assert bvh.names == ("Hips", "Arm")
+    assert bvh.parents == (-1, 0)
+    assert_allclose(bvh.end_sites["Arm"], [1, 0, 0])
     assert bvh.frame_time == 0.5 and bvh.n_frames == 2
-    pos = bvh.world_positions()
+    pos = bvh.trajectories()    # every frame at once (mocap_motion's forward kinematics)
+    ends = [bvh.world_positions(k, end_sites=True)["Arm.end"] for k in (0, 1)]
     assert_allclose(pos["Hips"], [[1, 2, 3], [0, 0, 0]], atol=1e-12)
     # frame 0: no rotation
     assert_allclose(pos["Arm"][0], [1, 4, 3], atol=1e-12)
-    assert_allclose(pos["Arm_end"][0], [2, 4, 3], atol=1e-12)
+    assert_allclose(ends[0], [2, 4, 3], atol=1e-12)
     # frame 1: root Rz(90) maps the arm offset (0,2,0) to (-2,0,0); the arm's
     # own Rz(90) Rx(90) (left to right as listed) maps (1,0,0) to (0,1,0),
     # then the root's Rz(90) to (-1,0,0)
     assert_allclose(pos["Arm"][1], [-2, 0, 0], atol=1e-12)
-    assert_allclose(pos["Arm_end"][1], [-3, 0, 0], atol=1e-12)
+    assert_allclose(ends[1], [-3, 0, 0], atol=1e-12)
 
 
 def test_bvh_errors_name_the_file(tmp_path):
@@ -277,7 +279,7 @@ def test_bvh_errors_name_the_file(tmp_path):
     with pytest.raises(InputError, match="bad.bvh.*expected 5 frames"):
         M.read_bvh(bad)
     bad.write_text("hello")
-    with pytest.raises(InputError, match="not a BVH file"):
+    with pytest.raises(InputError, match="bad.bvh.*expected 'HIERARCHY', got 'hello'"):
         M.read_bvh(bad)
 
 

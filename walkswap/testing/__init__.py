@@ -3,7 +3,6 @@
 from walkswap.testing.motion import (
     JOINT_NAMES,
     PARAM_NAMES,
-    BvhMotion,
     dominant_period,
     footholds_from_joints,
     forward_kinematics,
@@ -24,7 +23,7 @@ from walkswap.testing.synthetic import (
 __all__ = [
     "SyntheticShot", "synthetic_walker", "default_camera", "default_mocap_path",
     "DEFAULT_CLOTHING",
-    "walking_curves", "mocap_motion", "read_bvh", "BvhMotion", "forward_kinematics",
+    "walking_curves", "mocap_motion", "read_bvh", "forward_kinematics",
     "stance_from_params", "footholds_from_joints", "position_from_angles",
     "dominant_period", "PARAM_NAMES", "JOINT_NAMES",
 ]

@@ -24,16 +24,15 @@ from __future__ import annotations
 
 import math
 import os
-import re
-from dataclasses import dataclass
 
 import numpy as np
 
 from walkswap.errors import InputError
+from walkswap.tracks.bvh import read_bvh
 
 __all__ = [
     "PARAM_NAMES", "JOINT_NAMES", "SEGMENTS",
-    "walking_curves", "mocap_motion", "read_bvh", "BvhMotion",
+    "walking_curves", "mocap_motion", "read_bvh",
     "position_from_angles", "forward_kinematics", "stance_from_params",
     "footholds_from_joints", "dominant_period",
 ]
@@ -456,162 +455,7 @@ def walking_curves(n_frames, *, fps, cadence_spm=110.0, stride_m=None, height_m,
 
 
 # --------------------------------------------------------------------------
-# BVH
-
-@dataclass(frozen=True, eq=False)
-class BvhMotion:
-    """A parsed BVH file.
-
-    Attributes
-    ----------
-    names : tuple of str
-        Joint names in file order (End Sites are named ``<parent>_end``).
-    parents : tuple of int
-        Parent index per joint, -1 for the root.
-    offsets : (J, 3) ndarray
-        Joint offsets from the parent, file units.
-    channels : tuple of tuple of str
-        Channel names per joint in file order (End Sites have none).
-    motion : (F, C) ndarray
-        Channel values per frame, all joints' channels concatenated.
-    frame_time : float
-        Seconds per frame.
-    """
-
-    names: tuple
-    parents: tuple
-    offsets: np.ndarray
-    channels: tuple
-    motion: np.ndarray
-    frame_time: float
-
-    @property
-    def n_frames(self) -> int:
-        return self.motion.shape[0]
-
-    def world_positions(self) -> dict:
-        """Joint positions ``name -> (F, 3)`` in file units and axes (forward kinematics)."""
-        F = self.n_frames
-        world_R = [None] * len(self.names)
-        world_p = [None] * len(self.names)
-        col = 0
-        for j, (parent, chans) in enumerate(zip(self.parents, self.channels)):
-            local_p = np.broadcast_to(self.offsets[j], (F, 3)).copy()
-            local_R = np.broadcast_to(np.eye(3), (F, 3, 3)).copy()
-            for c in chans:
-                v = self.motion[:, col]
-                col += 1
-                axis = c[0].upper()
-                if c.lower().endswith("position"):
-                    local_p[:, "XYZ".index(axis)] += v
-                else:
-                    # BVH: channels listed left to right multiply left to right
-                    local_R = local_R @ _axis_rotation(axis, np.radians(v))
-            if parent < 0:
-                world_R[j], world_p[j] = local_R, local_p
-            else:
-                world_R[j] = world_R[parent] @ local_R
-                world_p[j] = world_p[parent] + np.einsum("fij,fj->fi", world_R[parent],
-                                                         local_p)
-        return dict(zip(self.names, world_p))
-
-
-def _axis_rotation(axis, angle):
-    c, s = np.cos(angle), np.sin(angle)
-    one, zero = np.ones_like(angle), np.zeros_like(angle)
-    if axis == "X":
-        m = [[one, zero, zero], [zero, c, -s], [zero, s, c]]
-    elif axis == "Y":
-        m = [[c, zero, s], [zero, one, zero], [-s, zero, c]]
-    else:
-        m = [[c, -s, zero], [s, c, zero], [zero, zero, one]]
-    return np.moveaxis(np.array(m), (0, 1), (-2, -1))
-
-
-_CHANNEL_NAMES = {f"{a}{k}" for a in "XYZ" for k in ("position", "rotation")}
-
-
-def read_bvh(path) -> BvhMotion:
-    """Read a BVH motion-capture file (HIERARCHY and MOTION sections).
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-
-    Raises
-    ------
-    InputError
-        The file is missing or malformed; the message names the file.
-    """
-    path = os.fspath(path)
-    try:
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            text = fh.read()
-    except FileNotFoundError:
-        raise InputError("BVH file not found", path=path) from None
-    except OSError as exc:
-        raise InputError(f"cannot read BVH file: {exc.strerror}", path=path) from None
-    head, sep, body = text.partition("MOTION")
-    if not sep or "HIERARCHY" not in head:
-        raise InputError("not a BVH file: expected HIERARCHY and MOTION sections", path=path)
-    tokens = head.split("HIERARCHY", 1)[1].split()
-    names, parents, offsets, channels = [], [], [], []
-    stack = []
-    i = 0
-    pending = None
-    try:
-        while i < len(tokens):
-            tok = tokens[i]
-            if tok in ("ROOT", "JOINT"):
-                pending = tokens[i + 1]
-                i += 2
-            elif tok == "End":
-                pending = f"{names[stack[-1]]}_end"
-                i += 2
-            elif tok == "{":
-                names.append(pending)
-                parents.append(stack[-1] if stack else -1)
-                offsets.append(np.zeros(3))
-                channels.append(())
-                stack.append(len(names) - 1)
-                i += 1
-            elif tok == "}":
-                stack.pop()
-                i += 1
-            elif tok == "OFFSET":
-                offsets[stack[-1]] = np.array([float(v) for v in tokens[i + 1:i + 4]])
-                i += 4
-            elif tok == "CHANNELS":
-                n = int(tokens[i + 1])
-                chans = tuple(tokens[i + 2:i + 2 + n])
-                if not set(chans) <= _CHANNEL_NAMES:
-                    raise ValueError(f"unknown channel(s) in {chans}")
-                channels[stack[-1]] = chans
-                i += 2 + n
-            else:
-                raise ValueError(f"unexpected token {tok!r}")
-        if stack or not names:
-            raise ValueError("unbalanced braces in HIERARCHY")
-        m_frames = re.search(r"Frames:\s*(\d+)", body)
-        m_time = re.search(r"Frame Time:\s*([0-9.eE+-]+)", body)
-        if not m_frames or not m_time:
-            raise ValueError("MOTION: missing 'Frames:' or 'Frame Time:'")
-        n_frames = int(m_frames.group(1))
-        values = body[m_time.end():].split()
-        n_chan = sum(len(c) for c in channels)
-        if len(values) < n_frames * n_chan:
-            raise ValueError(f"MOTION: expected {n_frames} frames of {n_chan} channels, "
-                             f"got {len(values)} numbers")
-        motion = np.array(values[:n_frames * n_chan], dtype=float).reshape(n_frames, n_chan)
-        frame_time = float(m_time.group(1))
-        if not frame_time > 0:
-            raise ValueError(f"MOTION: frame time must be positive, got {frame_time}")
-    except (IndexError, ValueError) as exc:
-        raise InputError(f"malformed BVH: {exc}", path=path) from None
-    return BvhMotion(names=tuple(names), parents=tuple(parents),
-                     offsets=np.array(offsets), channels=tuple(channels),
-                     motion=motion, frame_time=frame_time)
-
+# BVH: read with walkswap.tracks.bvh.read_bvh (one reader for the project)
 
 # CMU skeleton joint names for the body-model joints
 _CMU = {"hip_l": "LeftUpLeg", "knee_l": "LeftLeg", "ankle_l": "LeftFoot",
@@ -631,7 +475,7 @@ def _mocap_angles(bvh):
     missing = [v for v in _CMU.values() if v not in bvh.names]
     if missing:
         raise InputError(f"BVH skeleton lacks joint(s) {missing}; expected the CMU skeleton")
-    pos = bvh.world_positions()
+    pos = bvh.trajectories()
     P = {k: pos[v] for k, v in _CMU.items()}
     root = P["root"].copy()
     root[:, 1] = 0.0

@@ -400,14 +400,18 @@ def write_bvh(path, track, *, naming: str = "walkswap") -> SkeletonMotion:
 _CHANNELS = frozenset(f"{a}{k}" for a in "XYZ" for k in ("position", "rotation"))
 
 
-def _axis_matrix(axis: str, degrees: float) -> np.ndarray:
-    a = math.radians(degrees)
-    c, s = math.cos(a), math.sin(a)
+def _axis_matrices(axis: str, degrees) -> np.ndarray:
+    """Rotations about ``axis`` by ``degrees`` (F,): (F, 3, 3)."""
+    a = np.radians(np.asarray(degrees, float))
+    c, s = np.cos(a), np.sin(a)
+    one, zero = np.ones_like(a), np.zeros_like(a)
     if axis == "X":
-        return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-    if axis == "Y":
-        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        m = [[one, zero, zero], [zero, c, -s], [zero, s, c]]
+    elif axis == "Y":
+        m = [[c, zero, s], [zero, one, zero], [-s, zero, c]]
+    else:
+        m = [[c, -s, zero], [s, c, zero], [zero, zero, one]]
+    return np.moveaxis(np.array(m), (0, 1), (-2, -1))
 
 
 @dataclass(frozen=True, eq=False)
@@ -480,31 +484,40 @@ class BvhData:
         """
         if not (0 <= frame_index < self.n_frames):
             raise IndexError(f"frame_index: {frame_index} is outside 0-{self.n_frames - 1}")
-        row = self.motion[frame_index]
+        rot, pos = self._forward(self.motion[frame_index:frame_index + 1])
+        out = {name: pos[j][0] for j, name in enumerate(self.names)}
+        if end_sites:
+            for name, off in self.end_sites.items():
+                j = self.names.index(name)
+                out[f"{name}.end"] = pos[j][0] + rot[j][0] @ off
+        return out
+
+    def trajectories(self) -> dict:
+        """Forward kinematics of every frame: joint name -> (F, 3) world positions
+        (file units and axes; the conventions of :meth:`world_positions`)."""
+        _rot, pos = self._forward(self.motion)
+        return dict(zip(self.names, pos))
+
+    def _forward(self, rows):
+        """World rotations (F, 3, 3) and positions (F, 3) per joint for motion ``rows``."""
+        f = len(rows)
         rot = [None] * len(self.names)
         pos = [None] * len(self.names)
-        out = {}
         for j, chans in enumerate(self.channels):
-            t = self.offsets[j].astype(float).copy()
-            r = np.eye(3)
+            t = np.tile(np.asarray(self.offsets[j], float), (f, 1))
+            r = np.tile(np.eye(3), (f, 1, 1))
             for c, col in zip(chans, self._columns(j)):
-                axis = c[0]
                 if c.endswith("position"):
-                    t["XYZ".index(axis)] += row[col]
+                    t[:, "XYZ".index(c[0])] += rows[:, col]
                 else:
-                    r = r @ _axis_matrix(axis, row[col])
+                    r = r @ _axis_matrices(c[0], rows[:, col])
             p = self.parents[j]
             if p < 0:
                 rot[j], pos[j] = r, t
             else:
                 rot[j] = rot[p] @ r
-                pos[j] = pos[p] + rot[p] @ t
-            out[self.names[j]] = pos[j]
-        if end_sites:
-            for name, off in self.end_sites.items():
-                j = self.names.index(name)
-                out[f"{name}.end"] = pos[j] + rot[j] @ off
-        return out
+                pos[j] = pos[p] + np.einsum("fij,fj->fi", rot[p], t)
+        return rot, pos
 
 
 def _parse_float(tok, what, path):
