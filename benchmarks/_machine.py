@@ -27,3 +27,31 @@ def machine() -> dict:
     return {"cpu": model, "cores": os.cpu_count(), "ram": ram,
             "python": platform.python_version(), "numpy": np.__version__,
             "opencv": cv2.__version__, "os": f"{platform.system()} {platform.release()}"}
+
+
+_REPO = Path(__file__).resolve().parent.parent
+
+
+def shown_command(script: str, argv) -> str:
+    """The command line as a results file shows it: ``.venv/bin/python SCRIPT ARGS``,
+    with absolute paths made relative to the repository (or ``<path>``): a path
+    of this machine says nothing on another one."""
+    def shown(arg: str) -> str:
+        if not os.path.isabs(arg):
+            return arg
+        try:
+            return str(Path(arg).resolve().relative_to(_REPO))
+        except ValueError:
+            return "<path>"
+
+    return f".venv/bin/python {script}" + "".join(f" {shown(a)}" for a in argv)
+
+
+def write_results(out: Path, text: str) -> None:
+    """Write a results file and say where, relative to the repository if inside it."""
+    out.write_text(text)
+    try:
+        where = out.resolve().relative_to(_REPO)
+    except ValueError:
+        where = out
+    print(f"wrote {where}")

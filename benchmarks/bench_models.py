@@ -310,17 +310,9 @@ def comments(models, matchers, n_frames):
     return out
 
 
-def _shown_arg(arg: str) -> str:
-    # an absolute path of this machine says nothing on another one
-    if not os.path.isabs(arg):
-        return arg
-    try:
-        return str(Path(arg).resolve().relative_to(HERE.parent))
-    except ValueError:
-        return "<path>"
-
-
 def markdown(info, args, argv, models, matchers, notes, total_s):
+    from _machine import shown_command  # benchmarks/ is on sys.path when run
+
     lines = [
         "## Background models and matchers, one run (benchmarks/bench_models.py)",
         "",
@@ -333,8 +325,7 @@ def markdown(info, args, argv, models, matchers, notes, total_s):
            "every measurement runs once")
         + f"; compare ratios rather than absolute rates. Whole run: {total_s / 60:.1f} min.",
         "",
-        "Command: `.venv/bin/python benchmarks/bench_models.py"
-        + "".join(f" {_shown_arg(a)}" for a in argv) + "`",
+        f"Command: `{shown_command('benchmarks/bench_models.py', argv)}`",
         "",
         f"Shot: `synthetic_walker(n_frames={args.frames}, width={args.width}, "
         f"height={args.height}, direction_deg=0, motion=\"curves\", seed=2)` (the side-on "
@@ -460,12 +451,9 @@ def main(argv=None):
         print("- " + line.replace("`", ""))
     if out is not None:
         notes = {"crossed_frac": float(crossed.mean()), "matcher_range": None}
-        out.write_text(markdown(info, args, argv, models, matchers, notes, total_s))
-        try:
-            shown = out.resolve().relative_to(HERE.parent)
-        except ValueError:
-            shown = out
-        print(f"wrote {shown}")
+        from _machine import write_results  # benchmarks/ is on sys.path when run
+
+        write_results(out, markdown(info, args, argv, models, matchers, notes, total_s))
     return 0
 
 

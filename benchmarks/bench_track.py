@@ -293,17 +293,9 @@ def print_table(name, results):
     print("  " + text.replace("**", ""))
 
 
-def _shown_arg(arg: str) -> str:
-    # an absolute path of this machine says nothing on another one
-    if not os.path.isabs(arg):
-        return arg
-    try:
-        return str(Path(arg).resolve().relative_to(HERE.parent))
-    except ValueError:
-        return "<path>"
-
-
 def markdown(info, args, argv, shots, skipped):
+    from _machine import shown_command  # benchmarks/ is on sys.path when run
+
     threads = args.threads
     lines = [
         "## Tracking: stepwise vs global (benchmarks/bench_track.py)",
@@ -315,8 +307,7 @@ def markdown(info, args, argv, shots, skipped):
         "The machine is shared with other jobs: fits shorter than 20 s are the fastest of "
         "3 runs, longer ones run once; compare ratios rather than absolute rates.",
         "",
-        "Command: `.venv/bin/python benchmarks/bench_track.py"
-        + "".join(f" {_shown_arg(a)}" for a in argv) + "`",
+        f"Command: `{shown_command('benchmarks/bench_track.py', argv)}`",
         "",
         f"Shots: synthetic walker, {args.frames} frames of {args.width}x{args.height}, "
         "mattes from the histogram-mode plate and `compute_matte` on the noisy frames "
@@ -410,12 +401,10 @@ def main(argv=None):
         print_table(name, results)
 
     if out is not None:
-        out.write_text(markdown(info, args, argv, shots, skipped))
-        try:
-            shown = out.resolve().relative_to(HERE.parent)
-        except ValueError:
-            shown = out
-        print(f"\nwrote {shown}")
+        print()
+        from _machine import write_results  # benchmarks/ is on sys.path when run
+
+        write_results(out, markdown(info, args, argv, shots, skipped))
     return 0
 
 
