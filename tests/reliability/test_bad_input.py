@@ -26,6 +26,8 @@ from walkswap.errors import InputError, WalkswapError
 from walkswap.io import read_rgb, write_image
 from walkswap.io.atomic import TMP_MARK
 
+from cli_checks import user_error
+
 GOLDEN = Path(__file__).resolve().parents[1] / "tracks" / "golden" / "tracks-v1.json"
 ENOSPC = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 BG = (0.2, 0.4, 0.6)
@@ -49,26 +51,6 @@ def _out(tmp_path, name="plate.exr") -> Path:
     return d / name
 
 
-def _user_error(code, capsys, *names, output=None) -> str:
-    """Assert the one-line user-error standard; return the line."""
-    err = capsys.readouterr().err
-    assert "Traceback" not in err, err
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1, err
-    line = lines[0]
-    assert line.startswith("walkswap: error: "), line
-    for n in names:
-        assert str(n) in line, f"{n!r} not named in: {line}"
-    assert code == 2, line
-    if output is not None:
-        output = Path(output)
-        assert not output.exists(), f"{output} was written"
-        if output.parent.is_dir():
-            left = [p for p in os.listdir(output.parent) if TMP_MARK in p]
-            assert not left, f"temporary files left: {left}"
-    return line
-
-
 def _write_raw(path, pixels, names):
     """A file with exactly these channels, bypassing walkswap's writer."""
     h, w, c = pixels.shape
@@ -85,7 +67,7 @@ def _write_raw(path, pixels, names):
 def test_missing_frames_listed_as_ranges(tmp_path, capsys):
     pattern = _shot(tmp_path, n=9, skip={1003, 1006, 1007})
     out = _out(tmp_path)
-    line = _user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys, pattern,
+    line = user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys, pattern,
                        output=out)
     assert "missing frames 1003, 1006-1007" in line and "--allow-gaps" in line
 
@@ -95,7 +77,7 @@ def test_mixed_resolutions(tmp_path, capsys):
     bad = tmp_path / "in" / "shot.1004.png"
     write_image(bad, np.full((20, 16, 3), 0.5, np.float32))
     out = _out(tmp_path)
-    line = _user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys,
+    line = user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys,
                        f"{bad} frame 1004", output=out)
     assert "16x20" in line and "20x16" in line
 
@@ -121,7 +103,7 @@ def test_two_channel_tiff_frame(tmp_path, capsys):
     bad = d / "shot.1002.tif"
     _write_raw(bad, np.zeros((8, 8, 2), np.uint8), ["R", "G"])
     out = _out(tmp_path)
-    line = _user_error(main(["plate", str(d / "shot.####.tif"), "-o", str(out), "-q"]),
+    line = user_error(main(["plate", str(d / "shot.####.tif"), "-o", str(out), "-q"]),
                        capsys, f"{bad} frame 1002", output=out)
     assert "expected 3 channels, got 2" in line
 
@@ -131,7 +113,7 @@ def test_five_channel_exr_frame_without_rgb(tmp_path, capsys):
     bad = tmp_path / "in" / "shot.1003.exr"
     _write_raw(bad, np.zeros((16, 20, 5), np.float32), ["c0", "c1", "c2", "c3", "c4"])
     out = _out(tmp_path)
-    line = _user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys,
+    line = user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys,
                        f"{bad} frame 1003", output=out)
     assert "expected 3 channels, got 5" in line
 
@@ -158,7 +140,7 @@ def test_broken_png_frame(tmp_path, capsys, kind):
     else:
         bad.write_text("frame 1003 was never rendered\n" * 10)
     out = _out(tmp_path)
-    line = _user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys,
+    line = user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys,
                        f"{bad} frame 1003", output=out)
     if kind == "zero-byte":
         assert "empty file (0 bytes)" in line
@@ -172,7 +154,7 @@ def test_exr_frame_with_nan_and_inf(tmp_path, capsys):
     img[5, 7, 1] = np.inf
     write_image(bad, img)
     out = _out(tmp_path)
-    line = _user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys,
+    line = user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys,
                        f"{bad} frame 1002", output=out)
     assert re.search(r"nan|inf|non-finite", line, re.IGNORECASE)
 
@@ -180,7 +162,7 @@ def test_exr_frame_with_nan_and_inf(tmp_path, capsys):
 def test_pattern_matches_nothing(tmp_path, capsys):
     pattern = str(tmp_path / "in" / "nothing.####.exr")
     out = _out(tmp_path)
-    line = _user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys, pattern,
+    line = user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys, pattern,
                        output=out)
     assert "no file matches the pattern" in line
 
@@ -189,7 +171,7 @@ def test_movie_the_decoder_cannot_open(tmp_path, capsys):
     movie = tmp_path / "shot.mp4"
     movie.write_bytes(np.random.default_rng(7).bytes(4096))
     out = _out(tmp_path)
-    line = _user_error(main(["plate", str(movie), "-o", str(out), "-q"]), capsys, movie,
+    line = user_error(main(["plate", str(movie), "-o", str(out), "-q"]), capsys, movie,
                        output=out)
     assert "cannot open movie" in line
 
@@ -197,7 +179,7 @@ def test_movie_the_decoder_cannot_open(tmp_path, capsys):
 def test_frame_range_outside_the_shot(tmp_path, capsys):
     pattern = _shot(tmp_path)
     out = _out(tmp_path)
-    line = _user_error(main(["plate", pattern, "--frames", "1-5000", "-o", str(out), "-q"]),
+    line = user_error(main(["plate", pattern, "--frames", "1-5000", "-o", str(out), "-q"]),
                        capsys, pattern, output=out)
     assert "1-1000, 1006-5000 are outside" in line and "1001-1005" in line
 
@@ -228,7 +210,7 @@ def test_bad_camera_file(tmp_path, capsys, case, text, expected):
     cam = tmp_path / "camera.yaml"
     cam.write_text(text)
     out = _out(tmp_path, "tracks.json")
-    line = _user_error(main(["track", pattern, "--camera", str(cam), "-o", str(out), "-q"]),
+    line = user_error(main(["track", pattern, "--camera", str(cam), "-o", str(out), "-q"]),
                        capsys, f"{cam}:", output=out)
     assert expected in line
 
@@ -242,7 +224,7 @@ def test_camera_file_with_infinite_width(tmp_path, capsys):
         code = main(["track", pattern, "--camera", str(cam), "-o", str(out), "-q"])
     except Exception as exc:  # noqa: BLE001 - a traceback is the failure
         pytest.fail(f"raised {type(exc).__name__}: {exc}")
-    _user_error(code, capsys, f"{cam}:", output=out)
+    user_error(code, capsys, f"{cam}:", output=out)
 
 
 # -- plugins ------------------------------------------------------------------------
@@ -251,7 +233,7 @@ def test_camera_file_with_infinite_width(tmp_path, capsys):
 def test_unknown_plugin_name_did_you_mean(tmp_path, capsys):
     pattern = _shot(tmp_path, n=3)
     out = _out(tmp_path)
-    line = _user_error(main(["plate", pattern, "--model", "histogram-mod", "-o", str(out),
+    line = user_error(main(["plate", pattern, "--model", "histogram-mod", "-o", str(out),
                              "-q"]), capsys, "plugin 'histogram-mod'", output=out)
     assert "did you mean 'histogram-mode'?" in line
 
@@ -259,7 +241,7 @@ def test_unknown_plugin_name_did_you_mean(tmp_path, capsys):
 def test_unknown_plugin_option(tmp_path, capsys):
     pattern = _shot(tmp_path, n=3)
     out = _out(tmp_path)
-    line = _user_error(main(["plate", pattern, "--option", "bnis=40", "-o", str(out), "-q"]),
+    line = user_error(main(["plate", pattern, "--option", "bnis=40", "-o", str(out), "-q"]),
                        capsys, "plugin 'histogram-mode'", output=out)
     assert "unknown option 'bnis'; did you mean 'bins'?" in line
 
@@ -277,7 +259,7 @@ def test_tracks_file_from_a_newer_walkswap(tmp_path, capsys):
     tracks = tmp_path / "tracks.json"
     tracks.write_text(json.dumps(doc))
     out = _out(tmp_path, "walk.bvh")
-    line = _user_error(main(["export", str(tracks), "-o", str(out)]), capsys, tracks,
+    line = user_error(main(["export", str(tracks), "-o", str(out)]), capsys, tracks,
                        output=out)
     assert "tracks version 99" in line and "upgrade walkswap" in line
 
@@ -288,7 +270,7 @@ def test_tracks_file_failing_the_schema(tmp_path, capsys):
     tracks = tmp_path / "tracks.json"
     tracks.write_text(json.dumps(doc))
     out = _out(tmp_path, "walk.glb")
-    line = _user_error(main(["export", str(tracks), "-o", str(out)]), capsys,
+    line = user_error(main(["export", str(tracks), "-o", str(out)]), capsys,
                        f"{tracks} frame {doc['frames'][1]['frame']}", output=out)
     assert 'frames[1].score: expected number, got string "high"' in line
 
@@ -314,7 +296,7 @@ def test_output_directory_is_a_regular_file(tmp_path, capsys, command):
     else:
         out = blocker / "walk.bvh"
         argv = ["export", str(GOLDEN), "-o", str(out)]
-    _user_error(main(argv + ["-q"]), capsys, blocker)
+    user_error(main(argv + ["-q"]), capsys, blocker)
     assert blocker.read_text() == "not a folder"
     assert [p.name for p in tmp_path.iterdir() if TMP_MARK in p.name] == []
 
@@ -328,7 +310,7 @@ def test_unsupported_plate_format_refused_before_the_work(tmp_path, capsys, monk
     monkeypatch.setattr(background, "build_plate", no_work)
     pattern = _shot(tmp_path, n=3)
     out = _out(tmp_path, "plate.tif")
-    _user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys, out, output=out)
+    user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys, out, output=out)
 
 
 # -- disk full, interruption ---------------------------------------------------------
@@ -386,7 +368,7 @@ def test_disk_full_while_writing_the_plate(tmp_path, capsys, monkeypatch):
     pattern = _shot(tmp_path, n=3)
     _fill_disk_after(monkeypatch, 0)
     out = _out(tmp_path)
-    line = _user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys, out,
+    line = user_error(main(["plate", pattern, "-o", str(out), "-q"]), capsys, out,
                        output=out)
     assert "no space left on device" in line.lower()
 
@@ -398,7 +380,7 @@ def test_disk_full_half_way_through_the_mattes(tmp_path, capsys, monkeypatch):
     _fill_disk_after(monkeypatch, 2)
     mdir = tmp_path / "mattes"
     bad = mdir / "matte.1003.png"
-    line = _user_error(main(["matte", pattern, "--plate", str(plate), "-o",
+    line = user_error(main(["matte", pattern, "--plate", str(plate), "-o",
                              str(mdir / "matte.####.png"), "-q"]), capsys, bad, output=bad)
     assert "no space left on device" in line.lower()
     # The frames before are complete files; nothing of the failed one remains.
@@ -460,7 +442,7 @@ def test_disk_full_while_exporting(tmp_path, capsys, monkeypatch, name):
     except OSError as exc:
         assert not os.listdir(out.parent), "temporary file left behind"
         pytest.fail(f"raised {exc!r}")
-    line = _user_error(code, capsys, out, output=out)
+    line = user_error(code, capsys, out, output=out)
     assert "no space left on device" in line.lower()
 
 

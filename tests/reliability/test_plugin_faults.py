@@ -28,6 +28,8 @@ from walkswap.cli import main
 from walkswap.errors import PluginError
 from walkswap.io.atomic import TMP_MARK
 
+from cli_checks import user_error
+
 N_FRAMES = 12
 FIRST = 1001
 DIST = "fakeplug-faulty 0.3"
@@ -260,20 +262,6 @@ def _files(folder: Path) -> dict:
             for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
-def _one_line(code, capsys, *names) -> str:
-    """Assert the user-error standard (exit 2, one line, no traceback); return the line."""
-    err = capsys.readouterr().err
-    assert "Traceback" not in err, err
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1, err
-    line = lines[0]
-    assert line.startswith("walkswap: error: "), line
-    for name in names:
-        assert str(name) in line, f"{name!r} not in: {line}"
-    assert code == 2, line
-    return line
-
-
 def _no_output(path: Path) -> None:
     assert not path.exists(), f"{path} was written"
     if path.parent.is_dir():
@@ -314,7 +302,7 @@ def test_faulty_background_model_is_stopped_and_named(faulty, shot, tmp_path, ca
                                                       model, expected):
     out = tmp_path / "out" / "plate.exr"
     out.parent.mkdir()
-    line = _one_line(_plate(shot, out, model), capsys, f"plugin '{model}'", *expected)
+    line = user_error(_plate(shot, out, model), capsys, f"plugin '{model}'", *expected)
     _no_output(out)
     if model != "bg-own-error":      # its own message passes through unchanged
         assert line.count(DIST) == 1
@@ -324,7 +312,7 @@ def test_a_failed_plate_leaves_the_previous_plate_as_it_was(faulty, shot, tmp_pa
     out = tmp_path / "plate.exr"
     assert _plate(shot, out, "fake-mean") == 0
     before = out.read_bytes()
-    _one_line(_plate(shot, out, "bg-nan"), capsys, "plugin 'bg-nan'")
+    user_error(_plate(shot, out, "bg-nan"), capsys, "plugin 'bg-nan'")
     assert out.read_bytes() == before
     assert not [p for p in os.listdir(tmp_path) if TMP_MARK in p]
 
@@ -377,7 +365,7 @@ def test_faulty_matcher_is_stopped_and_named(faulty, shot, mattes, tmp_path, cap
     before = _files(mattes)
     out = tmp_path / "out" / "tracks.json"
     out.parent.mkdir()
-    line = _one_line(_track(shot, mattes, out, matcher, "--qc", str(tmp_path / "qc")),
+    line = user_error(_track(shot, mattes, out, matcher, "--qc", str(tmp_path / "qc")),
                      capsys, f"plugin '{matcher}'", DIST, *expected)
     assert line.count(DIST) == 1
     _no_output(out)
@@ -440,7 +428,7 @@ def test_run_keeps_earlier_stages_and_resumes_from_the_failed_one(faulty, shot, 
 
     out = tmp_path / "out"
     job = _job(tmp_path / "job.yaml", shot, out, "m-nan")
-    _one_line(main(["run", str(job), "-q"]), capsys, "plugin 'm-nan'", "frame 1005", DIST)
+    user_error(main(["run", str(job), "-q"]), capsys, "plugin 'm-nan'", "frame 1005", DIST)
     manifest = json.loads((out / MANIFEST_NAME).read_text())
     assert sorted(manifest["stages"]) == ["matte", "plate"]
     kept = {}
@@ -491,7 +479,7 @@ def test_a_class_level_passes_that_is_not_a_positive_int_is_refused_at_load(fake
                  {"walkswap.background_models": {"bg-passes": "fakeplug_passes:PropertyPasses"}},
                  "fakeplug_passes", BAD_PASSES)
     out = tmp_path / "plate.exr"
-    _one_line(_plate(shot, out, "bg-passes"), capsys,
+    user_error(_plate(shot, out, "bg-passes"), capsys,
               "plugin 'bg-passes': class attribute 'passes' must be a positive integer, "
               "got <property")
     _no_output(out)
