@@ -24,6 +24,8 @@ import numpy as np
 import trimesh
 import yaml
 
+from walkswap.body.model import BodyModel
+
 H = 1.80  # the height the robot is modelled at (m)
 
 # linear-RGB albedo
@@ -32,15 +34,16 @@ JOINT = (0.035, 0.037, 0.045)  # gunmetal joints
 ORANGE = (0.95, 0.30, 0.02)
 LIGHT = (0.55, 0.60, 0.66)    # pale panels
 
-# segment lengths (docs/body-model.md fractions of H)
-TORSO = (0.818 - 0.530) * H
-NECK_TO_HEAD = 0.117 * H
-UPPER_ARM, FOREARM = 0.186 * H, 0.146 * H
-THIGH, SHANK = 0.245 * H, 0.246 * H
-HAND = 0.060 * H
-ANKLE_H, TOE = 0.039 * H, 0.110 * H
-SHOULDER_HALF = 0.1295 * H
-HIP_HALF = 0.050 * H
+# segment lengths: the standard body model's (docs/body-model.md)
+_B = BodyModel(H)
+TORSO = _B.torso_length
+NECK_TO_HEAD = _B.neck_to_head
+UPPER_ARM, FOREARM = _B.upper_arm_length, _B.forearm_length
+THIGH, SHANK = _B.thigh_length, _B.shank_length
+HAND = _B.hand_reach
+ANKLE_H, TOE = _B.ankle_height, _B.toe_forward
+SHOULDER_HALF = _B.shoulder_width / 2.0
+HIP_HALF = _B.hip_joint_offset
 
 
 def _coloured(mesh, rgb, *, hard=False):
