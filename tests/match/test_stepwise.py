@@ -7,11 +7,7 @@ the real plate and matte stages, noise included.
 
 Thresholds are the issue's targets: hips/knees ≤ 4° and shoulders/elbows
 ≤ 6° side-on (≤ 6° / ≤ 8° diagonal), zero identity switches, no stance-foot
-sliding and mean IoU ≥ 0.85 -- except the elbows of the motion-capture walk:
-9.2° measured (the subject's left elbow flexes to 68° while the arm is
-beside the torso, and the silhouette energy scores the true arm no better
-than the fit; see docs/matching.md), asserted at 9.5° so that a regression
-fails.
+sliding and mean IoU ≥ 0.85.
 """
 
 import numpy as np
@@ -101,7 +97,7 @@ def test_diagonal_mocap_accuracy(diagonal_case):
     assert r["hips"] <= 6.0, r
     assert r["knees"] <= 6.0, r
     assert r["shoulders"] <= 8.0, r
-    assert r["elbows"] <= 9.5, r                 # target 8°: 9.2° measured
+    assert r["elbows"] <= 8.0, r
     assert s["identity_switches"] == 0
     assert stance_sliding(track.joints3d["ankle_l"], track.joints3d["ankle_r"],
                           track.stance) <= 0.01

@@ -12,7 +12,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.linalg import spsolve
 
-__all__ = ["whittaker", "robust_whittaker", "cutoff_to_lambda"]
+__all__ = ["whittaker", "robust_whittaker", "cutoff_to_lambda", "best_path"]
 
 
 def cutoff_to_lambda(period_frames: float) -> float:
@@ -82,3 +82,58 @@ def robust_whittaker(z, w=None, *, lam: float, iterations: int = 4,
         wt = w0 * np.where(u <= 1, 1.0, 1.0 / np.maximum(u, 1e-9))
         s = whittaker(z, wt, lam=lam)
     return s, wt
+
+
+def best_path(energy, values, *, weight: float) -> np.ndarray:
+    """The value sequence that maximises data fit minus second-difference roughness.
+
+    Discrete form of DESIGN.md §4's energy for one parameter whose per-frame
+    energy is known on a grid of values: over all paths ``v_0 .. v_{N-1}``
+    through ``values``, maximise
+
+        Σ_t energy[v_t, t]  −  weight · Σ_t (v_{t+1} − 2 v_t + v_{t-1})²
+
+    exactly, by dynamic programming over pairs of consecutive values
+    (``O(N V³)``).  Unlike a local search from a starting curve, the path can
+    jump to a distant value wherever the energy clearly prefers it, while
+    frames whose energy is flat (the parameter hidden) are bridged by the
+    smoothness term from the frames around them.
+
+    Parameters
+    ----------
+    energy : (V, N) array_like
+        Per-frame score of each candidate value (higher is better).
+    values : (V,) array_like
+        The candidate values, in the parameter's unit.
+    weight : float
+        Roughness weight per squared second difference (energy units per
+        unit²); 0 gives the per-frame maximum.
+
+    Returns
+    -------
+    (N,) ndarray of values.
+    """
+    e = np.asarray(energy, dtype=float)
+    vals = np.asarray(values, dtype=float)
+    if e.ndim != 2 or e.shape[0] != vals.shape[0]:
+        raise ValueError(f"energy must be (V, N) with V = {vals.shape[0]} values, "
+                         f"got shape {e.shape}")
+    n = e.shape[1]
+    if n == 0:
+        return np.zeros(0)
+    if n < 3 or weight <= 0:
+        return vals[np.argmax(e, axis=0)]
+    # penalty[u, v, w] for consecutive values u, v, w
+    pen = weight * (vals[None, None, :] - 2.0 * vals[None, :, None] + vals[:, None, None]) ** 2
+    cost = -(e[:, 0][:, None] + e[:, 1][None, :])          # cost[u, v] of the first pair
+    backs = np.empty((n - 2, len(vals), len(vals)), dtype=np.int32)
+    for t in range(2, n):
+        total = cost[:, :, None] + pen                      # (u, v, w)
+        backs[t - 2] = np.argmin(total, axis=0)             # best u for each (v, w)
+        cost = np.take_along_axis(total, backs[t - 2][None], 0)[0] - e[:, t][None, :]
+    v, w = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    path = np.empty(n, dtype=int)
+    path[-1], path[-2] = w, v
+    for t in range(n - 1, 1, -1):
+        path[t - 2] = backs[t - 2][path[t - 1], path[t]]
+    return vals[path]

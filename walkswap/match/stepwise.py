@@ -25,9 +25,10 @@ parameters determine each other:
    jointly, because the silhouette trades one against the other.
 5. **Local refinement** (optional): per frame, the stance knee, the swing
    leg and each arm (hip/knee and shoulder/elbow searched jointly) within
-   small ranges, with the full energy
-   (matching term plus the smoothness term of DESIGN.md §4), the planted
-   foot kept on its foothold.
+   small ranges, with the full energy (matching term plus the smoothness
+   term of DESIGN.md §4), the planted foot kept on its foothold; then each
+   elbow's path over the sequence: the exact optimum of the same two terms
+   over all flexions, by dynamic programming.
 
 Every step counts its silhouette evaluations (:attr:`MatchResult.evaluations`).
 """
@@ -45,7 +46,7 @@ from walkswap.body.model import PARAM_NAMES, BodyModel
 from walkswap.body.raster import SilhouetteRasterizer
 from walkswap.match.base import API_VERSION, MatchProblem, MatchResult
 from walkswap.options import Option, validate_options
-from walkswap.match.smooth import cutoff_to_lambda, robust_whittaker, whittaker
+from walkswap.match.smooth import best_path, cutoff_to_lambda, robust_whittaker, whittaker
 
 __all__ = ["StepwiseMatcher", "LegPlan", "plan_legs"]
 
@@ -53,6 +54,9 @@ P = {name: i for i, name in enumerate(PARAM_NAMES)}
 LEFT, RIGHT = 0, 1
 #: Smallest elbow flexion of a walking arm (deg).
 ELBOW_MIN_DEG = 8.0
+#: Elbow flexions tried per frame by the refinement's whole-sequence elbow
+#: paths (degrees): walking elbows stay within the minimum and about 90°.
+ELBOW_PATH_VALUES = np.arange(ELBOW_MIN_DEG, 88.0 + 1e-9, 4.0)
 FOOT_NAMES = ("left", "right")
 
 
@@ -903,6 +907,50 @@ class StepwiseMatcher:
                         sm = np.maximum(sm, ELBOW_MIN_DEG)
                     st.params[:, var] = np.where(st.out, sm, np.nan)
                 self._apply_legs(st)
+        self._elbow_paths(st, lam)
+
+    def _elbow_paths(self, st: _State, lam: float) -> None:
+        """Each elbow's flexion over the sequence as one best path.
+
+        The elbow is the worst-determined angle: where the forearm lies
+        inside the torso's silhouette the energy is flat over tens of
+        degrees, and where it shows, the best flexion can be far from the
+        walking function (real arms flex in a peak when they swing forward).
+        Local offsets cannot reach it, so with everything else fitted each
+        elbow is scored at every value of :data:`ELBOW_PATH_VALUES` in every
+        frame, and :func:`walkswap.match.smooth.best_path` picks the path
+        that maximises the summed energy minus the second-difference
+        roughness (DESIGN.md §4's two terms, weight from ``w_spline`` /
+        ``w_model``): it follows the silhouette where the forearm shows and
+        bridges the flat frames smoothly.  The grid's 4° steps are then
+        smoothed out by the refinement's smoother.
+        """
+        idx = np.flatnonzero(st.valid)
+        n = len(st.t)
+        if idx.size < 3:
+            return
+        vals = ELBOW_PATH_VALUES
+        # One unit of energy is the matte's area; per squared degree of
+        # second difference at 25 fps the roughness weighs
+        # 0.01 * w_spline / w_model, scaled so that the same angular
+        # acceleration costs the same at any frame rate.
+        weight = (0.01 * self.config["w_spline"] / max(self.config["w_model"], 1e-9)
+                  * (st.fps / 25.0) ** 4)
+        # runs of consecutive fitted frames (a path does not cross a gap)
+        runs = np.split(np.arange(idx.size), np.flatnonzero(np.diff(idx) > 1) + 1)
+        w = st.valid.astype(float)
+        for side in ("l", "r"):
+            c = P[f"elbow_{side}"]
+            cand = np.repeat(st.params[None, idx], len(vals), axis=0)
+            cand[:, :, c] = vals[:, None]
+            e = self._energies(st, cand, idx)                       # (V, len(idx))
+            path = np.empty(idx.size)
+            for run in runs:
+                path[run] = best_path(e[:, run], vals, weight=weight)
+            full = np.full(n, np.nan)
+            full[idx] = path
+            sm = np.maximum(whittaker(full, w, lam=lam), ELBOW_MIN_DEG)
+            st.params[:, c] = np.where(st.out, sm, np.nan)
 
     # -- result -------------------------------------------------------------------
     def _result(self, st: _State, evals) -> MatchResult:
