@@ -1,26 +1,32 @@
 """``walkswap demo``: the whole pipeline on the bundled synthetic sample shot.
 
 The sample shot (a side-on walk behind a pillar, rendered with known motion)
-is generated on first use into ``<output>/shot`` and reused afterwards.
+is generated on first use into ``<output>/shot`` and reused afterwards.  The
+demo is an ordinary job (``<output>/demo.job.yaml``) run by
+:func:`walkswap.pipeline.run_job`, so it writes what ``walkswap run`` writes
+and a second run skips the stages that are up to date.
 """
 
 from __future__ import annotations
 
 import os
-import sys
 import time
 
 from walkswap.errors import InputError
 
-__all__ = ["DEMO_SHOT", "ensure_demo_shot", "run_demo"]
+__all__ = ["DEMO_SHOT", "DEMO_JOB", "ensure_demo_shot", "run_demo", "write_demo_job"]
 
 #: The sample shot: 1280x720, 100 frames from 1001, side-on, behind a pillar.
 DEMO_SHOT = dict(n_frames=100, width=1280, height=720, first_frame=1001,
                  direction_deg=0.0, occluder=True, seed=7)
 
 
-def ensure_demo_shot(directory, *, quiet=False) -> dict:
-    """Generate the demo shot into ``directory`` unless it is already there."""
+def ensure_demo_shot(directory, *, quiet=False, shot=None) -> dict:
+    """Generate the demo shot into ``directory`` unless it is already there.
+
+    ``shot``: keyword arguments of :func:`walkswap.testing.synthetic_walker`
+    instead of :data:`DEMO_SHOT`.
+    """
     from walkswap.testing import synthetic_walker
 
     marker = os.path.join(directory, "camera.yaml")
@@ -30,8 +36,8 @@ def ensure_demo_shot(directory, *, quiet=False) -> dict:
         return paths
     if not quiet:
         print(f"generating the sample shot in {directory} ...", flush=True)
-    shot = synthetic_walker(**DEMO_SHOT)
-    written = shot.write(directory, fmt="png")
+    walker = synthetic_walker(**(DEMO_SHOT if shot is None else shot))
+    written = walker.write(directory, fmt="png")
     paths.update({k: v for k, v in written.items() if isinstance(v, str)})
     return paths
 
@@ -48,133 +54,112 @@ def default_avatar_path() -> str:
     return str(path)
 
 
-def _render_and_composite(output, seq, track, mattes, plate, *, keep=(), quiet=False) -> dict:
-    """Occlusion mask, avatar renders, contact shadow, composites, passes and the preview.
+DEMO_JOB = "demo.job.yaml"
 
-    ``keep``: list indices of the frames whose composite is returned (for
-    the contact sheet) under ``composites``.
+
+def write_demo_job(output, shot_paths) -> str:
+    """Write the demo's job file into ``output`` (atomically); returns its path.
+
+    Paths in it are relative to ``output`` where they lie inside it, so the
+    folder can be moved; the avatar is the default one from samples/.
     """
-    from walkswap.avatar import AvatarRenderer, load_rig
-    from walkswap.composite import composite_frame, pass_layers
-    from walkswap.io import frame_path, write_image, write_layers
-    from walkswap.match.track import model_silhouettes
-    from walkswap.occlusion import estimate_occlusion
-    from walkswap.preview import MISSING_FFMPEG, PreviewWriter, find_ffmpeg
-    from walkswap.progress import Progress
-    from walkswap.shadow import ContactShadow
+    import yaml
 
-    occlusion = estimate_occlusion(plate, mattes, list(model_silhouettes(track)))
-    occ_path = os.path.join(output, "occlusion.png")
-    write_image(occ_path, occlusion)
-    rig = load_rig(default_avatar_path())
-    renderer = AvatarRenderer(rig, track)
-    shadow = ContactShadow(rig, track)
-    os.makedirs(os.path.join(output, "passes"), exist_ok=True)
-    os.makedirs(os.path.join(output, "composite"), exist_ok=True)
-    pattern = os.path.join(output, "passes", "walkswap.####.exr")
-    png_pattern = os.path.join(output, "composite", "composite.####.png")
-    preview_path = os.path.join(output, "preview.mp4")
-    movie = None
-    if find_ffmpeg() is None:
-        print(MISSING_FFMPEG, file=sys.stderr, flush=True)
-    else:
-        h, w = plate.shape[:2]
-        movie = PreviewWriter(preview_path, width=w, height=h, fps=float(track.setup.fps))
-    composites = {}
-    try:
-        with Progress("render", len(seq), enabled=None if not quiet else False) as bar:
-            for i, frame in enumerate(seq.frames):
-                rgba, depth = renderer.render(i)
-                sh = shadow.render(i)
-                comp = composite_frame(plate, rgba, occlusion, shadow=sh)
-                if i in keep:
-                    composites[i] = comp[..., :3]
-                write_layers(frame_path(pattern, frame),
-                             pass_layers(composite=comp, cleanplate=plate, matte=mattes[i],
-                                         avatar_rgba=rgba, avatar_z=depth, occlusion=occlusion,
-                                         shadow=sh))
-                write_image(frame_path(png_pattern, frame), comp[..., :3])
-                if movie is not None:
-                    movie.write(comp)
-                bar(1)
-    except BaseException:
-        if movie is not None:
-            movie.abort()
-        raise
-    if movie is not None:
-        movie.close()
-    return {"pattern": pattern, "png_pattern": png_pattern, "occlusion": occ_path,
-            "composites": composites, "preview": preview_path if movie is not None else None}
+    from walkswap.io import atomic_write_text
+
+    def rel(path):
+        path = os.path.abspath(path)
+        inside = os.path.commonpath([path, os.path.abspath(output)]) == os.path.abspath(output)
+        return os.path.relpath(path, output) if inside else path
+
+    job = {
+        "input": {"pattern": rel(shot_paths["frames"])},
+        "camera": {"file": rel(shot_paths["camera"])},
+        "background": {"model": "histogram-mode"},
+        "matcher": {"name": "stepwise"},
+        "avatar": {"rig": rel(default_avatar_path())},
+        "occlusion": {"mode": "estimated"},
+        "shadow": {"enabled": True},
+        "output": {"dir": ".", "formats": ["exr", "png"], "qc": True},
+    }
+    path = os.path.join(output, DEMO_JOB)
+    text = ("# walkswap demo job (written by `walkswap demo`; rerun with\n"
+            "# `walkswap run " + DEMO_JOB + "` from this folder, see docs/jobfile.md)\n"
+            + yaml.safe_dump(job, sort_keys=False))
+    atomic_write_text(path, text)
+    return path
 
 
-def run_demo(output, *, quiet=False) -> dict:
-    """The pipeline on the demo shot: plate, matte, track, occlusion, avatar, composite.
-
-    Writes QC images, a contact sheet, per frame one multichannel EXR of
-    passes (contact shadow included) plus a PNG of the composite, and
-    ``preview.mp4`` where ffmpeg is installed.
-    """
+def write_contact_sheet(path, files, *, rows=4) -> str:
+    """Plate frame, matte, model fit and composite of a few frames, from a run's outputs."""
     import numpy as np
 
-    from walkswap.cli import _write_png_u8, load_mattes, run_matte, run_plate, run_track
-    from walkswap.cli import write_track_qc
-    from walkswap.io import open_sequence
-    from walkswap.progress import Progress
+    from walkswap.cli import _write_png_u8, load_mattes
+    from walkswap.io import frame_path, open_sequence, read_rgb
     from walkswap.qc import contact_sheet, matte_image, overlay_frame
-    from walkswap.tracks import write_tracks
+    from walkswap.tracks import read_tracks
 
+    track = read_tracks(files["tracks"])
+    seq = open_sequence(files["input"], frames=list(track.frames))
+    mattes = load_mattes(seq, files["matte"])
+    picks = np.linspace(0, len(seq) - 1, rows + 2).round().astype(int)[1:-1]
+    table = []
+    for i in picks:
+        frame = seq.frames[i]
+        image = seq.read(frame)
+        fit = overlay_frame(image, matte=mattes[i],
+                            joints2d={k: v[i] for k, v in track.joints2d.items()},
+                            label=str(frame), score=float(track.scores[i]))
+        comp = read_rgb(frame_path(files["composite"], frame))
+        table.append([overlay_frame(image, label=str(frame)), matte_image(mattes[i]), fit,
+                      overlay_frame(comp, label=str(frame))])
+    sheet = contact_sheet(table, labels=["plate", "matte", "model fit", "composite"],
+                          title=f"walkswap demo: {len(seq)} frames, "
+                                f"{track.summary.get('message', '')}")
+    _write_png_u8(path, sheet)
+    return path
+
+
+def run_demo(output, *, quiet=False, shot=None, force=False) -> dict:
+    """The pipeline on the demo shot, as a job: ``walkswap run`` plus a contact sheet.
+
+    Generates the sample shot on first use, writes ``demo.job.yaml`` into
+    ``output`` and runs it with :func:`walkswap.pipeline.run_job` — plate,
+    matte, track and QC, occlusion, avatar render, contact shadow,
+    composite and passes, ``preview.mp4`` where ffmpeg is installed — so a
+    second run skips what is up to date.  Then writes
+    ``contact_sheet.png`` from the outputs.
+
+    Parameters
+    ----------
+    output : str or os.PathLike
+        The demo folder.
+    quiet : bool
+        No progress bars or stage lines.
+    shot : dict, optional
+        Keyword arguments of :func:`walkswap.testing.synthetic_walker` for a
+        different sample shot (default :data:`DEMO_SHOT`); used by the tests
+        for a small one.
+    force : bool
+        Rerun every stage.
+    """
+    from walkswap.pipeline import run_job
+
+    output = os.fspath(output)
     os.makedirs(output, exist_ok=True)
     if not os.access(output, os.W_OK):
         raise InputError("output directory is not writable", path=output)
     t0 = time.monotonic()
-    shot = ensure_demo_shot(os.path.join(output, "shot"), quiet=quiet)
-    seq = open_sequence(shot["frames"])
-    plate_path = os.path.join(output, "cleanplate.exr")
-    with Progress("plate", 2 * len(seq), enabled=None if not quiet else False) as bar:
-        plate = run_plate(seq, plate_path, progress=bar)
-    os.makedirs(os.path.join(output, "matte"), exist_ok=True)
-    matte_pattern = os.path.join(output, "matte", "matte.####.png")
-    with Progress("matte", len(seq), enabled=None if not quiet else False) as bar:
-        run_matte(seq, plate, matte_pattern, progress=bar)
-    mattes = load_mattes(seq, matte_pattern)
-    with Progress("track", None, enabled=None if not quiet else False) as bar:
-        track = run_track(seq, mattes=mattes, camera=shot["camera"], progress=bar)
-    tracks_path = os.path.join(output, "tracks.json")
-    write_tracks(tracks_path, track)
-    from walkswap.tracks.bvh import write_bvh
-
-    bvh_path = os.path.join(output, "tracks.bvh")
-    write_bvh(bvh_path, track)
-    qc_dir = os.path.join(output, "qc")
-    write_track_qc(qc_dir, seq, track, mattes)
-    # contact sheet: plate frame, matte, model overlay for four frames
-    picks = np.linspace(0, len(seq) - 1, 6).round().astype(int)[1:-1]
-    rows = []
-    for i in picks:
-        frame = seq.frames[i]
-        image = seq.read(frame)
-        overlay = overlay_frame(image, matte=mattes[i], joints2d={k: v[i] for k, v in
-                                                                   track.joints2d.items()},
-                                label=str(frame), score=float(track.scores[i]))
-        rows.append([overlay_frame(image, label=str(frame)), matte_image(mattes[i]), overlay])
-    passes = _render_and_composite(output, seq, track, mattes, plate, keep=set(picks.tolist()),
-                                   quiet=quiet)
-    for row, i in zip(rows, picks):
-        row.append(overlay_frame(passes["composites"][i], label=str(seq.frames[i])))
-    sheet = contact_sheet(rows, labels=["plate", "matte", "model fit", "composite"],
-                          title=f"walkswap demo: {len(seq)} frames, "
-                                f"{track.summary.get('message', '')}")
-    sheet_path = os.path.join(output, "contact_sheet.png")
-    _write_png_u8(sheet_path, sheet)
-    results = {"shot": shot["frames"], "cleanplate": plate_path, "matte": matte_pattern,
-               "tracks": tracks_path, "bvh": bvh_path,
-               "qc": os.path.join(qc_dir, "qc.####.png"),
-               "passes": passes["pattern"], "composite": passes["png_pattern"],
-               "occlusion": passes["occlusion"], "contact sheet": sheet_path}
-    if passes["preview"] is not None:
-        results["preview"] = passes["preview"]
+    shot_paths = ensure_demo_shot(os.path.join(output, "shot"), quiet=quiet, shot=shot)
+    job_path = write_demo_job(output, shot_paths)
+    result = run_job(job_path, force=force, progress=not quiet,
+                     log=(lambda _text: None) if quiet else print)
+    files = dict(result["files"], input=shot_paths["frames"])
+    sheet = write_contact_sheet(os.path.join(output, "contact_sheet.png"), files)
+    results = {"shot": shot_paths["frames"], "job": job_path, **result["files"],
+               "contact sheet": sheet}
     if not quiet:
         print(f"demo finished in {time.monotonic() - t0:.0f} s; results in {output}:")
         for key, value in results.items():
-            print(f"  {key:<11} {value}")
+            print(f"  {key:<13} {value}")
     return results
