@@ -120,6 +120,16 @@ def write_contact_sheet(path, files, *, rows=4) -> str:
     return path
 
 
+def _shown(path) -> str:
+    """``path`` relative to the current folder where it lies inside it."""
+    path = os.fspath(path)
+    try:
+        rel = os.path.relpath(path)
+    except ValueError:
+        return path
+    return path if rel.startswith(os.pardir) else rel
+
+
 def run_demo(output, *, quiet=False, shot=None, force=False) -> dict:
     """The pipeline on the demo shot, as a job: ``walkswap run`` plus a contact sheet.
 
@@ -161,5 +171,5 @@ def run_demo(output, *, quiet=False, shot=None, force=False) -> dict:
     if not quiet:
         print(f"demo finished in {time.monotonic() - t0:.0f} s; results in {output}:")
         for key, value in results.items():
-            print(f"  {key:<13} {value}")
+            print(f"  {key:<13} {_shown(value)}")
     return results
