@@ -209,6 +209,40 @@ def test_missing_output_and_output_options_rerun_composite_only(shot, first_run)
         assert (job.parent / "out" / "preview.mp4").read_bytes() == streamed
 
 
+def test_half_depth_passes_store_depth_as_half(shot, first_run):
+    import OpenImageIO as oiio
+
+    from walkswap.io import read_layers
+
+    root, _ = shot
+    job = _copy_job(first_run, root / "job_half")
+    job.write_text(job.read_text() + "  depth: half\n")
+    result = run_job(job, progress=False)
+    assert {s for s, v in result["stages"].items() if v == "ran"} == {"composite"}
+    out = job.parent / "out"
+
+    def channel_formats(path):
+        inp = oiio.ImageInput.open(str(path))
+        try:
+            spec = inp.spec()
+            formats = spec.channelformats or (spec.format,) * spec.nchannels
+            return dict(zip(spec.channelnames, (str(f) for f in formats)))
+        finally:
+            inp.close()
+
+    formats = channel_formats(out / "passes" / "walkswap.1015.exr")
+    assert set(formats.values()) == {"half"}, formats
+    float_formats = channel_formats(first_run[0].parent / "out" / "passes" / "walkswap.1015.exr")
+    assert float_formats["avatar.Z"] == "float"
+    # the stored depth is the render's float depth rounded to half
+    render_z = read_layers(out / "render" / "avatar.1015.exr")["avatar.Z"]
+    z = read_layers(out / "passes" / "walkswap.1015.exr")["avatar.Z"]
+    seen = np.isfinite(render_z)
+    assert seen.sum() > 50
+    assert np.array_equal(np.isinf(z), np.isinf(render_z))
+    assert np.max(np.abs(z[seen] - render_z[seen]) / render_z[seen]) <= 2.0 ** -11
+
+
 def test_force_reruns_everything(shot, first_run):
     root, _ = shot
     job = _copy_job(first_run, root / "job4")
@@ -231,6 +265,7 @@ def test_defaults_and_relative_paths(shot):
     assert job.output.dir == str(folder / "walkswap-out")
     assert job.output.passes == PASSES and job.output.formats == FORMATS
     assert job.output.compression == "zip" and job.output.qc is False
+    assert job.output.depth == "float"
     assert job.output.preview is True
     assert job.shadow.enabled and job.shadow.strength == 0.6
     # short forms; without composite frames there is no preview by default
@@ -255,6 +290,7 @@ GOOD = "input: {pattern: ../shot/frames/shot.####.png}\n"
     (GOOD + "output: {qc: 'yes'}\n", "output.qc: expected true or false, got a string"),
     (GOOD + "output: {formats: [exr, jpg]}\n", "output.formats[1]: expected one of exr, png"),
     (GOOD + "output: {compression: lzma}\n", "output.compression: unknown EXR compression"),
+    (GOOD + "output: {depth: double}\n", "output.depth: expected one of float, half"),
     (GOOD + "camera: {estimate: true, focal_px: -800}\n",
      "camera.focal_px: must be positive, got -800"),
     (GOOD + "camera: {height_m: tall}\n", "camera.height_m: expected a number, got a string"),

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 from walkswap.errors import InputError, WalkswapError
 
-__all__ = ["PASSES", "FORMATS", "OCCLUSION_MODES", "Job", "InputSection", "CameraSection",
+__all__ = ["PASSES", "FORMATS", "DEPTH_FORMATS", "OCCLUSION_MODES", "Job", "InputSection", "CameraSection",
            "BackgroundSection", "MatteSection", "MatcherSection", "AvatarSection",
            "OcclusionSection", "ShadowSection", "OutputSection", "load_job", "parse_job"]
 
@@ -24,6 +24,8 @@ __all__ = ["PASSES", "FORMATS", "OCCLUSION_MODES", "Job", "InputSection", "Camer
 PASSES = ("composite", "cleanplate", "matte", "avatar", "occlusion", "shadow")
 #: Output formats: the passes EXR and the composite PNG.
 FORMATS = ("exr", "png")
+#: Storage of the passes' depth channel (``output.depth``).
+DEPTH_FORMATS = ("float", "half")
 OCCLUSION_MODES = ("none", "given", "estimated")
 
 _SECTIONS = ("input", "camera", "background", "matte", "matcher", "avatar", "occlusion",
@@ -116,12 +118,16 @@ class OutputSection:
     """Output folder and what goes into it.
 
     ``preview``: write ``preview.mp4`` (H.264 through ffmpeg) of the composite.
+    ``depth``: storage of the passes' ``avatar.Z``, ``"float"`` or ``"half"``
+    (2-3x faster to write: one channel format in the file; steps of about
+    2-4 mm at 4-8 m).
     """
 
     dir: str
     passes: tuple = PASSES
     formats: tuple = FORMATS
     compression: str = "zip"
+    depth: str = "float"
     qc: bool = False
     preview: bool = True
 
@@ -409,8 +415,8 @@ def _shadow(c: _Checker, raw) -> ShadowSection:
 
 
 def _output(c: _Checker, raw) -> OutputSection:
-    raw = c.mapping(raw, "output", ("dir", "passes", "formats", "compression", "qc",
-                                    "preview"))
+    raw = c.mapping(raw, "output", ("dir", "passes", "formats", "compression", "depth",
+                                    "qc", "preview"))
     directory = c.path(raw.get("dir", "walkswap-out"), "output.dir", must_exist=False)
     if os.path.exists(directory) and not os.path.isdir(directory):
         c.fail("output.dir", f"is a file, not a folder: {raw.get('dir')}")
@@ -435,6 +441,7 @@ def _output(c: _Checker, raw) -> OutputSection:
         c.fail("output.compression", f"unknown EXR compression {compression!r}; choose one "
                                      f"of {', '.join(EXR_COMPRESSIONS)} (optionally "
                                      "name:level)")
+    depth = c.string(raw.get("depth", "float"), "output.depth", choices=DEPTH_FORMATS)
     qc = c.boolean(raw.get("qc", False), "output.qc")
     # the preview is made from the composite frames, so by default only
     # where they are written
@@ -444,7 +451,7 @@ def _output(c: _Checker, raw) -> OutputSection:
         c.fail("output.preview", "needs the composite frames: add png to output.formats or "
                                  "composite to output.passes (with exr), or set preview: false")
     return OutputSection(dir=directory, passes=passes, formats=formats,
-                         compression=compression, qc=qc, preview=preview)
+                         compression=compression, depth=depth, qc=qc, preview=preview)
 
 
 # -- entry points ---------------------------------------------------------------------

@@ -508,7 +508,8 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
                                 del ch[c]
                         if ch:
                             write_layers(run.path(frame_path(PASSES_PATTERN, frame)), ch,
-                                         compression=o.compression)
+                                         compression=o.compression,
+                                         depth_channels_float=o.depth == "float")
                     if "png" in o.formats:
                         write_image(run.path(frame_path(COMPOSITE_PATTERN, frame)),
                                     comp[..., :3])
@@ -526,7 +527,7 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
                             "occlusion": run.keys["occlusion"], "render": run.keys["render"],
                             "shadow": _section(job.shadow),
                             "output": {"passes": o.passes, "formats": o.formats,
-                                       "compression": o.compression}},
+                                       "compression": o.compression, "depth": o.depth}},
               comp_files, composite)
 
     # -- preview (H.264 movie; skipped with a warning where ffmpeg is missing)
