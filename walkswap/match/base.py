@@ -28,7 +28,8 @@ import numpy as np
 
 from walkswap.camera import CameraSetup
 
-__all__ = ["API_VERSION", "MatchProblem", "MatchResult", "Matcher", "processing_mattes"]
+__all__ = ["API_VERSION", "MatchProblem", "MatchResult", "Matcher", "processing_mattes",
+           "slide_onto_matte", "frame_score", "per_frame_result"]
 
 API_VERSION = 1
 
@@ -142,3 +143,58 @@ def processing_mattes(problem: MatchProblem, *, target_height_px: int,
     area = np.array([s.sum() for s in small])
     med = np.median(area[area > 0]) if np.any(area > 0) else 0
     return raster, small, area < max(10, min_area_frac * med)
+
+
+# -- shared by the matchers that fit each frame on its own (global, annealing) --
+
+def slide_onto_matte(raster, matte) -> float:
+    """Body position ``q0`` (m) that puts the zero pose onto ``matte``.
+
+    The start of a per-frame search: a pose with every angle 0 slid along
+    the walking line, 301 positions over ±15 m, then 41 over ±10 cm around
+    the best, scored by E_model.
+    """
+    from walkswap.match.energy import e_model_from_counts
+
+    q = 0.0
+    for offsets in (np.linspace(-15.0, 15.0, 301), np.linspace(-0.1, 0.1, 41)):
+        cand = np.zeros((len(offsets), 9))
+        cand[:, 0] = q + offsets
+        q = float(cand[int(np.argmax(e_model_from_counts(raster.score(cand, matte)))), 0])
+    return q
+
+
+def frame_score(raster, params_row, matte) -> float:
+    """Silhouette IoU of one fitted pose with its (processing-scale) matte."""
+    from walkswap.match.energy import iou_from_counts
+
+    return float(iou_from_counts(raster.score(np.asarray(params_row)[None], matte))[0])
+
+
+def per_frame_result(params, scores, reasons, *, body, raster, period_frames=None,
+                     notes=()) -> MatchResult:
+    """The :class:`MatchResult` of a matcher without a leg plan.
+
+    Each fitted frame's stance leg is the one the pelvis-height rule puts
+    on the ground (:func:`walkswap.body.kinematics.pelvis_height`: the
+    longer leg); there are no footholds.
+    """
+    from walkswap.body.kinematics import pelvis_height
+
+    params = np.asarray(params, dtype=float)
+    scores = np.asarray(scores, dtype=float)
+    fitted = np.all(np.isfinite(params), axis=1)
+    stance = [None] * len(params)
+    if fitted.any():
+        _, legs = pelvis_height(body, params[fitted][:, 5:7], params[fitted][:, 7:9])
+        for i, leg in zip(np.flatnonzero(fitted), legs):
+            stance[i] = "left" if leg == 0 else "right"
+    return MatchResult(params=params, scores=scores, reasons=tuple(reasons),
+                       stance=tuple(stance),
+                       gait={"period_frames": period_frames, "footholds": []},
+                       evaluations=int(raster.evaluations),
+                       summary={"frames": len(params),
+                                "fitted": int(np.isfinite(params[:, 0]).sum()),
+                                "mean_score": float(scores[scores > 0].mean())
+                                if np.any(scores > 0) else 0.0,
+                                "processing_scale": raster.scale, "notes": list(notes)})

@@ -14,7 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from walkswap.body.model import PARAM_NAMES, BodyModel
-from walkswap.match.base import API_VERSION, MatchProblem, MatchResult, processing_mattes
+from walkswap.match.base import (API_VERSION, MatchProblem, MatchResult, frame_score,
+                                 per_frame_result, processing_mattes, slide_onto_matte)
 from walkswap.options import Option, validate_options
 
 __all__ = ["GlobalMatcher"]
@@ -53,7 +54,6 @@ class GlobalMatcher:
         raster, small, empty = processing_mattes(problem,
                                                  target_height_px=cfg["target_height_px"],
                                                  min_area_frac=cfg["min_area_frac"])
-        scale = raster.scale
         params = np.full((n, 9), np.nan)
         scores = np.zeros(n)
         reasons = [None] * n
@@ -65,7 +65,11 @@ class GlobalMatcher:
                 if progress is not None:
                     progress(i + 1, n)
                 continue
-            start = prev if prev is not None else self._initial(raster, body, small[i])
+            if prev is not None:
+                start = prev
+            else:
+                start = np.zeros(9)
+                start[0] = slide_onto_matte(raster, small[i])
             best, best_e = start, self._energy(raster, start[None], small[i])[0]
             spread = _SPREAD.copy()
             for _layer in range(cfg["layers"]):
@@ -77,28 +81,11 @@ class GlobalMatcher:
                     best, best_e = cand[j], e[j]
                 spread = spread * cfg["shrink"]
             params[i] = best
-            a, s, m = raster.score(best[None], small[i])[0]
-            scores[i] = a / max(s + m - a, 1)
+            scores[i] = frame_score(raster, best, small[i])
             prev = best
             if progress is not None:
                 progress(i + 1, n)
-        stance = []
-        for p in params:
-            if not np.all(np.isfinite(p)):
-                stance.append(None)
-                continue
-            # the lower ankle is the stance leg (docs/body-model.md)
-            ext = [np.cos(np.radians(p[5 + j])) * body.thigh_length
-                   + np.cos(np.radians(p[5 + j] - p[7 + j])) * body.shank_length
-                   for j in (0, 1)]
-            stance.append("left" if ext[0] >= ext[1] else "right")
-        return MatchResult(params=params, scores=scores, reasons=tuple(reasons),
-                           stance=tuple(stance), gait={"period_frames": None, "footholds": []},
-                           evaluations=int(raster.evaluations),
-                           summary={"frames": n, "fitted": int(np.isfinite(params[:, 0]).sum()),
-                                    "mean_score": float(scores[scores > 0].mean())
-                                    if np.any(scores > 0) else 0.0,
-                                    "processing_scale": scale, "notes": []})
+        return per_frame_result(params, scores, reasons, body=body, raster=raster)
 
     @staticmethod
     def _energy(raster, cand, matte):
@@ -106,16 +93,5 @@ class GlobalMatcher:
         a, s, m = counts[:, 0], counts[:, 1], counts[:, 2]
         return (4 * a - s - m).astype(float)
 
-    def _initial(self, raster, body, matte):
-        """A standing pose slid along the walking line onto the matte."""
-        qs = np.linspace(-15.0, 15.0, 301)
-        cand = np.zeros((len(qs), 9))
-        cand[:, 0] = qs
-        e = self._energy(raster, cand, matte)
-        q = qs[int(np.argmax(e))]
-        fine = np.zeros((41, 9))
-        fine[:, 0] = q + np.linspace(-0.1, 0.1, 41)
-        e = self._energy(raster, fine, matte)
-        return fine[int(np.argmax(e))].copy()
 
 assert len(PARAM_NAMES) == 9

@@ -51,7 +51,8 @@ import numpy as np
 
 from walkswap.body.gait import estimate_gait_period
 from walkswap.body.model import PARAM_NAMES, BodyModel
-from walkswap.match.base import API_VERSION, MatchProblem, MatchResult, processing_mattes
+from walkswap.match.base import (API_VERSION, MatchProblem, MatchResult, frame_score,
+                                 per_frame_result, processing_mattes, slide_onto_matte)
 from walkswap.options import Option, validate_options
 
 __all__ = ["AnnealedParticleFilter", "PROPAGATION_SIGMA", "INITIAL_SPREAD", "NEUTRAL_POSE"]
@@ -121,7 +122,6 @@ class AnnealedParticleFilter:
         raster, small, empty = processing_mattes(problem,
                                                  target_height_px=cfg["target_height_px"],
                                                  min_area_frac=cfg["min_area_frac"])
-        scale = raster.scale
         params = np.full((n, 9), np.nan)
         scores = np.zeros(n)
         reasons = [None] * n
@@ -169,19 +169,11 @@ class AnnealedParticleFilter:
             particles, weights = x, w
             history.append(est)
             params[i] = est
-            a, s, m = raster.score(est[None], matte)[0]
-            union = s + m - a
-            scores[i] = a / union if union > 0 else 0.0
+            scores[i] = frame_score(raster, est, matte)
             if progress is not None:
                 progress(i + 1, n)
-        return MatchResult(params=params, scores=scores, reasons=tuple(reasons),
-                           stance=_stance(params, body),
-                           gait={"period_frames": _period(params, setup), "footholds": []},
-                           evaluations=int(raster.evaluations),
-                           summary={"frames": n, "fitted": int(np.isfinite(params[:, 0]).sum()),
-                                    "mean_score": float(scores[scores > 0].mean())
-                                    if np.any(scores > 0) else 0.0,
-                                    "processing_scale": scale, "notes": []})
+        return per_frame_result(params, scores, reasons, body=body, raster=raster,
+                                period_frames=_period(params, setup))
 
     @staticmethod
     def _energy(raster, cand, matte):
@@ -190,17 +182,11 @@ class AnnealedParticleFilter:
         a, s, m = counts[:, 0], counts[:, 1], counts[:, 2]
         return (4 * a - s - m) / np.maximum(s, 1.0)
 
-    def _initial(self, raster, matte):
+    @staticmethod
+    def _initial(raster, matte):
         """A neutral walking pose slid along the walking line onto the matte, (9,)."""
-        qs = np.linspace(-15.0, 15.0, 301)
-        cand = np.zeros((len(qs), 9))
-        cand[:, 0] = qs
-        q = qs[int(np.argmax(self._energy(raster, cand, matte)))]
-        fine = np.zeros((41, 9))
-        fine[:, 0] = q + np.linspace(-0.1, 0.1, 41)
-        q = fine[int(np.argmax(self._energy(raster, fine, matte))), 0]
         start = NEUTRAL_POSE.copy()
-        start[0] = q
+        start[0] = slide_onto_matte(raster, matte)
         return start
 
 
@@ -232,20 +218,6 @@ def _systematic(w, k, rng):
     c = np.cumsum(w)
     c[-1] = 1.0
     return np.searchsorted(c, (rng.random() + np.arange(k)) / k)
-
-
-def _stance(params, body):
-    out = []
-    for p in params:
-        if not np.all(np.isfinite(p)):
-            out.append(None)
-            continue
-        # the lower ankle is the stance leg (docs/body-model.md)
-        ext = [np.cos(np.radians(p[5 + j])) * body.thigh_length
-               + np.cos(np.radians(p[5 + j] - p[7 + j])) * body.shank_length
-               for j in (0, 1)]
-        out.append("left" if ext[0] >= ext[1] else "right")
-    return tuple(out)
 
 
 def _period(params, setup):
