@@ -130,13 +130,10 @@ def main(argv=None) -> int:
     output = args.output if args.output is not None else (None if args.quick
                                                            else ROOT / "BENCHMARKS.md")
     if output is not None:
-        text = HEADER + "\n" + "\n".join(section(e) for e in entries)
-        output.write_text(text)
-        try:
-            shown = output.resolve().relative_to(ROOT)
-        except ValueError:
-            shown = output
-        print(f"\nwrote {shown}")
+        from _machine import write_results  # benchmarks/ is on sys.path when run
+
+        print()
+        write_results(output, HEADER + "\n" + "\n".join(section(e) for e in entries))
     if failed:
         print(f"failed: {', '.join(failed)}")
         return 1
