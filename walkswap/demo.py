@@ -67,10 +67,8 @@ def write_demo_job(output, shot_paths) -> str:
 
     from walkswap.io import atomic_write_text
 
-    def rel(path):
-        path = os.path.abspath(path)
-        inside = os.path.commonpath([path, os.path.abspath(output)]) == os.path.abspath(output)
-        return os.path.relpath(path, output) if inside else path
+    def rel(path):  # a path outside stays absolute: the job resolves against its folder
+        return _relative_inside(os.path.abspath(path), output)
 
     job = {
         "input": {"pattern": rel(shot_paths["frames"])},
@@ -120,14 +118,14 @@ def write_contact_sheet(path, files, *, rows=4) -> str:
     return path
 
 
-def _shown(path) -> str:
-    """``path`` relative to the current folder where it lies inside it."""
+def _relative_inside(path, base=os.curdir) -> str:
+    """``path`` relative to ``base`` where it lies inside it, else as given."""
     path = os.fspath(path)
     try:
-        rel = os.path.relpath(path)
-    except ValueError:
+        rel = os.path.relpath(path, base)
+    except ValueError:          # another drive
         return path
-    return path if rel.startswith(os.pardir) else rel
+    return path if rel == os.pardir or rel.startswith(os.pardir + os.sep) else rel
 
 
 def run_demo(output, *, quiet=False, shot=None, force=False) -> dict:
@@ -171,5 +169,5 @@ def run_demo(output, *, quiet=False, shot=None, force=False) -> dict:
     if not quiet:
         print(f"demo finished in {time.monotonic() - t0:.0f} s; results in {output}:")
         for key, value in results.items():
-            print(f"  {key:<13} {_shown(value)}")
+            print(f"  {key:<13} {_relative_inside(value)}")
     return results

@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 from walkswap.errors import InputError, WalkswapError
 
-__all__ = ["PASSES", "FORMATS", "DEPTH_FORMATS", "OCCLUSION_MODES", "Job", "InputSection", "CameraSection",
-           "BackgroundSection", "MatteSection", "MatcherSection", "AvatarSection",
+__all__ = ["PASSES", "FORMATS", "DEPTH_FORMATS", "OCCLUSION_MODES", "Job", "InputSection",
+           "CameraSection", "BackgroundSection", "MatteSection", "MatcherSection", "AvatarSection",
            "OcclusionSection", "ShadowSection", "OutputSection", "load_job", "parse_job"]
 
 #: Passes that can go into the multichannel EXR.
@@ -119,8 +119,8 @@ class OutputSection:
 
     ``preview``: write ``preview.mp4`` (H.264 through ffmpeg) of the composite.
     ``depth``: storage of the passes' ``avatar.Z``, ``"float"`` or ``"half"``
-    (2-3x faster to write: one channel format in the file; steps of about
-    2-4 mm at 4-8 m).
+    (2-3x faster to write: one channel format in the file; half rounds
+    depth to within about 2 mm at 4-8 m).
     """
 
     dir: str
