@@ -191,7 +191,7 @@ def _edge_error(frames, refs):
 def main(argv=None) -> int:
     from _machine import machine
 
-    from walkswap.avatar import AvatarRenderer, load_rig
+    from walkswap.avatar import AvatarRenderer, default_rig_path, load_rig
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="8 frames, 1280x720 only")
@@ -199,7 +199,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     n = 8 if args.quick else 20
     track = _track(n + 1)
-    rigs = {"default": load_rig(REPO / "samples" / "avatars" / "default" / "avatar.yaml"),
+    rigs = {"default": load_rig(default_rig_path()),
             "mannequin": load_rig(REPO / "samples" / "avatars" / "mannequin" / "rig.yaml")}
     sizes = [(1280, 720)] + ([] if args.quick else [(1920, 1080)])
     load0 = os.getloadavg()[0]

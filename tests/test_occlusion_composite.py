@@ -73,12 +73,9 @@ def pillar_case(pillar_shots):
 
 
 def _renderer(track):
-    from pathlib import Path
+    from walkswap.avatar import AvatarRenderer, default_rig_path, load_rig
 
-    from walkswap.avatar import AvatarRenderer, load_rig
-
-    rig = load_rig(Path(__file__).resolve().parents[1] / "samples" / "avatars" / "default"
-                   / "avatar.yaml")
+    rig = load_rig(default_rig_path())
     return rig, AvatarRenderer(rig, track)
 
 

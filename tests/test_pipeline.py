@@ -46,7 +46,7 @@ def shot(tmp_path_factory):
 
 
 def _write_job(folder: Path, *, out="out", rig=None, extra="") -> Path:
-    from walkswap.demo import default_avatar_path
+    from walkswap.avatar import default_rig_path as default_avatar_path
 
     folder.mkdir(parents=True, exist_ok=True)
     # relative paths: they resolve against the job file's folder
@@ -170,7 +170,7 @@ def _copy_job(first_run, folder: Path, **kwargs) -> Path:
 
 
 def test_changing_only_the_avatar_reruns_render_and_composite(shot, first_run):
-    from walkswap.demo import default_avatar_path
+    from walkswap.avatar import default_rig_path as default_avatar_path
 
     root, _ = shot
     rig_dir = root / "rig2"
@@ -251,7 +251,7 @@ def test_force_reruns_everything(shot, first_run):
 
 
 def test_defaults_and_relative_paths(shot):
-    from walkswap.demo import default_avatar_path
+    from walkswap.avatar import default_rig_path as default_avatar_path
 
     root, _ = shot
     folder = root / "defaults"

@@ -3,8 +3,6 @@ of a synthetic shot (no matching involved), through the shot's camera."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -16,7 +14,7 @@ N = 24
 
 @pytest.fixture(scope="module")
 def case():
-    from walkswap.avatar import load_rig
+    from walkswap.avatar import default_rig_path, load_rig
     from walkswap.match.base import MatchResult
     from walkswap.match.track import result_to_track
     from walkswap.testing import synthetic_walker
@@ -29,8 +27,7 @@ def case():
                             source={"pattern": None, "first_frame": shot.frame_numbers[0],
                                     "last_frame": shot.frame_numbers[-1], "width": 320,
                                     "height": 180, "fps": shot.setup.fps})
-    rig = load_rig(Path(__file__).resolve().parents[1] / "samples" / "avatars" / "default"
-                   / "avatar.yaml")
+    rig = load_rig(default_rig_path())
     shadow = ContactShadow(rig, track)
     shot.close()
     return shot, track, rig, shadow

@@ -1,5 +1,15 @@
 """Command-line front end: ``walkswap COMMAND ...``.
 
+This module only parses arguments, checks them (with :mod:`walkswap.validate`,
+the checks the job file uses too) and calls the stage functions down in
+their domain modules: :func:`walkswap.background.write_plate`,
+:func:`walkswap.matte.write_mattes` / :func:`~walkswap.matte.read_mattes` /
+:func:`~walkswap.matte.compute_mattes`, :func:`walkswap.match.track.fit_shot`,
+:func:`walkswap.qc.write_track_qc`, :func:`walkswap.pipeline.run_job`,
+:func:`walkswap.demo.run_demo`.  Nothing in walkswap imports it.  The heavy
+modules (OpenCV, pyrender, SciPy) are imported by the commands that need
+them, so ``walkswap --help`` starts quickly.
+
 Every user mistake raises a :class:`~walkswap.errors.WalkswapError`; ``main``
 prints it as one line and returns 2.  ``--debug`` shows the traceback.
 """
@@ -13,6 +23,8 @@ import time
 
 import walkswap
 from walkswap.errors import InputError, WalkswapError
+from walkswap.validate import (check_focal_px, check_height_m, check_output_file,
+                               check_output_parent, parse_threshold, plugin_passes)
 
 __all__ = ["main", "build_parser"]
 
@@ -181,249 +193,66 @@ def _open(args):
     return open_sequence(args.input, frames=args.frames, allow_gaps=args.allow_gaps)
 
 
-def run_plate(seq, output, *, model_name="histogram-mode", options=None, progress=None):
-    """Build and write the clean plate of ``seq``; return the plate array."""
-    from walkswap.background import build_plate
-    from walkswap.io import write_image
-    from walkswap.plugins import create_plugin
-
-    model = create_plugin("background", model_name, options)
-    _check_output(output)
-    if progress is not None and hasattr(progress, "total"):
-        # a model's passes may depend on its options (the instance knows)
-        passes = getattr(model, "passes", 1)
-        if isinstance(passes, int) and not isinstance(passes, bool) and passes >= 1:
-            progress.total = len(seq) * passes
-    step = None if progress is None else (lambda _frame: progress(1))
-    plate = build_plate(model, lambda: iter(seq), progress=step)
-    write_image(output, plate)
-    return plate
-
-
-def _check_output(path, *, exts=(".exr", ".png"), create=False):
-    """Fail before the long work on an output that cannot be written."""
-    if not path.lower().endswith(exts):
-        raise InputError(f"unsupported output format; use one of {', '.join(exts)}", path=path)
-    _check_output_dir(path, create=create)
-
-
-def _check_output_dir(path, *, create=False):
-    d = os.path.dirname(os.path.abspath(path))
-    if create and not os.path.exists(d):
-        try:
-            os.makedirs(d, exist_ok=True)
-        except OSError as exc:
-            raise InputError(f"cannot create the output directory: {exc.strerror}",
-                             path=d) from None
-    if not os.path.isdir(d):
-        raise InputError("output directory does not exist", path=d)
-    if not os.access(d, os.W_OK):
-        raise InputError("output directory is not writable", path=d)
-
-
 def _cmd_plate(args) -> int:
-    from walkswap.plugins import parse_option_strings
-
-    from walkswap.plugins import load_plugin
+    from walkswap.background import write_plate
+    from walkswap.plugins import load_plugin, parse_option_strings
 
     seq = _open(args)
     options = parse_option_strings(args.option, plugin=args.model)
-    passes = int(getattr(load_plugin("background", args.model), "passes", 1) or 1)
+    passes = plugin_passes(load_plugin("background", args.model))
     t0 = time.monotonic()
     with _progress(args, "plate", len(seq) * passes) as bar:
-        run_plate(seq, args.output, model_name=args.model, options=options, progress=bar)
+        write_plate(seq, args.output, model=args.model, options=options, progress=bar)
     _say(args, f"wrote {args.output} ({len(seq)} frames, {args.model}, "
                f"{time.monotonic() - t0:.1f} s)")
     return EXIT_OK
 
 
-def _parse_threshold(text):
-    if text is None or text == "auto":
-        return text
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError(f"--threshold: expected a number or 'auto', got {text!r}") from None
-    if not 0 < value < 1:
-        raise InputError(f"--threshold: must be between 0 and 1 (display units), got {value}")
-    return value
-
-
-def run_matte(seq, plate, output_pattern, *, threshold=None, progress=None):
-    """Compute and write the matte of every frame; return {frame: path}."""
-    from walkswap.io import frame_path, write_image
-    from walkswap.matte import compute_matte
-
-    written = {}
-    for frame, image in seq:
-        if image.shape[:2] != plate.shape[:2]:
-            raise InputError(f"frame is {image.shape[1]}x{image.shape[0]} but the plate is "
-                             f"{plate.shape[1]}x{plate.shape[0]}", path=seq.path(frame),
-                             frame=frame)
-        kwargs = {} if threshold is None else {"threshold": threshold}
-        matte = compute_matte(image, plate, **kwargs)
-        path = frame_path(output_pattern, frame)
-        if path.lower().endswith(".exr"):
-            write_image(path, matte.astype("float32"), channels=["matte.A"])
-        else:
-            write_image(path, matte.astype("float32"), bit_depth=8)
-        written[frame] = path
-        if progress is not None:
-            progress(1)
-    return written
-
-
 def _cmd_matte(args) -> int:
-    from walkswap.io import read_rgb
+    from walkswap.io import frame_path, read_rgb
+    from walkswap.matte import write_mattes
 
-    threshold = _parse_threshold(args.threshold)
+    threshold = parse_threshold(args.threshold, key="--threshold")
     seq = _open(args)
     if not os.path.exists(args.plate):
         raise InputError("plate not found", path=args.plate)
     plate = read_rgb(args.plate)
-    from walkswap.io import frame_path
-
     frame_path(args.output, seq.frames[0])   # the pattern has a frame placeholder
-    _check_output_dir(args.output, create=True)
+    check_output_parent(args.output, create=True)
     with _progress(args, "matte", len(seq)) as bar:
-        written = run_matte(seq, plate, args.output, threshold=threshold, progress=bar)
+        written = write_mattes(seq, plate, args.output, threshold=threshold, progress=bar)
     _say(args, f"wrote {len(written)} mattes to {args.output}")
     return EXIT_OK
 
 
-def load_mattes(seq, matte_spec, *, progress=None):
-    """Read the matte of every frame of ``seq`` from ``matte_spec`` (bool array)."""
-    import numpy as np
-
-    from walkswap.io import open_sequence
-
-    mseq = open_sequence(matte_spec, frames=list(seq.frames))
-    out = None
-    for i, frame in enumerate(mseq.frames):
-        mask = mseq.read_mask(frame)
-        if out is None:
-            out = np.zeros((len(seq),) + mask.shape, dtype=bool)
-        if mask.shape != out.shape[1:]:
-            raise InputError(f"matte is {mask.shape[1]}x{mask.shape[0]}, expected "
-                             f"{out.shape[2]}x{out.shape[1]}", path=mseq.path(frame), frame=frame)
-        out[i] = mask
-        if progress is not None:
-            progress(1)
-    return out
-
-
-def compute_mattes(seq, *, model_name="histogram-mode", progress=None):
-    """Clean plate and mattes in memory (bool (N, H, W)), for ``track`` without --matte."""
-    import numpy as np
-
-    from walkswap.background import build_plate
-    from walkswap.matte import compute_matte
-    from walkswap.plugins import create_plugin
-
-    model = create_plugin("background", model_name)
-    step = None if progress is None else (lambda _frame: progress(1))
-    plate = build_plate(model, lambda: iter(seq), progress=step)
-    out = None
-    for i, (frame, image) in enumerate(seq):
-        m = compute_matte(image, plate)
-        if out is None:
-            out = np.zeros((len(seq),) + m.shape, dtype=bool)
-        out[i] = m
-        if progress is not None:
-            progress(1)
-    return plate, out
-
-
-def run_track(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=None,
-              matcher="stepwise", options=None, progress=None):
-    """Complete the camera set-up from the mattes and fit the track.
-
-    ``camera`` is a camera file path or an already loaded CameraSetup.
-    """
-    from walkswap.camera import CameraSetup, complete_setup, load_camera_file
-    from walkswap.match.track import fit_track
-
-    setup = camera
-    if camera is not None and not isinstance(camera, CameraSetup):
-        setup = load_camera_file(camera)
-    h, w = mattes.shape[1:]
-    try:
-        setup, notes = complete_setup(setup, mattes, width=w, height=h, height_m=height_m,
-                                      focal_px=focal_px, fps=fps)
-    except InputError as exc:
-        if exc.path is None and isinstance(camera, (str, os.PathLike)):
-            raise InputError(exc.message, path=camera) from None
-        raise
-    source = {"pattern": seq.pattern}
-    return fit_track(mattes, list(seq.frames), setup, matcher=matcher, options=options,
-                     source=source, notes=notes, progress=progress)
-
-
-def write_track_qc(directory, seq, track, mattes) -> list:
-    """Per-frame overlays and the parameter plot; returns the files written."""
-    from walkswap.body.model import PARAM_NAMES
-    from walkswap.match.track import model_silhouettes
-    from walkswap.qc import overlay_frame, plot_params
-
-    os.makedirs(directory, exist_ok=True)
-    written = []
-    for i, ((frame, image), model) in enumerate(zip(seq, model_silhouettes(track))):
-        j2 = {k: v[i] for k, v in (track.joints2d or {}).items()}
-        img = overlay_frame(image, matte=mattes[i], model=model, joints2d=j2,
-                            label=str(frame), score=float(track.scores[i]),
-                            reason=track.reasons[i])
-        path = os.path.join(directory, f"qc.{frame:04d}.png")
-        _write_png_u8(path, img)
-        written.append(path)
-    plot = plot_params(track.frames, track.params, names=PARAM_NAMES,
-                       title=f"{seq.pattern}: the nine parameters ({track.matcher.get('name')})")
-    path = os.path.join(directory, "params.png")
-    _write_png_u8(path, plot)
-    written.append(path)
-    return written
-
-
-def _write_png_u8(path, rgb_u8) -> None:
-    """An 8-bit sRGB image (already encoded) written atomically."""
-    from walkswap.io import write_image
-    from walkswap.io.color import srgb_to_linear
-
-    write_image(path, srgb_to_linear(rgb_u8.astype("float32") / 255.0), bit_depth=8)
-
-
 def _cmd_track(args) -> int:
-    from walkswap.plugins import parse_option_strings
+    from walkswap.camera import load_camera_file
+    from walkswap.match.track import fit_shot
+    from walkswap.matte import compute_mattes, read_mattes
+    from walkswap.plugins import create_plugin, parse_option_strings
+    from walkswap.qc import write_track_qc
     from walkswap.tracks import write_tracks
 
     seq = _open(args)
     options = parse_option_strings(args.option, plugin=args.matcher)
-    if args.height_m is not None and not 0.3 < args.height_m < 3.0:
-        raise InputError(f"--height-m: {args.height_m} m is not a plausible height")
-    if args.focal_px is not None and not args.focal_px > 0:
-        raise InputError(f"--focal-px: must be positive, got {args.focal_px}")
-    if args.focal_px is not None and args.camera:
-        raise InputError("--focal-px is for shots without a camera file; the camera file "
-                         "gives the focal length", path=args.camera)
+    height_m = check_height_m(args.height_m, key="--height-m")
+    focal_px = check_focal_px(args.focal_px, camera_file=args.camera, key="--focal-px")
     if not args.output.lower().endswith(".json"):
         raise InputError("tracks output must be a .json file", path=args.output)
-    _check_output_dir(args.output)
-    from walkswap.camera import load_camera_file
-
+    check_output_parent(args.output)
     camera = load_camera_file(args.camera) if args.camera else None
     # Load the matcher before the long work, so a bad name fails at once.
-    from walkswap.plugins import create_plugin
-
     create_plugin("matcher", args.matcher, options)
     if args.matte:
         with _progress(args, "matte", len(seq)) as bar:
-            mattes = load_mattes(seq, args.matte, progress=bar)
+            mattes = read_mattes(seq, args.matte, progress=bar)
     else:
-        with _progress(args, "plate", 3 * len(seq)) as bar:
+        with _progress(args, "plate", None) as bar:
             _, mattes = compute_mattes(seq, progress=bar)
     with _progress(args, "track", None) as bar:
-        track = run_track(seq, mattes=mattes, camera=camera, height_m=args.height_m,
-                          focal_px=args.focal_px, fps=args.fps, matcher=args.matcher,
-                          options=options, progress=bar)
+        track = fit_shot(seq, mattes=mattes, camera=camera, height_m=height_m,
+                         focal_px=focal_px, fps=args.fps, matcher=args.matcher,
+                         options=options, progress=bar)
     write_tracks(args.output, track)
     for w in track.summary.get("warnings", []):
         _say(args, f"note: {w}")
@@ -454,7 +283,7 @@ def _cmd_render(args) -> int:
     if not has_frame_placeholder(out):
         raise InputError("output pattern has no frame number placeholder (use ####, @@@@ or "
                          "%04d)", path=out)
-    _check_output(out, create=True)
+    check_output_file(out, create=True)
     width = height = None
     if args.resolution:
         width, height = _parse_resolution(args.resolution)
@@ -488,7 +317,7 @@ def _cmd_export(args) -> int:
     if ext not in _EXPORT_EXTS[fmt]:
         raise InputError(f"{fmt} output must be a {' or '.join(_EXPORT_EXTS[fmt])} file",
                          path=out)
-    _check_output_dir(out)
+    check_output_parent(out)
     track = read_tracks(args.tracks)
     if fmt == "bvh":
         from walkswap.tracks.bvh import write_bvh as write

@@ -5,6 +5,9 @@ is generated on first use into ``<output>/shot`` and reused afterwards.  The
 demo is an ordinary job (``<output>/demo.job.yaml``) run by
 :func:`walkswap.pipeline.run_job`, so it writes what ``walkswap run`` writes
 and a second run skips the stages that are up to date.
+
+A front door like the CLI (docs/design.md §11): nothing in the library
+imports this module.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ from __future__ import annotations
 import os
 import time
 
-from walkswap.errors import InputError
+from walkswap.validate import check_output_folder
 
 __all__ = ["DEMO_SHOT", "DEMO_JOB", "ensure_demo_shot", "run_demo", "write_demo_job"]
 
@@ -43,15 +46,10 @@ def ensure_demo_shot(directory, *, quiet=False, shot=None) -> dict:
 
 
 def default_avatar_path() -> str:
-    """The default avatar's rig file in the source tree's samples/."""
-    from pathlib import Path
+    """The default avatar's rig file (package data): :func:`walkswap.avatar.default_rig_path`."""
+    from walkswap.avatar.rig import default_rig_path
 
-    path = Path(__file__).resolve().parents[1] / "samples" / "avatars" / "default" / "avatar.yaml"
-    if not path.exists():
-        raise InputError("the default avatar is missing (samples/avatars/default/avatar.yaml; "
-                         "regenerate it with samples/avatars/make_default_avatar.py)",
-                         path=str(path))
-    return str(path)
+    return default_rig_path()
 
 
 DEMO_JOB = "demo.job.yaml"
@@ -61,7 +59,7 @@ def write_demo_job(output, shot_paths) -> str:
     """Write the demo's job file into ``output`` (atomically); returns its path.
 
     Paths in it are relative to ``output`` where they lie inside it, so the
-    folder can be moved; the avatar is the default one from samples/.
+    folder can be moved; the avatar is the package's default one.
     """
     import yaml
 
@@ -92,14 +90,14 @@ def write_contact_sheet(path, files, *, rows=4) -> str:
     """Plate frame, matte, model fit and composite of a few frames, from a run's outputs."""
     import numpy as np
 
-    from walkswap.cli import _write_png_u8, load_mattes
     from walkswap.io import frame_path, open_sequence, read_rgb
-    from walkswap.qc import contact_sheet, matte_image, overlay_frame
+    from walkswap.matte import read_mattes
+    from walkswap.qc import contact_sheet, matte_image, overlay_frame, write_png_u8
     from walkswap.tracks import read_tracks
 
     track = read_tracks(files["tracks"])
     seq = open_sequence(files["input"], frames=list(track.frames))
-    mattes = load_mattes(seq, files["matte"])
+    mattes = read_mattes(seq, files["matte"])
     picks = np.linspace(0, len(seq) - 1, rows + 2).round().astype(int)[1:-1]
     table = []
     for i in picks:
@@ -114,7 +112,7 @@ def write_contact_sheet(path, files, *, rows=4) -> str:
     sheet = contact_sheet(table, labels=["plate", "matte", "model fit", "composite"],
                           title=f"walkswap demo: {len(seq)} frames, "
                                 f"{track.summary.get('message', '')}")
-    _write_png_u8(path, sheet)
+    write_png_u8(path, sheet)
     return path
 
 
@@ -153,10 +151,7 @@ def run_demo(output, *, quiet=False, shot=None, force=False) -> dict:
     """
     from walkswap.pipeline import run_job
 
-    output = os.fspath(output)
-    os.makedirs(output, exist_ok=True)
-    if not os.access(output, os.W_OK):
-        raise InputError("output directory is not writable", path=output)
+    output = check_output_folder(output, create=True)
     t0 = time.monotonic()
     shot_paths = ensure_demo_shot(os.path.join(output, "shot"), quiet=quiet, shot=shot)
     job_path = write_demo_job(output, shot_paths)

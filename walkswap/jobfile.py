@@ -15,6 +15,7 @@ import os
 from dataclasses import dataclass, field
 
 from walkswap.errors import InputError, WalkswapError
+from walkswap.validate import check_focal_px, check_height_m, check_output_folder, parse_threshold
 
 __all__ = ["PASSES", "FORMATS", "DEPTH_FORMATS", "OCCLUSION_MODES", "Job", "InputSection",
            "CameraSection", "BackgroundSection", "MatteSection", "MatcherSection", "AvatarSection",
@@ -299,14 +300,11 @@ def _camera(c: _Checker, raw) -> CameraSection:
         c.fail("camera", "'estimate: false' needs a camera 'file'")
     focal = height = fps = None
     if raw.get("focal_px") is not None:
-        focal = c.number(raw["focal_px"], "camera.focal_px", positive=True)
-        if file is not None:
-            c.fail("camera.focal_px", "is for shots without a camera file; the camera file "
-                                      "gives the focal length")
+        focal = check_focal_px(c.number(raw["focal_px"], "camera.focal_px"), camera_file=file,
+                               key="camera.focal_px", path=c.label)
     if raw.get("height_m") is not None:
-        height = c.number(raw["height_m"], "camera.height_m", positive=True)
-        if not 0.3 < height < 3.0:
-            c.fail("camera.height_m", f"{height:g} m is not a plausible height")
+        height = check_height_m(c.number(raw["height_m"], "camera.height_m"),
+                                key="camera.height_m", path=c.label)
     if raw.get("fps") is not None:
         fps = c.number(raw["fps"], "camera.fps", positive=True)
     if file is not None:
@@ -346,21 +344,17 @@ def _plugin_section(c: _Checker, raw, section, kind, name_key, default):
 
 def _matte(c: _Checker, raw) -> MatteSection:
     raw = c.mapping(raw, "matte", ("threshold",))
-    t = raw.get("threshold")
-    if t is None or t == "auto":
-        return MatteSection(threshold=t)
-    if isinstance(t, str):
-        c.fail("matte.threshold", f"expected a number or 'auto', got {t!r}")
-    return MatteSection(threshold=c.number(t, "matte.threshold", lo=0.0, hi=1.0))
+    return MatteSection(threshold=parse_threshold(raw.get("threshold"), key="matte.threshold",
+                                                  path=c.label))
 
 
 def _avatar(c: _Checker, raw) -> AvatarSection:
     raw = c.mapping(raw, "avatar", ("rig",))
     if raw.get("rig") is None:
-        from walkswap.demo import default_avatar_path
+        from walkswap.avatar.rig import default_rig_path
 
         try:
-            return AvatarSection(rig=default_avatar_path())
+            return AvatarSection(rig=default_rig_path())
         except WalkswapError as exc:
             c.fail("avatar.rig", str(exc))
     return AvatarSection(rig=c.path(raw["rig"], "avatar.rig"))
@@ -418,8 +412,11 @@ def _output(c: _Checker, raw) -> OutputSection:
     raw = c.mapping(raw, "output", ("dir", "passes", "formats", "compression", "depth",
                                     "qc", "preview"))
     directory = c.path(raw.get("dir", "walkswap-out"), "output.dir", must_exist=False)
-    if os.path.exists(directory) and not os.path.isdir(directory):
-        c.fail("output.dir", f"is a file, not a folder: {raw.get('dir')}")
+    if os.path.exists(directory):       # made at run time where missing
+        try:
+            check_output_folder(directory)
+        except InputError as exc:
+            c.fail("output.dir", f"{exc.message}: {raw.get('dir')}")
 
     def subset(key, allowed, default):
         value = raw.get(key, list(default))

@@ -400,3 +400,137 @@ def iter_mattes(frames: Iterable[tuple[int, np.ndarray]], plate: np.ndarray,
             raise InputError(f"frame shape {frame.shape} differs from plate shape {plate.shape}",
                              frame=number)
         yield number, _matte(_check_image(frame, "frame"), plate_roots, opts, False)
+
+
+# -- the matte stage: a shot's mattes written, read back, or computed in memory ------------
+#
+# (Appended below the matte algorithm and independent of its internals: these
+# only call compute_matte.)
+
+__all__ += ["write_mattes", "read_mattes", "compute_mattes"]
+
+
+def write_mattes(seq, plate, pattern, *, threshold=None, progress=None) -> dict:
+    """Compute and write the matte of every frame of ``seq`` against ``plate``.
+
+    Parameters
+    ----------
+    seq : walkswap.io.Sequence
+        The shot.
+    plate : (H, W, 3) float32 ndarray
+        The clean plate, the frames' size.
+    pattern : str
+        Output pattern with a frame placeholder: ``.png`` (8-bit) or
+        ``.exr`` (one ``matte.A`` channel).
+    threshold : float or "auto", optional
+        ``T_d`` (see :func:`compute_matte`); default :data:`DEFAULT_THRESHOLD`.
+    progress : callable, optional
+        ``progress(done, total)`` in frames.
+
+    Returns
+    -------
+    dict
+        Frame number -> the file written.
+
+    Raises
+    ------
+    InputError
+        A frame whose size differs from the plate's, naming file and frame.
+    """
+    from walkswap.io import frame_path, write_image
+
+    written = {}
+    total = len(seq)
+    kwargs = {} if threshold is None else {"threshold": threshold}
+    for frame, image in seq:
+        if image.shape[:2] != plate.shape[:2]:
+            raise InputError(f"frame is {image.shape[1]}x{image.shape[0]} but the plate is "
+                             f"{plate.shape[1]}x{plate.shape[0]}", path=seq.path(frame),
+                             frame=frame)
+        matte = compute_matte(image, plate, **kwargs)
+        path = frame_path(pattern, frame)
+        if path.lower().endswith(".exr"):
+            write_image(path, matte.astype("float32"), channels=["matte.A"])
+        else:
+            write_image(path, matte.astype("float32"), bit_depth=8)
+        written[frame] = path
+        if progress is not None:
+            progress(len(written), total)
+    return written
+
+
+def read_mattes(seq, pattern, *, progress=None) -> np.ndarray:
+    """Read the matte of every frame of ``seq`` from a matte sequence.
+
+    Parameters
+    ----------
+    seq : walkswap.io.Sequence
+        The shot: its frame numbers are read.
+    pattern : str
+        The matte sequence (pattern or movie).
+    progress : callable, optional
+        ``progress(done, total)`` in frames.
+
+    Returns
+    -------
+    (N, H, W) bool ndarray
+
+    Raises
+    ------
+    InputError
+        A missing matte frame, or one of another size than the first,
+        naming file and frame.
+    """
+    from walkswap.io import open_sequence
+
+    mseq = open_sequence(pattern, frames=list(seq.frames))
+    out = None
+    for i, frame in enumerate(mseq.frames):
+        mask = mseq.read_mask(frame)
+        if out is None:
+            out = np.zeros((len(seq),) + mask.shape, dtype=bool)
+        if mask.shape != out.shape[1:]:
+            raise InputError(f"matte is {mask.shape[1]}x{mask.shape[0]}, expected "
+                             f"{out.shape[2]}x{out.shape[1]}", path=mseq.path(frame), frame=frame)
+        out[i] = mask
+        if progress is not None:
+            progress(i + 1, len(seq))
+    return out
+
+
+def compute_mattes(seq, *, model="histogram-mode", progress=None):
+    """Clean plate and mattes in memory, for a track without a matte sequence.
+
+    Parameters
+    ----------
+    seq : walkswap.io.Sequence
+    model : str
+        Background model plugin for the plate.
+    progress : callable, optional
+        ``progress(done, total)`` over the model's passes and the mattes.
+
+    Returns
+    -------
+    plate : (H, W, 3) float32 ndarray
+    mattes : (N, H, W) bool ndarray
+    """
+    from walkswap.background import build_plate
+    from walkswap.plugins import create_plugin
+    from walkswap.progress import chained
+    from walkswap.validate import plugin_passes
+
+    instance = create_plugin("background", model)
+    n = len(seq)
+    plate_steps = n * plugin_passes(instance)
+    total = plate_steps + n
+    plate = build_plate(instance, lambda: iter(seq),
+                        progress=chained(progress, 0, total))
+    out = None
+    for i, (_frame, image) in enumerate(seq):
+        m = compute_matte(image, plate)
+        if out is None:
+            out = np.zeros((n,) + m.shape, dtype=bool)
+        out[i] = m
+        if progress is not None:
+            progress(plate_steps + i + 1, total)
+    return plate, out

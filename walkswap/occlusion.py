@@ -121,9 +121,9 @@ def _grabcut_refine(plate, mask, walked) -> np.ndarray:
     """
     import cv2
 
-    from walkswap.io.color import linear_to_srgb
+    from walkswap.io.color import linear_to_srgb_codes
 
-    img = np.clip(linear_to_srgb(np.clip(plate, 0, 1)) * 255 + 0.5, 0, 255).astype(np.uint8)
+    img = linear_to_srgb_codes(plate, 8)
     img = np.ascontiguousarray(img[..., ::-1])
     h, w = mask.shape
     # wide enough to follow the object past the evidence (an avatar may be

@@ -21,6 +21,7 @@ import sys
 import time
 
 from walkswap.errors import InputError
+from walkswap.validate import check_output_folder, plugin_passes
 
 __all__ = ["MANIFEST_NAME", "STAGES", "run_job"]
 
@@ -161,9 +162,9 @@ class _Run:
 
     @property
     def mattes(self):
-        from walkswap.cli import load_mattes
+        from walkswap.matte import read_mattes
 
-        return self.cached("mattes", lambda: load_mattes(self.seq, self.path(MATTE_PATTERN)))
+        return self.cached("mattes", lambda: read_mattes(self.seq, self.path(MATTE_PATTERN)))
 
     @property
     def track(self):
@@ -274,13 +275,13 @@ def _preview_from_files(run, frames, fps) -> None:
         with run.bar("preview", len(frames)) as bar, \
                 PreviewWriter(run.path(PREVIEW_NAME), width=w, height=h, fps=fps,
                               **_PREVIEW_SETTINGS) as movie:
-            for frame in frames:
+            for done, frame in enumerate(frames, 1):
                 if use_png:
                     movie.write(_read_png_codes(run.path(frame_path(COMPOSITE_PATTERN, frame))))
                 else:
                     layers = read_layers(run.path(frame_path(PASSES_PATTERN, frame)))
                     movie.write(np.stack([layers[c] for c in "RGB"], axis=-1))
-                bar(1)
+                bar(done, len(frames))
     except InputError as exc:
         raise InputError(f"{exc.message} (output.preview: false skips the movie)",
                          path=exc.path) from None
@@ -325,28 +326,20 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
 
     if not isinstance(job, Job):
         job = load_job(job)
-    out = job.output.dir
-    try:
-        os.makedirs(out, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create the output folder: {exc.strerror or exc}",
-                         path=out) from None
-    if not os.access(out, os.W_OK):
-        raise InputError("output folder is not writable", path=out)
+    out = check_output_folder(job.output.dir, create=True)
     run = _Run(job, force=force, progress=progress, log=log)
     seq = run.seq
     frames = list(seq.frames)
 
     # -- plate
     def plate():
-        from walkswap.cli import run_plate
+        from walkswap.background import write_plate
         from walkswap.plugins import load_plugin
 
-        passes = int(getattr(load_plugin("background", job.background.model), "passes", 1)
-                     or 1)
+        passes = plugin_passes(load_plugin("background", job.background.model))
         with run.bar("plate", passes * len(seq)) as bar:
-            run_plate(seq, run.path("cleanplate.exr"), model_name=job.background.model,
-                      options=job.background.options, progress=bar)
+            write_plate(seq, run.path("cleanplate.exr"), model=job.background.model,
+                        options=job.background.options, progress=bar)
         run._cache.pop("plate", None)
 
     if seq.is_movie:
@@ -360,12 +353,12 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
     matte_files = _frames_of(MATTE_PATTERN, frames)
 
     def matte():
-        from walkswap.cli import run_matte
+        from walkswap.matte import write_mattes
 
         os.makedirs(run.path("matte"), exist_ok=True)
         with run.bar("matte", len(seq)) as bar:
-            run_matte(seq, run.plate, run.path(MATTE_PATTERN), threshold=job.matte.threshold,
-                      progress=bar)
+            write_mattes(seq, run.plate, run.path(MATTE_PATTERN), threshold=job.matte.threshold,
+                         progress=bar)
         run._cache.pop("mattes", None)
 
     run.stage("matte", {"plate": run.keys["plate"], "matte": _section(job.matte)},
@@ -373,15 +366,15 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
 
     # -- track (+ BVH)
     def track():
-        from walkswap.cli import run_track
+        from walkswap.match.track import fit_shot
         from walkswap.tracks import write_tracks
         from walkswap.tracks.bvh import write_bvh
 
         cam = job.camera
         with run.bar("track", None) as bar:
-            result = run_track(seq, mattes=run.mattes, camera=cam.file, height_m=cam.height_m,
-                               focal_px=cam.focal_px, fps=cam.fps, matcher=job.matcher.name,
-                               options=job.matcher.options, progress=bar)
+            result = fit_shot(seq, mattes=run.mattes, camera=cam.file, height_m=cam.height_m,
+                              focal_px=cam.focal_px, fps=cam.fps, matcher=job.matcher.name,
+                              options=job.matcher.options, progress=bar)
         write_tracks(run.path("tracks.json"), result)
         for note in result.summary.get("warnings", []):
             run.log(f"note: {note}")
@@ -401,7 +394,7 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
             + [os.path.join("qc", "params.png")]
 
         def qc():
-            from walkswap.cli import write_track_qc
+            from walkswap.qc import write_track_qc
 
             write_track_qc(run.path("qc"), seq, run.track, run.mattes)
 
@@ -515,7 +508,7 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
                                     comp[..., :3])
                     if movie is not None:
                         movie.write(comp)
-                    bar(1)
+                    bar(i + 1, len(frames))
         except BaseException:
             if movie is not None:
                 movie.abort()

@@ -1,7 +1,15 @@
-"""A small progress display for commands that walk a sequence.
+"""Progress reporting: one protocol, and a small display for the command line.
 
-Shown on stderr only when stderr is a terminal and ``--quiet`` is not given;
-otherwise silent, so logs and CI output stay clean.
+The protocol, used by every stage function, the background driver, the
+renderer and the matcher plugins alike: a progress callback is called as
+``progress(done, total)``, ``done`` the units of work finished so far (an
+int that only grows) and ``total`` the units expected, or None where not
+known (the caller's display keeps the total it was given).  A stage made
+of several phases reports them on one scale with :func:`chained`.
+
+:class:`Progress` is such a callback that draws a bar on stderr, only when
+stderr is a terminal and ``--quiet`` is not given; otherwise it is silent,
+so logs and CI output stay clean.
 """
 
 from __future__ import annotations
@@ -9,7 +17,7 @@ from __future__ import annotations
 import sys
 import time
 
-__all__ = ["Progress"]
+__all__ = ["Progress", "chained"]
 
 
 class Progress:
@@ -50,13 +58,11 @@ class Progress:
             self._last = now
             self._draw(now)
 
-    def __call__(self, n: int = 1, total: int | None = None) -> None:
-        """``bar()`` / ``bar(n)`` step on; ``bar(done, total)`` sets both."""
+    def __call__(self, done: int, total: int | None = None) -> None:
+        """The progress protocol: ``done`` so far of ``total`` (None: the total as it is)."""
         if total is not None:
             self.total = total
-            self.update(n - self.count)
-        else:
-            self.update(n)
+        self.update(done - self.count)
 
     def _draw(self, now: float) -> None:
         elapsed = max(now - self._start, 1e-9)
@@ -79,3 +85,18 @@ class Progress:
             self.stream.write("\n")
             self.stream.flush()
             self.enabled = False
+
+
+def chained(progress, start: int, total: int | None = None):
+    """A callback for one phase of a longer job: reports ``start + done`` of ``total``.
+
+    Returns None where ``progress`` is None, so a phase can pass it on as is.
+    ``total`` is the whole job's; None keeps whatever total ``progress`` has.
+    """
+    if progress is None:
+        return None
+
+    def report(done, _phase_total=None):
+        progress(start + done, total)
+
+    return report

@@ -2,15 +2,20 @@
 
 Drawn with OpenCV into 8-bit sRGB images (``(H, W, 3) uint8``, RGB order),
 written as PNG.  These are for people to look at; nothing reads them back.
+:func:`write_track_qc` is the qc stage: an overlay per frame and the
+parameter plot of a track.
 """
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
-from walkswap.io.color import linear_to_srgb
+from walkswap.io.color import linear_to_srgb_codes
 
-__all__ = ["overlay_frame", "plot_params", "BONES"]
+__all__ = ["overlay_frame", "plot_params", "contact_sheet", "matte_image", "write_track_qc",
+           "write_png_u8", "BONES"]
 
 #: Bones drawn between joints (names of docs/body-model.md).
 BONES = (("pelvis", "neck"), ("neck", "head"),
@@ -29,7 +34,7 @@ def _to_u8(image) -> np.ndarray:
     img = np.asarray(image, dtype=np.float32)
     if img.ndim == 2:
         img = np.repeat(img[..., None], 3, axis=2)
-    return np.clip(linear_to_srgb(np.clip(img[..., :3], 0, 1)) * 255 + 0.5, 0, 255).astype(np.uint8)
+    return linear_to_srgb_codes(img[..., :3], 8)
 
 
 def overlay_frame(plate_frame, *, matte=None, model=None, joints2d=None, label=None,
@@ -191,3 +196,50 @@ def matte_image(matte) -> np.ndarray:
     """A bool matte as a white-on-black RGB uint8 image."""
     m = np.asarray(matte, bool)
     return np.repeat((m * 255).astype(np.uint8)[..., None], 3, axis=2)
+
+
+def write_png_u8(path, rgb_u8) -> None:
+    """Write an 8-bit sRGB image (already encoded, ``(H, W, 3) uint8``) as PNG, atomically."""
+    from walkswap.io import write_image
+    from walkswap.io.color import srgb_to_linear
+
+    write_image(path, srgb_to_linear(rgb_u8.astype("float32") / 255.0), bit_depth=8)
+
+
+def write_track_qc(directory, seq, track, mattes) -> list:
+    """The qc stage: per-frame overlays and the parameter plot of a track.
+
+    Parameters
+    ----------
+    directory : str or os.PathLike
+        Made if missing; receives ``qc.NNNN.png`` per frame and ``params.png``.
+    seq : walkswap.io.Sequence
+        The shot, the track's frames.
+    track : PoseTrack
+    mattes : (N, H, W) bool ndarray
+        The mattes the track was fitted to.
+
+    Returns
+    -------
+    list of str
+        The files written.
+    """
+    from walkswap.body.model import PARAM_NAMES
+    from walkswap.match.track import model_silhouettes
+
+    os.makedirs(directory, exist_ok=True)
+    written = []
+    for i, ((frame, image), model) in enumerate(zip(seq, model_silhouettes(track))):
+        j2 = {k: v[i] for k, v in (track.joints2d or {}).items()}
+        img = overlay_frame(image, matte=mattes[i], model=model, joints2d=j2,
+                            label=str(frame), score=float(track.scores[i]),
+                            reason=track.reasons[i])
+        path = os.path.join(directory, f"qc.{frame:04d}.png")
+        write_png_u8(path, img)
+        written.append(path)
+    plot = plot_params(track.frames, track.params, names=PARAM_NAMES,
+                       title=f"{seq.pattern}: the nine parameters ({track.matcher.get('name')})")
+    path = os.path.join(directory, "params.png")
+    write_png_u8(path, plot)
+    written.append(path)
+    return written

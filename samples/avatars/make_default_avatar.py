@@ -4,8 +4,10 @@ Run from anywhere::
 
     python samples/avatars/make_default_avatar.py
 
-It writes ``default/avatar.yaml`` and ``default/meshes/*.ply`` beside this
-script (low-poly binary PLY with per-vertex colours, about 100 KB in all).
+It writes ``avatar.yaml`` and ``meshes/*.ply`` into the package's data,
+``walkswap/data/avatars/default/`` (low-poly binary PLY with per-vertex
+colours, about 100 KB in all), where the installed package finds it as its
+default avatar; give a folder as the first argument to write elsewhere.
 The robot is deliberately unlike the synthetic walker: a boxy chest wider
 than a person's, a helmet head, capsule limbs with dark joint spheres.
 
@@ -154,8 +156,12 @@ HEADER = """\
 """
 
 
+#: Where the default avatar lives: package data of walkswap, beside samples/.
+DEFAULT_DIR = Path(__file__).resolve().parents[2] / "walkswap" / "data" / "avatars" / "default"
+
+
 def main(directory=None):
-    root = Path(directory) if directory is not None else Path(__file__).resolve().parent / "default"
+    root = Path(directory) if directory is not None else DEFAULT_DIR
     (root / "meshes").mkdir(parents=True, exist_ok=True)
     entries = {}
     for name, (meshes, entry) in parts().items():
@@ -170,4 +176,6 @@ def main(directory=None):
 
 
 if __name__ == "__main__":
-    print(main())
+    import sys
+
+    print(main(sys.argv[1] if len(sys.argv) > 1 else None))

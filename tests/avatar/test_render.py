@@ -14,7 +14,7 @@ from numpy.testing import assert_allclose
 from walkswap.avatar import gl
 from walkswap.avatar.pose import part_transforms
 from walkswap.avatar.render import AvatarRenderer, render_avatar, render_sequence
-from walkswap.avatar.rig import load_rig
+from walkswap.avatar.rig import default_rig_path, load_rig
 from walkswap.body import BodyModel
 from walkswap.body.raster import SilhouetteRasterizer
 from walkswap.errors import InputError, RenderError
@@ -238,7 +238,7 @@ def test_rig_missing_part_and_bad_yaml(rig_path, tmp_path):
 
 
 def test_default_avatar_loads_and_renders():
-    path = REPO / "samples" / "avatars" / "default" / "avatar.yaml"
+    path = Path(default_rig_path())
     rig = load_rig(path)
     assert {"head", "torso", "pelvis", "foot_l", "hand_r"} <= set(rig.parts)
     size = sum(f.stat().st_size for f in path.parent.rglob("*") if f.is_file())
@@ -253,11 +253,11 @@ _RENDER_ONE = """
 import sys
 import numpy as np
 from walkswap.avatar.render import AvatarRenderer
-from walkswap.avatar.rig import load_rig
-from walkswap.demo import default_avatar_path
+from walkswap.avatar.rig import default_rig_path, load_rig
+from walkswap.avatar.rig import default_rig_path
 from walkswap.tracks import read_tracks
 track = read_tracks(sys.argv[1])
-r = AvatarRenderer(load_rig(default_avatar_path()), track, width=1280, height=720)
+r = AvatarRenderer(load_rig(default_rig_path()), track, width=1280, height=720)
 rows = [int(x) for x in sys.argv[3].split(",")]
 out = {k: r.render(k)[0] for k in rows}
 np.save(sys.argv[2], np.stack([out[k] for k in (9, 10, 11, 12)]))

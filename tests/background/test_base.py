@@ -93,9 +93,11 @@ def counting_stream(n=4, shape=(2, 3, 3)):
 def test_two_pass_model_reopens_the_stream_and_reports_progress():
     frames, calls = counting_stream()
     seen = []
-    plate = build_plate(HistogramModeBackground(), frames, progress=seen.append)
+    plate = build_plate(HistogramModeBackground(), frames,
+                        progress=lambda done, total: seen.append((done, total)))
     assert len(calls) == 2
-    assert seen == [1001, 1002, 1003, 1004] * 2
+    # progress(done, total): every frame of both passes, the total once known
+    assert seen == [(1, None), (2, None), (3, None), (4, None), (5, 8), (6, 8), (7, 8), (8, 8)]
     assert_allclose(plate, 0.25, rtol=1e-6)
 
 

@@ -104,8 +104,7 @@ def test_export_bvh_and_gltf(small_shot, tmp_path, capsys):
 
 
 def test_render_default_avatar(small_shot, tmp_path, capsys):
-    from pathlib import Path
-
+    from walkswap.avatar import default_rig_path
     from walkswap.io import read_layers
 
     d, shot, _ = small_shot
@@ -113,7 +112,7 @@ def test_render_default_avatar(small_shot, tmp_path, capsys):
     assert main(["track", str(d / "frames" / "shot.####.png"), "--matte",
                  str(d / "truth" / "matte.####.png"), "--camera", str(d / "camera.yaml"),
                  "-o", str(tracks), "-q"]) == 0
-    rig = Path(__file__).resolve().parents[2] / "samples" / "avatars" / "default" / "avatar.yaml"
+    rig = default_rig_path()
     out = tmp_path / "avatar.####.exr"
     assert main(["render", str(tracks), "--avatar", str(rig), "-o", str(out),
                  "--frames", "1010-1012", "-q"]) == 0

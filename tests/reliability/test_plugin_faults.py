@@ -402,7 +402,7 @@ def test_matcher_faults_are_checked_by_check_result_with_plate_frames():
 # -- `walkswap run`: a failing track stage keeps plate and matte ----------------
 
 def _job(path: Path, shot: Path, out: Path, matcher: str) -> Path:
-    from walkswap.demo import default_avatar_path
+    from walkswap.avatar import default_rig_path as default_avatar_path
 
     path.write_text(f"""\
 input:

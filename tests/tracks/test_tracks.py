@@ -19,7 +19,7 @@ from walkswap.tracks import (AXES, JOINT_NAMES, PARAM_NAMES, SCHEMA_NAME, SCHEMA
                              UNITS, UPGRADES, PoseTrack, dumps_tracks, load_schema,
                              read_tracks, upgrade_tracks_dict, validate_tracks_dict,
                              write_tracks)
-from walkswap.tracks.io import _json_path
+from walkswap.tracks.io import _json_path, track_from_dict, track_to_dict
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 GOLDEN_V1 = GOLDEN / "tracks-v1.json"
@@ -412,9 +412,9 @@ def test_unknown_top_level_keys_survive(tmp_path):
 
 def test_to_and_from_json_dict():
     t = make_track(4, unfitted=[1])
-    d = t.to_json_dict()
+    d = track_to_dict(t)
     strict_loads(json.dumps(d, allow_nan=False))
-    assert_tracks_close(t, PoseTrack.from_json_dict(d))
+    assert_tracks_close(t, track_from_dict(d))
 
 
 # -- reading errors ------------------------------------------------------------------
@@ -612,7 +612,7 @@ def test_param_names_agree_with_the_body_model():
 
 
 def test_dumps_tracks_is_strict_json():
-    text = dumps_tracks(make_track(3, unfitted=[0]).to_json_dict())
+    text = dumps_tracks(track_to_dict(make_track(3, unfitted=[0])))
     strict_loads(text)
     with pytest.raises(ValueError):
         dumps_tracks({"x": float("nan")})
@@ -650,7 +650,7 @@ def test_the_documented_example_is_a_valid_file():
         pytest.skip("docs/tracks-schema.md is not in this tree")
     text = doc.read_text(encoding="utf-8")
     example = text.split("```json\n", 1)[1].split("```", 1)[0]
-    t = PoseTrack.from_json_dict(strict_loads(example), path="docs example")
+    t = track_from_dict(strict_loads(example), path="docs example")
     assert_array_equal(t.frames, [1001, 1003])
     assert t.reasons[1] == "person leaving the frame"
 

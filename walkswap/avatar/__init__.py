@@ -1,6 +1,7 @@
 """The avatar: an articulated rig posed from a track and rendered through its camera.
 
-- :mod:`walkswap.avatar.rig`: the rig file (``load_rig``),
+- :mod:`walkswap.avatar.rig`: the rig file (``load_rig``; ``default_rig_path``,
+  the default avatar shipped as package data),
 - :mod:`walkswap.avatar.pose`: leg normalisation and posing (``pose_avatar``),
 - :mod:`walkswap.avatar.render`: pyrender rendering (``render_avatar``,
   ``render_sequence``),
@@ -11,13 +12,14 @@ use, so that importing :mod:`walkswap.avatar.gl` (as the synthetic shots do)
 does not pull in trimesh or the body model.
 """
 
-__all__ = ["Rig", "RigPart", "load_rig", "pose_avatar", "posed_joints", "render_avatar",
-           "render_sequence", "AvatarRenderer", "Lighting", "Light", "default_lighting"]
+__all__ = ["Rig", "RigPart", "load_rig", "default_rig_path", "pose_avatar", "posed_joints",
+           "render_avatar", "render_sequence", "AvatarRenderer", "Lighting", "Light",
+           "default_lighting"]
 
-_HOMES = {"Rig": "rig", "RigPart": "rig", "load_rig": "rig", "pose_avatar": "pose",
-          "posed_joints": "pose", "render_avatar": "render", "render_sequence": "render",
-          "AvatarRenderer": "render", "Lighting": "render", "Light": "render",
-          "default_lighting": "render"}
+_HOMES = {"Rig": "rig", "RigPart": "rig", "load_rig": "rig", "default_rig_path": "rig",
+          "pose_avatar": "pose", "posed_joints": "pose", "render_avatar": "render",
+          "render_sequence": "render", "AvatarRenderer": "render", "Lighting": "render",
+          "Light": "render", "default_lighting": "render"}
 
 
 def __getattr__(name):

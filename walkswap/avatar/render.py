@@ -564,7 +564,7 @@ def render_sequence(rig, track, pattern, *, frames=None, width=None, height=None
     width, height, lights, antialias
         As for :class:`AvatarRenderer`.
     progress : callable, optional
-        Called with 1 after each frame is written (a progress bar's step).
+        ``progress(done, total)`` in frames, after each frame is written.
 
     Returns
     -------
@@ -596,7 +596,7 @@ def render_sequence(rig, track, pattern, *, frames=None, width=None, height=None
     paths = [frame_path(pattern, f) for f in wanted]
     renderer = AvatarRenderer(rig, track, width=width, height=height, lights=lights,
                               antialias=antialias)
-    for f, path in zip(wanted, paths):
+    for done, (f, path) in enumerate(zip(wanted, paths), 1):
         rgba, depth = renderer.render(rows[f])
         if ext == ".exr":
             write_layers(path, {"avatar.R": rgba[..., 0], "avatar.G": rgba[..., 1],
@@ -608,5 +608,5 @@ def render_sequence(rig, track, pattern, *, frames=None, width=None, height=None
             write_image(path, np.concatenate([straight, a], axis=2).astype(np.float32),
                         channels=["R", "G", "B", "A"])
         if progress is not None:
-            progress(1)
+            progress(done, len(paths))
     return paths

@@ -4,7 +4,8 @@ The contract (:class:`BackgroundModel`, :class:`Option`,
 :func:`validate_options`) and the driver :func:`build_plate` live in
 :mod:`walkswap.background.base`; the built-in models are
 :class:`HistogramModeBackground` (``"histogram-mode"``, the default) and
-:class:`MedianBackground` (``"median"``).  Plugins find them through the
+:class:`MedianBackground` (``"median"``).  The plate stage,
+:func:`write_plate`, runs a model over a shot and writes the plate.  Plugins find them through the
 ``walkswap.background_models`` entry-point group like any other model.
 """
 
@@ -17,6 +18,7 @@ from walkswap.background.base import (
 )
 from walkswap.background.histogram import HistogramModeBackground
 from walkswap.background.median import MedianBackground
+from walkswap.background.plate import write_plate
 
 __all__ = [
     "API_VERSION",
@@ -26,4 +28,5 @@ __all__ = [
     "validate_options",
     "HistogramModeBackground",
     "MedianBackground",
+    "write_plate",
 ]

@@ -141,7 +141,7 @@ def _check_plate(model, plate, shape) -> np.ndarray:
 
 
 def build_plate(model, frames: Callable[[], Iterable[tuple[int, np.ndarray]]], *,
-                progress: Callable[[int], None] | None = None) -> np.ndarray:
+                progress: Callable[[int, int | None], None] | None = None) -> np.ndarray:
     """Run a background model over a shot and return its clean plate.
 
     Parameters
@@ -153,9 +153,11 @@ def build_plate(model, frames: Callable[[], Iterable[tuple[int, np.ndarray]]], *
         frames (H, W, 3) float32 scene-linear, in shot order.  It is called
         once per pass, and every pass must yield the same frames.
     progress : callable, optional
-        Called as ``progress(frame_number)`` after each frame is processed;
-        with a two-pass model every frame is reported once per pass
-        (``model.passes`` tells how many).
+        The progress protocol (:mod:`walkswap.progress`): called as
+        ``progress(done, total)`` after each frame is processed, ``done``
+        counting the frames of every pass so far; ``total`` is None during
+        the first pass (the stream's length is not known yet) and
+        ``passes * frames`` afterwards.
 
     Returns
     -------
@@ -187,6 +189,7 @@ def build_plate(model, frames: Callable[[], Iterable[tuple[int, np.ndarray]]], *
     begin = getattr(model, "begin_pass", None)
     shape = None
     first_count = None
+    done = 0
     for index in range(int(passes)):
         if begin is not None:
             call_plugin(model, f"begin_pass({index})", begin, index)
@@ -198,8 +201,9 @@ def build_plate(model, frames: Callable[[], Iterable[tuple[int, np.ndarray]]], *
             # plate, so a failure here is the one thing to pin to a frame.
             call_plugin(model, "update", model.update, arr, frame=number)
             count += 1
+            done += 1
             if progress is not None:
-                progress(number)
+                progress(done, None if first_count is None else int(passes) * first_count)
         if count == 0:
             raise InputError(f"background model {name!r}: the shot has no frames")
         if first_count is None:

@@ -111,7 +111,7 @@ class Matcher(Protocol):
     options: ClassVar[dict]
 
     def fit(self, problem: MatchProblem, *,
-            progress: Callable[[int], None] | None = None) -> MatchResult: ...
+            progress: Callable[[int, int | None], None] | None = None) -> MatchResult: ...
 
 
 def processing_mattes(problem: MatchProblem, *, target_height_px: int,

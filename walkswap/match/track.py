@@ -1,8 +1,13 @@
-"""From mattes to a :class:`~walkswap.tracks.PoseTrack`: run a matcher, add joints."""
+"""From mattes to a :class:`~walkswap.tracks.PoseTrack`: run a matcher, add joints.
+
+:func:`fit_shot` is the track stage (the camera set-up completed from the
+mattes, then :func:`fit_track`); :func:`fit_track` fits a complete set-up.
+"""
 
 from __future__ import annotations
 
 import copy
+import os
 from numbers import Integral, Real
 
 import numpy as np
@@ -15,7 +20,7 @@ from walkswap.match.base import MatchProblem, MatchResult
 from walkswap.plugins import call_plugin, create_plugin, plugin_fault
 from walkswap.tracks import PoseTrack
 
-__all__ = ["fit_track", "result_to_track", "check_result", "model_silhouettes"]
+__all__ = ["fit_shot", "fit_track", "result_to_track", "check_result", "model_silhouettes"]
 
 
 def _frame_of(frames, i) -> int:
@@ -362,3 +367,54 @@ def _read_only(a) -> np.ndarray:
     view = np.asarray(a).view()
     view.flags.writeable = False
     return view
+
+
+def fit_shot(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=None,
+             matcher="stepwise", options=None, progress=None):
+    """The track stage: complete the camera set-up from the mattes and fit the track.
+
+    Parameters
+    ----------
+    seq : walkswap.io.Sequence
+        The shot (its pattern and frame numbers go into the track).
+    mattes : (N, H, W) bool ndarray
+        One matte per frame of ``seq``.
+    camera : str or os.PathLike or CameraSetup, optional
+        A camera file, an already loaded set-up, or None to estimate the
+        camera from the mattes.
+    height_m, focal_px, fps : float, optional
+        What the camera file does not give (see
+        :func:`walkswap.camera.complete_setup`).
+    matcher : str
+        Matcher plugin name.
+    options : dict, optional
+        The matcher's options.
+    progress : callable, optional
+        ``progress(done, total)`` in the matcher's units of work.
+
+    Returns
+    -------
+    PoseTrack
+
+    Raises
+    ------
+    InputError
+        The set-up cannot be completed (naming the camera file).
+    PluginError, MatchError
+        As for :func:`fit_track`.
+    """
+    from walkswap.camera import complete_setup, load_camera_file
+
+    setup = camera
+    if camera is not None and not isinstance(camera, CameraSetup):
+        setup = load_camera_file(camera)
+    h, w = mattes.shape[1:]
+    try:
+        setup, notes = complete_setup(setup, mattes, width=w, height=h, height_m=height_m,
+                                      focal_px=focal_px, fps=fps)
+    except InputError as exc:
+        if exc.path is None and isinstance(camera, (str, os.PathLike)):
+            raise InputError(exc.message, path=camera) from None
+        raise
+    return fit_track(mattes, list(seq.frames), setup, matcher=matcher, options=options,
+                     source={"pattern": seq.pattern}, notes=notes, progress=progress)

@@ -281,9 +281,9 @@ def _smooth_noise(rng, shape, cells):
 
 @functools.lru_cache(maxsize=1)
 def _srgb_lut():
-    lin = np.linspace(0.0, 1.0, 65536)
-    srgb = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * np.power(lin, 1 / 2.4) - 0.055)
-    return np.rint(srgb * 255.0).astype(np.uint8)
+    from walkswap.io.color import linear_to_srgb_codes
+
+    return linear_to_srgb_codes(np.arange(65536) / 65535.0, 8)
 
 
 def _to_u8(lin):

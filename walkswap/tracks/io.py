@@ -464,7 +464,11 @@ def _jsonable(obj, where: str):
 
 
 def track_to_dict(track: PoseTrack) -> dict:
-    """The version-:data:`SCHEMA_VERSION` mapping of ``track`` (see ``PoseTrack.to_json_dict``)."""
+    """The tracks-file mapping of ``track`` (version :data:`SCHEMA_VERSION`), JSON-ready.
+
+    Floats are rounded as documented in docs/tracks-schema.md and every NaN
+    becomes None; the result needs no custom encoder.
+    """
     import walkswap
 
     L, A, P = DECIMALS["length"], DECIMALS["angle"], DECIMALS["pixel"]
@@ -533,7 +537,12 @@ def _nan(v):
 
 
 def track_from_dict(d, *, path=None) -> PoseTrack:
-    """Upgrade, validate and build a :class:`PoseTrack` (see ``PoseTrack.from_json_dict``)."""
+    """Build a :class:`PoseTrack` from a tracks-file mapping of any supported version.
+
+    Older versions are upgraded, the result is validated against the schema;
+    errors are :class:`~walkswap.errors.InputError` naming ``path`` (or
+    :class:`~walkswap.errors.SchemaVersionError` for a newer version).
+    """
     from walkswap.camera import parse_camera_dict
 
     d = upgrade_tracks_dict(d, path=path)

@@ -308,30 +308,6 @@ class PoseTrack:
         raise KeyError(f"frame {frame} is not in the track "
                        f"(frames {self.frames[0]}-{self.frames[-1]}, {self.frames.size} rows)")
 
-    # -- JSON -----------------------------------------------------------------
-    def to_json_dict(self) -> dict:
-        """The tracks-file mapping (version :data:`SCHEMA_VERSION`), JSON-ready.
-
-        Floats are rounded as documented in docs/tracks-schema.md and every
-        NaN becomes None; the result needs no custom encoder.
-        """
-        from walkswap.tracks.io import track_to_dict
-
-        return track_to_dict(self)
-
-    @classmethod
-    def from_json_dict(cls, d: dict, *, path=None) -> "PoseTrack":
-        """Build a track from a tracks-file mapping of any supported version.
-
-        Older versions are upgraded, the result is validated against the
-        schema; errors are :class:`~walkswap.errors.InputError` naming
-        ``path`` (or :class:`~walkswap.errors.SchemaVersionError` for a
-        newer version).
-        """
-        from walkswap.tracks.io import track_from_dict
-
-        return track_from_dict(d, path=path)
-
 
 # -- field checks (ValueError naming the field) -----------------------------
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*")
