@@ -1,6 +1,6 @@
 """Pinhole camera, ground plane and walking line.
 
-Conventions (DESIGN.md §8, §10): world metres, right-handed, y up, ground
+Conventions (docs/design.md §8, §10): world metres, right-handed, y up, ground
 plane y = 0.  Inside the code the camera follows OpenCV: camera x right,
 y down, z forward; ``X_cam = R @ (X_world - C)``.  Conversion to OpenGL
 happens only inside the renderer.

@@ -47,6 +47,18 @@ class _UsageError(Exception):
         super().__init__(message)
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: looks the version up only when asked (importlib.metadata is slow)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show the version and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser._print_message(f"walkswap {walkswap.__version__}\n", sys.stdout)
+        parser.exit()
+
+
 def _add_common(p: argparse.ArgumentParser, *, top: bool = False) -> None:
     # Sub-commands must not reset what was given before the command name.
     default = False if top else argparse.SUPPRESS
@@ -69,8 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="walkswap",
                      description="Track a walking person in a fixed-camera shot and replace "
                                  "them with a CG character.")
-    parser.add_argument("--version", action="version",
-                        version=f"walkswap {walkswap.__version__}")
+    parser.add_argument("--version", action=_VersionAction)
     _add_common(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
@@ -143,7 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "(straight alpha); see docs/avatar.md.")
     p.add_argument("tracks", metavar="TRACKS", help="tracks file (.json) from 'walkswap track'")
     p.add_argument("--avatar", required=True, metavar="RIG",
-                   help="rig file (.yaml), e.g. samples/avatars/default/avatar.yaml")
+                   help="rig file (.yaml), e.g. the default robot's, "
+                        "walkswap/data/avatars/default/avatar.yaml in the package")
     p.add_argument("-o", "--output", required=True, metavar="PATTERN",
                    help="output pattern: avatar.####.exr or avatar.####.png")
     p.add_argument("--frames", metavar="RANGE",

@@ -1,4 +1,4 @@
-"""Layering of plate, avatar and occluders (DESIGN.md §1, §7).
+"""Layering of plate, avatar and occluders (docs/design.md §1, §7).
 
 Per frame, in linear light with premultiplied alpha: the clean plate
 (darkened by the contact shadow, walkswap.shadow, where there is one), the

@@ -1,7 +1,7 @@
 """Occluder masks: static objects of the plate that stand in front of the walker.
 
 Where a pillar hides the walker, the composite must draw the plate back over
-the avatar (DESIGN.md §7).  The mask is either given (an image, or polygons
+the avatar (docs/design.md §7).  The mask is either given (an image, or polygons
 in plate pixels) or estimated: over the shot, the pixels where the fitted
 model says "body" but the matte consistently says "background" are where
 something static hides the walker.  The raw evidence is cleaned up and then

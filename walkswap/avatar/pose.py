@@ -1,4 +1,4 @@
-"""Posing the avatar from a track, with leg normalisation (DESIGN.md §7).
+"""Posing the avatar from a track, with leg normalisation (docs/design.md §7).
 
 Every part is scaled so that its segment is as long as the tracked body's
 (``track.body["segments"]``; the standard body model for the avatar-only

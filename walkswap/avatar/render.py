@@ -1,6 +1,6 @@
 """Rendering the posed avatar through the tracked camera (pyrender, offscreen).
 
-Outputs per frame (DESIGN.md §9): premultiplied linear RGBA and depth in
+Outputs per frame (docs/design.md §9): premultiplied linear RGBA and depth in
 metres along the camera's optical axis (``inf`` where the avatar is not).
 Edges are antialiased by supersampling: each frame is drawn ``antialias``
 times larger without multisampling and box filtered in linear light, so that

@@ -1,4 +1,4 @@
-"""Walking constraints and walking functions (DESIGN.md §5–§6).
+"""Walking constraints and walking functions (docs/design.md §5–§6).
 
 Gait phase
 ----------

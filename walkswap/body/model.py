@@ -1,4 +1,4 @@
-"""The standard body model (DESIGN.md §3, docs/body-model.md).
+"""The standard body model (docs/design.md §3, docs/body-model.md).
 
 Every length is a fixed fraction of the walker's height ``H`` (Winter's
 anthropometric table, after Dempster).  The joint layout and the nine pose

@@ -1,4 +1,4 @@
-"""Fast silhouette rasterizer of the standard body (DESIGN.md §3–§4).
+"""Fast silhouette rasterizer of the standard body (docs/design.md §3–§4).
 
 The matcher's hot loop scores thousands of candidate poses against one
 matte.  :class:`SilhouetteRasterizer` does it in two stages:
@@ -29,7 +29,7 @@ also paints every pixel its polygon edges pass through, which grows shapes by
 about half a pixel; the outlines are shrunk by that amount first (measured:
 unbiased areas from a radius of 2 px up).
 
-Notation (DESIGN.md §4): S is the person region (the matte), M the model
+Notation (docs/design.md §4): S is the person region (the matte), M the model
 silhouette.  :meth:`SilhouetteRasterizer.score` returns the columns
 ``(|S∩M|, |S|, |M|)`` = (overlap, matte area, model area), as
 :func:`walkswap.match.energy.e_model_from_counts` expects.

@@ -1,8 +1,8 @@
-"""The matching energy (DESIGN.md §4, thesis equation 1).
+"""The matching energy (docs/design.md §4, thesis equation 1).
 
     E = −W_m Σ_t E_model(p_t) + W_s Σ_i E_spline(q_i)
 
-Notation as in DESIGN.md: S is the person region (the matte) and M the
+Notation as in docs/design.md: S is the person region (the matte) and M the
 model silhouette at frame t.  Lower E is better.
 
 Counts
@@ -50,7 +50,7 @@ DEFAULT_SPLINE_WEIGHT = 1.0
 
 
 def e_model(S, M) -> int:
-    """E_model = 2·|S∩M| − |S̄∩M| − |S∩M̄| (DESIGN.md §4).
+    """E_model = 2·|S∩M| − |S̄∩M| − |S∩M̄| (docs/design.md §4).
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """The global baseline matcher: all nine parameters per frame, jointly.
 
-This is the comparison the stepwise matcher must beat (DESIGN.md §6): the
+This is the comparison the stepwise matcher must beat (docs/design.md §6): the
 same silhouette energy, no walking constraints.  Each frame is searched by
 layered annealing (Deutscher-style: a cloud of candidate poses around the
 current best, shrinking layer by layer), started from the previous frame's

@@ -1,7 +1,7 @@
 """Smoothing of per-frame estimates: the Whittaker smoother with robust weights.
 
 A Whittaker smoother (penalised least squares with a second-difference
-penalty) is the discrete form of the smoothing spline of DESIGN.md §4: it
+penalty) is the discrete form of the smoothing spline of docs/design.md §4: it
 minimises ``Σ w_t (q_t − z_t)² + λ Σ (Δ² q_t)²``.  Zero weights (frames
 with no person) are bridged by the penalty, so gaps interpolate smoothly.
 """
@@ -87,7 +87,7 @@ def robust_whittaker(z, w=None, *, lam: float, iterations: int = 4,
 def best_path(energy, values, *, weight: float) -> np.ndarray:
     """The value sequence that maximises data fit minus second-difference roughness.
 
-    Discrete form of DESIGN.md §4's energy for one parameter whose per-frame
+    Discrete form of docs/design.md §4's energy for one parameter whose per-frame
     energy is known on a grid of values: over all paths ``v_0 .. v_{N-1}``
     through ``values``, maximise
 

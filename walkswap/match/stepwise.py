@@ -1,4 +1,4 @@
-"""Stepwise model matching (Kusachi 1997, thesis §3.6; DESIGN.md §6).
+"""Stepwise model matching (Kusachi 1997, thesis §3.6; docs/design.md §6).
 
 The full search space — nine parameters in each of N frames — is split into
 partial search spaces searched one after another, in the order in which the
@@ -26,7 +26,7 @@ parameters determine each other:
 5. **Local refinement** (optional): per frame, the stance knee, the swing
    leg and each arm (hip/knee and shoulder/elbow searched jointly) within
    small ranges, with the full energy (matching term plus the smoothness
-   term of DESIGN.md §4), the planted foot kept on its foothold; then each
+   term of docs/design.md §4), the planted foot kept on its foothold; then each
    elbow's path over the sequence: the exact optimum of the same two terms
    over all flexions, by dynamic programming.
 
@@ -804,7 +804,7 @@ class StepwiseMatcher:
         is refined by a parabola through its neighbours' scores; the
         per-frame values are then smoothed over the sequence by the Whittaker
         smoother — data fit plus ``W_s`` times the second-difference energy of
-        DESIGN.md §4 — and pulled towards the walking functions of steps 2–4
+        docs/design.md §4 — and pulled towards the walking functions of steps 2–4
         (weight ``prior``), so frames where the silhouette says nothing
         (a limb hidden behind the torso) keep the walking functions' values.
         """
@@ -920,7 +920,7 @@ class StepwiseMatcher:
         elbow is scored at every value of :data:`ELBOW_PATH_VALUES` in every
         frame, and :func:`walkswap.match.smooth.best_path` picks the path
         that maximises the summed energy minus the second-difference
-        roughness (DESIGN.md §4's two terms, weight from ``w_spline`` /
+        roughness (docs/design.md §4's two terms, weight from ``w_spline`` /
         ``w_model``): it follows the silhouette where the forearm shows and
         bridges the flat frames smoothly.  The grid's 4° steps are then
         smoothed out by the refinement's smoother.

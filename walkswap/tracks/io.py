@@ -36,7 +36,7 @@ __all__ = ["read_tracks", "write_tracks", "validate_tracks_dict", "upgrade_track
 UNITS = MappingProxyType({"length": "metre", "angle": "degree", "image": "pixel",
                           "time": "frame"})
 
-#: Axes and angle conventions stated in every file (DESIGN.md §3, §10).
+#: Axes and angle conventions stated in every file (docs/design.md §3, §10).
 AXES = MappingProxyType({
     "world": "right-handed",
     "up": "+y",

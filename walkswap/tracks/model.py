@@ -1,7 +1,7 @@
 """PoseTrack: the tracked walk of one person, as the tracks file holds it.
 
 Units and conventions are those of the file (docs/tracks-schema.md,
-DESIGN.md §3 and §10): metres and degrees, right-handed world with y up,
+docs/design.md §3 and §10): metres and degrees, right-handed world with y up,
 frames numbered as in the plate.  Parameter order is :data:`PARAM_NAMES`,
 the order of ``walkswap.body.PARAM_NAMES`` (docs/body-model.md).
 """
@@ -99,7 +99,7 @@ class PoseTrack:
         Plate frame numbers, strictly increasing, inside the source range.
     params : (N, 9) array_like of float
         Pose parameters in :data:`PARAM_NAMES` order: ``position`` in metres
-        along the walking line, the eight angles in degrees (DESIGN.md §3).
+        along the walking line, the eight angles in degrees (docs/design.md §3).
         NaN where not fitted (a whole row for a frame that could not be
         fitted).  Infinite values, and negative elbow or knee flexions, are
         rejected.
