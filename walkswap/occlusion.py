@@ -1,7 +1,7 @@
 """Occluder masks: static objects of the plate that stand in front of the walker.
 
 Where a pillar hides the walker, the composite must draw the plate back over
-the avatar (DESIGN.md §7).  The mask is either given (an image, or polygons
+the avatar (docs/design.md §7).  The mask is either given (an image, or polygons
 in plate pixels) or estimated: over the shot, the pixels where the fitted
 model says "body" but the matte consistently says "background" are where
 something static hides the walker.  The raw evidence is cleaned up and then
@@ -121,9 +121,9 @@ def _grabcut_refine(plate, mask, walked) -> np.ndarray:
     """
     import cv2
 
-    from walkswap.io.color import linear_to_srgb
+    from walkswap.io.color import linear_to_srgb_codes
 
-    img = np.clip(linear_to_srgb(np.clip(plate, 0, 1)) * 255 + 0.5, 0, 255).astype(np.uint8)
+    img = linear_to_srgb_codes(plate, 8)
     img = np.ascontiguousarray(img[..., ::-1])
     h, w = mask.shape
     # wide enough to follow the object past the evidence (an avatar may be

@@ -1,7 +1,7 @@
 """PoseTrack: the tracked walk of one person, as the tracks file holds it.
 
 Units and conventions are those of the file (docs/tracks-schema.md,
-DESIGN.md §3 and §10): metres and degrees, right-handed world with y up,
+docs/design.md §3 and §10): metres and degrees, right-handed world with y up,
 frames numbered as in the plate.  Parameter order is :data:`PARAM_NAMES`,
 the order of ``walkswap.body.PARAM_NAMES`` (docs/body-model.md).
 """
@@ -99,7 +99,7 @@ class PoseTrack:
         Plate frame numbers, strictly increasing, inside the source range.
     params : (N, 9) array_like of float
         Pose parameters in :data:`PARAM_NAMES` order: ``position`` in metres
-        along the walking line, the eight angles in degrees (DESIGN.md §3).
+        along the walking line, the eight angles in degrees (docs/design.md §3).
         NaN where not fitted (a whole row for a frame that could not be
         fitted).  Infinite values, and negative elbow or knee flexions, are
         rejected.
@@ -307,30 +307,6 @@ class PoseTrack:
             return i
         raise KeyError(f"frame {frame} is not in the track "
                        f"(frames {self.frames[0]}-{self.frames[-1]}, {self.frames.size} rows)")
-
-    # -- JSON -----------------------------------------------------------------
-    def to_json_dict(self) -> dict:
-        """The tracks-file mapping (version :data:`SCHEMA_VERSION`), JSON-ready.
-
-        Floats are rounded as documented in docs/tracks-schema.md and every
-        NaN becomes None; the result needs no custom encoder.
-        """
-        from walkswap.tracks.io import track_to_dict
-
-        return track_to_dict(self)
-
-    @classmethod
-    def from_json_dict(cls, d: dict, *, path=None) -> "PoseTrack":
-        """Build a track from a tracks-file mapping of any supported version.
-
-        Older versions are upgraded, the result is validated against the
-        schema; errors are :class:`~walkswap.errors.InputError` naming
-        ``path`` (or :class:`~walkswap.errors.SchemaVersionError` for a
-        newer version).
-        """
-        from walkswap.tracks.io import track_from_dict
-
-        return track_from_dict(d, path=path)
 
 
 # -- field checks (ValueError naming the field) -----------------------------
