@@ -31,7 +31,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from walkswap.io.color import linear_to_srgb
+from walkswap.io.color import linear_to_srgb_codes
 
 __all__ = ["refine_matte"]
 
@@ -108,8 +108,7 @@ def refine_matte(frame: np.ndarray, matte: np.ndarray, model: np.ndarray, *,
     x0, x1 = max(0, xs.min() - 1), min(matte.shape[1], xs.max() + 2)
     scale = min(1.0, work_px / height_px)
     size = (max(1, int(round((x1 - x0) * scale))), max(1, int(round((y1 - y0) * scale))))
-    img = (np.clip(linear_to_srgb(np.clip(frame[y0:y1, x0:x1, :3], 0.0, 1.0)), 0, 1) * 255
-           + 0.5).astype(np.uint8)[:, :, ::-1]
+    img = linear_to_srgb_codes(frame[y0:y1, x0:x1, :3], 8).astype(np.uint8)[:, :, ::-1]
     sub = np.ascontiguousarray(gc[y0:y1, x0:x1])
     if scale < 1.0:
         img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
