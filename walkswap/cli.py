@@ -97,7 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--height-m", type=float, metavar="H", help="subject height in metres")
     p.add_argument("--focal-px", type=float, metavar="F",
                    help="focal length in pixels when no camera file is given")
-    p.add_argument("--fps", type=float, metavar="FPS", help="frame rate (default: camera file or 25)")
+    p.add_argument("--fps", type=float, metavar="FPS",
+                   help="frame rate (default: a movie's own rate, else the camera file's, "
+                        "else 25)")
     p.add_argument("--matcher", default="stepwise", metavar="NAME",
                    help="matcher plugin (default: stepwise; see 'walkswap plugins')")
     p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
@@ -339,9 +341,15 @@ def run_track(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=Non
     """Complete the camera set-up from the mattes and fit the track.
 
     ``camera`` is a camera file path or an already loaded CameraSetup.
+    ``fps`` (``--fps``, the job's ``camera.fps``) overrides the frame rate;
+    without it a movie's own rate is used, else the camera file's (25 by
+    default).
     """
     from walkswap.camera import CameraSetup, complete_setup, load_camera_file
     from walkswap.match.track import fit_track
+
+    if fps is None:
+        fps = getattr(seq, "fps", None)
 
     setup = camera
     if camera is not None and not isinstance(camera, CameraSetup):
@@ -399,6 +407,8 @@ def _cmd_track(args) -> int:
     options = parse_option_strings(args.option, plugin=args.matcher)
     if args.height_m is not None and not 0.3 < args.height_m < 3.0:
         raise InputError(f"--height-m: {args.height_m} m is not a plausible height")
+    if args.fps is not None and not 0 < args.fps < 1000:
+        raise InputError(f"--fps: expected a frame rate above 0, got {args.fps:g}")
     if args.focal_px is not None and not args.focal_px > 0:
         raise InputError(f"--focal-px: must be positive, got {args.focal_px}")
     if args.focal_px is not None and args.camera:

@@ -22,7 +22,7 @@ import numpy as np
 
 from walkswap.errors import InputError, SequenceError
 from walkswap.io.images import read_header, read_mask, read_rgb
-from walkswap.io.movie import MovieCursor, is_movie_path, probe_movie
+from walkswap.io.movie import MovieCursor, is_movie_path, probe_movie, probe_movie_info
 
 __all__ = [
     "FrameSequence",
@@ -172,13 +172,17 @@ class _Cache:
         self.cursor: MovieCursor | None = None
         self.fileseq: fileseq.FileSequence | None = None
         self.placeholder: bool | None = None
+        self.fps: float | None = None
+        self.fps_known = False
 
     def __getstate__(self):
-        return {"resolution": self.resolution}
+        return {"resolution": self.resolution, "fps": self.fps, "fps_known": self.fps_known}
 
     def __setstate__(self, state):
         self.__init__()
         self.resolution = state.get("resolution")
+        self.fps = state.get("fps")
+        self.fps_known = bool(state.get("fps_known", False))
 
 
 @dataclass(frozen=True, eq=False)
@@ -268,6 +272,17 @@ class FrameSequence:
                 w, h = header["width"], header["height"]
             self._cache.resolution = (w, h)
         return self._cache.resolution
+
+    @property
+    def fps(self) -> float | None:
+        """The movie's own frame rate (:func:`walkswap.io.movie.movie_fps`); None for
+        image files, which carry none, and for a movie whose container has none."""
+        if not self.is_movie:
+            return None
+        if not self._cache.fps_known:
+            self._cache.fps = probe_movie_info(self.pattern)[3]
+            self._cache.fps_known = True
+        return self._cache.fps
 
     def _check_size(self, image: np.ndarray, path: str, frame: int) -> np.ndarray:
         w, h = self.resolution
@@ -421,10 +436,11 @@ def open_sequence(spec, *, frames: str | Sequence[int] | None = None,
     requested = _requested_frames(frames, spec)
 
     if is_movie_path(spec) and not has_frame_placeholder(spec):
-        n, w, h = probe_movie(spec)
+        n, w, h, fps = probe_movie_info(spec)
         chosen = _select(spec, list(range(1, n + 1)), requested, allow_gaps, "in the movie")
         seq = FrameSequence(pattern=spec, frames=chosen, is_movie=True)
         seq._cache.resolution = (w, h)
+        seq._cache.fps, seq._cache.fps_known = fps, True
         return seq
 
     if has_frame_placeholder(spec):
