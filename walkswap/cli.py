@@ -199,7 +199,16 @@ def run_plate(seq, output, *, model_name="histogram-mode", options=None, progres
     step = None if progress is None else (lambda _frame: progress(1))
     plate = build_plate(model, lambda: iter(seq), progress=step)
     write_image(output, plate)
+    _warn_few_plate_frames(len(seq))
     return plate
+
+
+def _warn_few_plate_frames(n) -> None:
+    from walkswap.background.base import few_frames_warning
+
+    text = few_frames_warning(n)
+    if text:
+        print(f"walkswap: {text}", file=sys.stderr, flush=True)
 
 
 def _check_output(path, *, exts=(".exr", ".png"), create=False):
@@ -325,6 +334,7 @@ def compute_mattes(seq, *, model_name="histogram-mode", progress=None):
     model = create_plugin("background", model_name)
     step = None if progress is None else (lambda _frame: progress(1))
     plate = build_plate(model, lambda: iter(seq), progress=step)
+    _warn_few_plate_frames(len(seq))
     out = None
     for i, (frame, image) in enumerate(seq):
         m = compute_matte(image, plate)
@@ -351,20 +361,26 @@ def run_track(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=Non
     if fps is None:
         fps = getattr(seq, "fps", None)
 
+    from walkswap.match.track import check_trackable, require_fitted
+
     setup = camera
     if camera is not None and not isinstance(camera, CameraSetup):
         setup = load_camera_file(camera)
     h, w = mattes.shape[1:]
+    check_trackable(mattes, list(seq.frames), path=seq.pattern)
     try:
         setup, notes = complete_setup(setup, mattes, width=w, height=h, height_m=height_m,
                                       focal_px=focal_px, fps=fps)
     except InputError as exc:
         if exc.path is None and isinstance(camera, (str, os.PathLike)):
             raise InputError(exc.message, path=camera) from None
+        if exc.path is None:
+            raise InputError(exc.message, path=seq.pattern) from None
         raise
     source = {"pattern": seq.pattern}
-    return fit_track(mattes, list(seq.frames), setup, matcher=matcher, options=options,
-                     source=source, notes=notes, progress=progress)
+    track = fit_track(mattes, list(seq.frames), setup, matcher=matcher, options=options,
+                      source=source, notes=notes, progress=progress)
+    return require_fitted(track, path=seq.pattern)
 
 
 def write_track_qc(directory, seq, track, mattes) -> list:

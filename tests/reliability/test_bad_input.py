@@ -469,7 +469,10 @@ def test_stale_temp_file_of_a_killed_run_is_ignored(tmp_path, capsys):
     (tmp_path / "in" / f".shot.1004.png{TMP_MARK}k1ll3d.png").write_bytes(b"\x89PNG half")
     out = _out(tmp_path)
     assert main(["plate", pattern, "-o", str(out), "-q"]) == 0
-    assert capsys.readouterr().err == ""
+    # only the warning that 3 frames make a plate with the walker in it
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("walkswap: warning: the clean plate is built "
+                                               "from only 3 frame(s)")
     from walkswap.io import open_sequence
 
     assert open_sequence(pattern).frames == (1001, 1002, 1003)

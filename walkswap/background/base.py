@@ -35,7 +35,23 @@ __all__ = [
     "Option",
     "validate_options",
     "build_plate",
+    "PLATE_MIN_FRAMES",
+    "few_frames_warning",
 ]
+
+#: A clean plate from fewer frames than this keeps the walker: a pixel's
+#: background value is its most frequent one, and over a short shot the
+#: walker covers some pixels in most of the frames.
+PLATE_MIN_FRAMES = 10
+
+
+def few_frames_warning(n_frames: int) -> str | None:
+    """The warning for a plate built from ``n_frames`` frames, or None when enough."""
+    if n_frames >= PLATE_MIN_FRAMES:
+        return None
+    return (f"warning: the clean plate is built from only {n_frames} frame(s) (fewer than "
+            f"{PLATE_MIN_FRAMES}): the walker will be in it, and the matte will miss them "
+            f"where they overlap their own trace; use a longer shot")
 
 #: Version of the background-model contract described here.
 API_VERSION = 1

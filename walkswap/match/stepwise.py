@@ -512,7 +512,12 @@ class StepwiseMatcher:
                 if best is None or score > best[0]:
                     best = (score, first, e)
         if best is None:
-            raise RuntimeError("no leg plan")
+            from walkswap.errors import MatchError
+
+            raise MatchError("cannot plan the walker's steps: the body's position along the "
+                             "walking line does not advance steadily (more than one walker "
+                             "in the matte, or the camera estimate is far off; a camera "
+                             "file helps)")
         _, first, e = best
         # refine each foothold position against the silhouette
         plan = self._make_plan(st, pos, first, e, clearance0)

@@ -15,7 +15,13 @@ from walkswap.match.base import MatchProblem, MatchResult
 from walkswap.plugins import call_plugin, create_plugin, plugin_fault
 from walkswap.tracks import PoseTrack
 
-__all__ = ["fit_track", "result_to_track", "check_result", "model_silhouettes"]
+__all__ = ["fit_track", "result_to_track", "check_result", "model_silhouettes",
+           "check_trackable", "require_fitted", "MIN_WALKER_FRAMES"]
+
+#: Fewest frames with a moving person in them that a shot must have to be
+#: tracked: the whole-sequence matchers need the walk's speed and at least
+#: part of a step.
+MIN_WALKER_FRAMES = 8
 
 
 def _frame_of(frames, i) -> int:
@@ -356,6 +362,65 @@ def model_silhouettes(track):
     empty = (setup.camera.height, setup.camera.width)
     for p in track.params:
         yield raster.render(p) > 0 if np.all(np.isfinite(p)) else np.zeros(empty, bool)
+
+
+def check_trackable(mattes, frames, *, path=None) -> np.ndarray:
+    """Refuse, before the camera and the fit, a shot in which no walker can be tracked.
+
+    Parameters
+    ----------
+    mattes : (N, H, W) array_like of bool
+    frames : (N,) plate frame numbers
+    path : str, optional
+        The shot, to name in the message.
+
+    Returns
+    -------
+    (N,) bool ndarray
+        The frames with a moving person in the matte.
+
+    Raises
+    ------
+    MatchError
+        One line saying why: no moving person in any frame; the matte covers
+        most of the picture (the plate does not match the frames); or too
+        short (fewer than :data:`MIN_WALKER_FRAMES` frames with a person).
+    """
+    m = np.asarray(mattes)
+    frames = np.asarray(frames, dtype=int)
+    if m.ndim != 3 or m.shape[0] != len(frames) or len(frames) == 0:
+        raise MatchError(f"expected one matte per frame, got {m.shape} for {len(frames)} frames",
+                         path=path)
+    n, h, w = m.shape
+    area = m.reshape(n, -1).sum(axis=1)
+    present = area >= max(50, int(2e-4 * h * w))
+    if not present.any():
+        raise MatchError("no moving person in the shot: the matte is empty in every frame "
+                         "(nobody walks through, or the walker never moves and is part of "
+                         "the clean plate)", path=path)
+    if np.median(area[present]) > 0.5 * h * w:
+        raise MatchError("the matte covers most of the picture: the clean plate does not "
+                         "match the frames (did the camera move, or the light change?)",
+                         path=path)
+    k = int(present.sum())
+    if k < MIN_WALKER_FRAMES:
+        from walkswap.io.sequence import format_frames
+
+        which = format_frames([int(f) for f in frames[present]], limit=5)
+        raise MatchError(f"too short to track: a moving person is in {k} frame(s) ({which}); "
+                         f"tracking needs at least {MIN_WALKER_FRAMES}", path=path)
+    return present
+
+
+def require_fitted(track, *, path=None):
+    """``track``, or a :class:`MatchError` saying why not one frame of it is fitted."""
+    if np.any(track.fitted):
+        return track
+    from collections import Counter
+
+    reasons = Counter(r for r in track.reasons if r)
+    why = reasons.most_common(1)[0][0] if reasons else "no frame could be fitted"
+    raise MatchError(f"no walker could be tracked: {why}", path=path)
 
 
 def _read_only(a) -> np.ndarray:
