@@ -23,7 +23,7 @@ import time
 
 import walkswap
 from walkswap.errors import InputError, WalkswapError
-from walkswap.validate import (check_focal_px, check_height_m, check_output_file,
+from walkswap.validate import (check_focal_px, check_fps, check_height_m, check_output_file,
                                check_output_parent, parse_threshold, plugin_passes)
 
 __all__ = ["main", "build_parser"]
@@ -120,7 +120,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--height-m", type=float, metavar="H", help="subject height in metres")
     p.add_argument("--focal-px", type=float, metavar="F",
                    help="focal length in pixels when no camera file is given")
-    p.add_argument("--fps", type=float, metavar="FPS", help="frame rate (default: camera file or 25)")
+    p.add_argument("--fps", type=float, metavar="FPS",
+                   help="frame rate (default: a movie's own rate, else the camera file's, "
+                        "else 25)")
     p.add_argument("--matcher", default="stepwise", metavar="NAME",
                    help="matcher plugin (default: stepwise; see 'walkswap plugins')")
     p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
@@ -205,6 +207,14 @@ def _open(args):
     return open_sequence(args.input, frames=args.frames, allow_gaps=args.allow_gaps)
 
 
+def _warn_few_plate_frames(n) -> None:
+    from walkswap.background.base import few_frames_warning
+
+    text = few_frames_warning(n)
+    if text:
+        print(f"walkswap: {text}", file=sys.stderr, flush=True)
+
+
 def _cmd_plate(args) -> int:
     from walkswap.background import write_plate
     from walkswap.plugins import load_plugin, parse_option_strings
@@ -215,6 +225,7 @@ def _cmd_plate(args) -> int:
     t0 = time.monotonic()
     with _progress(args, "plate", len(seq) * passes) as bar:
         write_plate(seq, args.output, model=args.model, options=options, progress=bar)
+    _warn_few_plate_frames(len(seq))
     _say(args, f"wrote {args.output} ({len(seq)} frames, {args.model}, "
                f"{time.monotonic() - t0:.1f} s)")
     return EXIT_OK
@@ -249,6 +260,7 @@ def _cmd_track(args) -> int:
     options = parse_option_strings(args.option, plugin=args.matcher)
     height_m = check_height_m(args.height_m, key="--height-m")
     focal_px = check_focal_px(args.focal_px, camera_file=args.camera, key="--focal-px")
+    fps = check_fps(args.fps, key="--fps")
     if not args.output.lower().endswith(".json"):
         raise InputError("tracks output must be a .json file", path=args.output)
     check_output_parent(args.output)
@@ -261,9 +273,10 @@ def _cmd_track(args) -> int:
     else:
         with _progress(args, "plate", None) as bar:
             _, mattes = compute_mattes(seq, progress=bar)
+        _warn_few_plate_frames(len(seq))
     with _progress(args, "track", None) as bar:
         track = fit_shot(seq, mattes=mattes, camera=camera, height_m=height_m,
-                         focal_px=focal_px, fps=args.fps, matcher=args.matcher,
+                         focal_px=focal_px, fps=fps, matcher=args.matcher,
                          options=options, progress=bar)
     write_tracks(args.output, track)
     for w in track.summary.get("warnings", []):

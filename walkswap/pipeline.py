@@ -341,6 +341,11 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
             write_plate(seq, run.path("cleanplate.exr"), model=job.background.model,
                         options=job.background.options, progress=bar)
         run._cache.pop("plate", None)
+        from walkswap.background.base import few_frames_warning
+
+        warning = few_frames_warning(len(seq))
+        if warning:
+            run.log(warning)
 
     if seq.is_movie:
         source = [_fingerprint(seq.pattern)]

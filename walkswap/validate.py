@@ -19,7 +19,7 @@ import os
 
 from walkswap.errors import InputError
 
-__all__ = ["HEIGHT_RANGE_M", "check_height_m", "check_focal_px", "parse_threshold",
+__all__ = ["HEIGHT_RANGE_M", "check_height_m", "check_focal_px", "check_fps", "parse_threshold",
            "check_output_folder", "check_output_parent", "check_output_file", "plugin_passes"]
 
 #: Plausible subject heights in metres (exclusive bounds).
@@ -74,6 +74,22 @@ def check_focal_px(value, *, camera_file=None, key="--focal-px", path=None) -> f
     if camera_file:
         _fail(key, "is for shots without a camera file; the camera file gives the focal "
                    "length", path if path is not None else os.fspath(camera_file))
+    return value
+
+
+def check_fps(value, *, key="--fps", path=None) -> float | None:
+    """A frame rate that overrides the shot's own, or None.
+
+    Raises
+    ------
+    InputError
+        Not a number in (0, 1000).
+    """
+    if value is None:
+        return None
+    value = _number(value, key, path)
+    if not 0 < value < 1000:
+        _fail(key, f"expected a frame rate above 0, got {value:g}", path)
     return value
 
 
