@@ -127,11 +127,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="matcher plugin (default: stepwise; see 'walkswap plugins')")
     p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                    help="matcher option, repeatable")
+    p.add_argument("--walker", type=int, metavar="N",
+                   help="fit only walker N (1-based, in order of appearance); default: every "
+                        "walker, one tracks file each")
     p.add_argument("-o", "--output", required=True, metavar="TRACKS",
-                   help="output tracks file (.json)")
+                   help="output tracks file (.json); with several walkers each gets .wN "
+                        "before .json (or put {walker} in the name)")
     p.add_argument("--qc", metavar="DIR",
                    help="also write QC images: model outline and joints over the plate per "
-                        "frame, and a plot of the nine parameters")
+                        "frame, and a plot of the nine parameters (a folder wN per walker "
+                        "when there are several)")
     _add_common(p)
     p.set_defaults(func=_cmd_track)
 
@@ -250,7 +255,8 @@ def _cmd_matte(args) -> int:
 
 def _cmd_track(args) -> int:
     from walkswap.camera import load_camera_file
-    from walkswap.match.track import fit_shot
+    from walkswap.match.track import fit_walkers
+    from walkswap.match.walkers import walker_path
     from walkswap.matte import compute_mattes, read_mattes
     from walkswap.plugins import create_plugin, parse_option_strings
     from walkswap.qc import write_track_qc
@@ -261,6 +267,8 @@ def _cmd_track(args) -> int:
     height_m = check_height_m(args.height_m, key="--height-m")
     focal_px = check_focal_px(args.focal_px, camera_file=args.camera, key="--focal-px")
     fps = check_fps(args.fps, key="--fps")
+    if args.walker is not None and args.walker < 1:
+        raise InputError(f"--walker: walkers are numbered from 1, got {args.walker}")
     if not args.output.lower().endswith(".json"):
         raise InputError("tracks output must be a .json file", path=args.output)
     check_output_parent(args.output)
@@ -275,16 +283,23 @@ def _cmd_track(args) -> int:
             _, mattes = compute_mattes(seq, progress=bar)
         _warn_few_plate_frames(len(seq))
     with _progress(args, "track", None) as bar:
-        track = fit_shot(seq, mattes=mattes, camera=camera, height_m=height_m,
-                         focal_px=focal_px, fps=fps, matcher=args.matcher,
-                         options=options, progress=bar)
-    write_tracks(args.output, track)
-    for w in track.summary.get("warnings", []):
-        _say(args, f"note: {w}")
-    _say(args, f"wrote {args.output}: {track.summary.get('message', '')}")
-    if args.qc:
-        files = write_track_qc(args.qc, seq, track, mattes)
-        _say(args, f"wrote {len(files)} QC images to {args.qc}")
+        tracks = fit_walkers(seq, mattes=mattes, camera=camera, height_m=height_m,
+                             focal_px=focal_px, fps=fps, matcher=args.matcher, options=options,
+                             walkers=None if args.walker is None else [args.walker],
+                             progress=bar)
+    for track in tracks:
+        info = track.extensions.get("walkswap.walker", {})
+        k, count = info.get("id", 1), info.get("count", 1)
+        shown = 1 if args.walker is not None else count
+        out = walker_path(args.output, k, shown)
+        write_tracks(out, track)
+        for w in track.summary.get("warnings", []):
+            _say(args, f"note: {w}")
+        _say(args, f"wrote {out}: {track.summary.get('message', '')}")
+        if args.qc:
+            qc_dir = args.qc if shown == 1 else os.path.join(args.qc, f"w{k}")
+            files = write_track_qc(qc_dir, seq, track, mattes)
+            _say(args, f"wrote {len(files)} QC images to {qc_dir}")
     return EXIT_OK
 
 

@@ -53,3 +53,9 @@ def diagonal_case(shared):
     bvh = shared("realdata", "mocap", "cmu_02_01_walk.bvh")
     return _make_case(n_frames=100, width=1280, height=720, direction_deg=35.0,
                       motion="mocap", seed=3, bvh_path=bvh)
+
+
+@pytest.fixture(scope="session")
+def make_case():
+    """The factory itself, for tests that build shots of their own from a case."""
+    return _make_case

@@ -73,6 +73,23 @@ def test_a_matte_broken_at_the_knees_is_still_one_walker():
     assert len(walkers) == 1 and len(walkers[0].frames) == 30
 
 
+def test_a_walker_cut_in_two_by_a_pillar_stays_whole():
+    mattes, truth = _shot(40, [(0, 39, 20, 6, {})])
+    mattes[:, :, 120:128] = False               # a thin pillar in front of the walk
+    walkers = find_walkers(mattes, np.arange(40))
+    assert len(walkers) == 1
+    own = walker_mattes(mattes, np.arange(40), walkers[0])
+    assert np.array_equal(own, mattes)          # both halves kept in every frame
+
+
+def test_a_walker_hidden_behind_a_wide_pillar_keeps_its_number():
+    mattes, _ = _shot(50, [(0, 49, 20, 6, {})])
+    mattes[:, :, 140:200] = False               # wider than the walker: hidden for frames
+    walkers = find_walkers(mattes, np.arange(50))
+    assert len(walkers) == 1
+    assert (walkers[0].first, walkers[0].last) == (0, 49)
+
+
 def test_static_blobs_and_short_noise_are_not_walkers():
     mattes, _ = _shot(40, [(0, 39, 30, 6, {})])
     mattes[:, 10:60, 280:300] = True            # a ghost in the plate: never moves

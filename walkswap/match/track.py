@@ -7,6 +7,7 @@ mattes, then :func:`fit_track`); :func:`fit_track` fits a complete set-up.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import os
 from numbers import Integral, Real
 
@@ -20,7 +21,7 @@ from walkswap.match.base import MatchProblem, MatchResult
 from walkswap.plugins import call_plugin, create_plugin, plugin_fault
 from walkswap.tracks import PoseTrack
 
-__all__ = ["fit_shot", "fit_track", "result_to_track", "check_result", "model_silhouettes",
+__all__ = ["fit_shot", "fit_walkers", "fit_track", "result_to_track", "check_result", "model_silhouettes",
            "check_trackable", "require_fitted", "MIN_WALKER_FRAMES"]
 
 #: Fewest frames with a moving person in them that a shot must have to be
@@ -435,8 +436,8 @@ def _read_only(a) -> np.ndarray:
 
 
 def fit_shot(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=None,
-             matcher="stepwise", options=None, progress=None):
-    """The track stage: complete the camera set-up from the mattes and fit the track.
+             matcher="stepwise", options=None, walker=None, progress=None):
+    """The track stage for one walker: complete the camera set-up and fit the track.
 
     Parameters
     ----------
@@ -449,11 +450,16 @@ def fit_shot(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=None
         camera from the mattes.
     height_m, focal_px, fps : float, optional
         What the camera file does not give (see
-        :func:`walkswap.camera.complete_setup`).
+        :func:`walkswap.camera.complete_setup`); ``fps`` defaults to a
+        movie's own rate.
     matcher : str
         Matcher plugin name.
     options : dict, optional
         The matcher's options.
+    walker : int, optional
+        Which walker to fit (1-based, in order of appearance:
+        :func:`walkswap.match.walkers.find_walkers`).  Default: the only
+        one, or the first of several (the track's summary then says so).
     progress : callable, optional
         ``progress(done, total)`` in the matcher's units of work.
 
@@ -464,28 +470,101 @@ def fit_shot(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=None
     Raises
     ------
     InputError
-        The set-up cannot be completed (naming the camera file).
+        The set-up cannot be completed (naming the camera file), or there is
+        no walker ``walker``.
     PluginError, MatchError
-        As for :func:`fit_track`.
+        As for :func:`fit_track`; a MatchError also when no walker can be
+        tracked at all.
+    """
+    return fit_walkers(seq, mattes=mattes, camera=camera, height_m=height_m, focal_px=focal_px,
+                       fps=fps, matcher=matcher, options=options,
+                       walkers=[walker] if walker is not None else "first",
+                       progress=progress)[0]
+
+
+def fit_walkers(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=None,
+                matcher="stepwise", options=None, walkers=None, progress=None) -> list:
+    """The track stage: every walker of the shot (or the ones asked for), one track each.
+
+    The shot's mattes are split into walkers
+    (:func:`walkswap.match.walkers.find_walkers`: people one after another,
+    or side by side without overlapping); each walker's track spans the whole
+    shot, fitted on the mattes with only that walker's columns, in that
+    walker's frames (the others are "no person").  The camera is estimated
+    from each walker's own mattes unless given; the walking line is always
+    each walker's own.
+
+    Parameters
+    ----------
+    walkers : list of int, "first" or None
+        The walkers to fit (1-based); None: all of them; ``"first"``: the
+        first one, noting in its summary how many there are.
+    Other parameters
+        As for :func:`fit_shot`.
+
+    Returns
+    -------
+    list of PoseTrack
+        In walker order; each track's ``extensions["walkswap.walker"]`` holds
+        ``{"id", "count", "first_frame", "last_frame"}``.
     """
     from walkswap.camera import complete_setup, load_camera_file
+    from walkswap.match.walkers import find_walkers, walker_mattes
 
     if fps is None:
         fps = getattr(seq, "fps", None)       # a movie's own rate
-    setup = camera
+    base = camera
     if camera is not None and not isinstance(camera, CameraSetup):
-        setup = load_camera_file(camera)
+        base = load_camera_file(camera)
+    frames = [int(f) for f in seq.frames]
+    mattes = np.asarray(mattes)
     h, w = mattes.shape[1:]
-    check_trackable(mattes, list(seq.frames), path=seq.pattern)
-    try:
-        setup, notes = complete_setup(setup, mattes, width=w, height=h, height_m=height_m,
-                                      focal_px=focal_px, fps=fps)
-    except InputError as exc:
-        if exc.path is None and isinstance(camera, (str, os.PathLike)):
-            raise InputError(exc.message, path=camera) from None
-        if exc.path is None:
-            raise InputError(exc.message, path=seq.pattern) from None
-        raise
-    track = fit_track(mattes, list(seq.frames), setup, matcher=matcher, options=options,
-                      source={"pattern": seq.pattern}, notes=notes, progress=progress)
-    return require_fitted(track, path=seq.pattern)
+    check_trackable(mattes, frames, path=seq.pattern)
+    found = find_walkers(mattes, frames, min_frames=MIN_WALKER_FRAMES)
+    whole = not found
+    count = max(1, len(found))
+    if walkers is None:
+        chosen = list(range(1, count + 1))
+    elif walkers == "first":
+        chosen = [1]
+    else:
+        chosen = [int(k) for k in walkers]
+        for k in chosen:
+            if not 1 <= k <= count:
+                spans = ", ".join(f"{x.id}: frames {x.first}-{x.last}" for x in found) or "none"
+                raise InputError(f"walker {k}: the shot holds {count} walker(s) ({spans})",
+                                 path=seq.pattern)
+    tracks = []
+    for k in chosen:
+        if whole or count == 1:
+            # one walker (or nobody moving along): the whole matte, as it is
+            # (a pillar may split the walker's blob; nothing needs cutting)
+            sub = mattes
+            span = (found[0].first, found[0].last) if found else (frames[0], frames[-1])
+        else:
+            wk = found[k - 1]
+            i0 = frames.index(wk.first)
+            sub = np.zeros_like(mattes, dtype=bool)
+            sub[i0:i0 + len(wk.frames)] = walker_mattes(mattes, frames, wk)
+            span = (wk.first, wk.last)
+        try:
+            setup, notes = complete_setup(base, sub, width=w, height=h, height_m=height_m,
+                                          focal_px=focal_px, fps=fps)
+        except InputError as exc:
+            if exc.path is None and isinstance(camera, (str, os.PathLike)):
+                raise InputError(exc.message, path=camera) from None
+            if exc.path is None:
+                raise InputError(exc.message, path=seq.pattern) from None
+            raise
+        notes = list(notes)
+        if count > 1:
+            notes.append(f"the shot holds {count} walkers; this track is walker {k} "
+                         f"(frames {span[0]}-{span[1]})")
+        track = fit_track(sub, frames, setup, matcher=matcher, options=options,
+                          source={"pattern": seq.pattern}, notes=notes, progress=progress)
+        ext = dict(track.extensions)
+        ext["walkswap.walker"] = {"id": k, "count": count, "first_frame": int(span[0]),
+                                  "last_frame": int(span[1])}
+        track = dataclasses.replace(track, extensions=ext)
+        tracks.append(require_fitted(track, path=seq.pattern))
+    return tracks

@@ -10,7 +10,9 @@ that hold foreground are grouped into *blobs* (runs of occupied columns,
 bridged across gaps narrower than ``bridge`` of the frame width: a person's
 torso covers the gap between the legs, so one person is one run even where
 the matte breaks into a head-and-torso piece and a shoes piece, as it does
-with dark trousers on dark asphalt); blobs are linked from frame to frame by
+with dark trousers on dark asphalt; neighbouring runs that together are no
+wider than ``aspect`` of their height are one person too, cut by a pillar
+or a lamp post in front of them); blobs are linked from frame to frame by
 the overlap of their column ranges after a constant-velocity prediction, and
 a chain that lasts at least ``min_frames`` and moves is a walker.  Walkers are
 numbered from 1 in the order they appear.
@@ -27,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Walker", "find_walkers", "walker_mattes"]
+__all__ = ["Walker", "find_walkers", "walker_mattes", "walker_path"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,8 +70,15 @@ class Walker:
         return int(self.frames[-1])
 
 
-def _blobs(profile: np.ndarray, *, min_count: int, bridge_px: int, min_area: int) -> list:
-    """Runs of occupied columns of one frame as ``(x0, x1, area)``."""
+def _blobs(matte: np.ndarray, *, min_count: int, bridge_px: int, min_area: int,
+           aspect: float) -> list:
+    """One frame's people as ``(x0, x1, area)`` runs of occupied columns.
+
+    Runs closer than ``bridge_px`` join; so do neighbouring runs whose joint
+    width is at most ``aspect`` times the taller one's height (one person cut
+    in two by a pillar or a lamp post in front of them).
+    """
+    profile = matte.sum(axis=0)
     occupied = profile >= min_count
     if not occupied.any():
         return []
@@ -77,12 +86,18 @@ def _blobs(profile: np.ndarray, *, min_count: int, bridge_px: int, min_area: int
     breaks = np.flatnonzero(np.diff(xs) > bridge_px + 1)
     starts = np.concatenate([[xs[0]], xs[breaks + 1]])
     ends = np.concatenate([xs[breaks], [xs[-1]]]) + 1
-    out = []
+    runs = []
     for x0, x1 in zip(starts, ends):
-        area = int(profile[x0:x1].sum())
-        if area >= min_area:
-            out.append((int(x0), int(x1), area))
-    return out
+        rows = np.flatnonzero(matte[:, x0:x1].any(axis=1))
+        runs.append([int(x0), int(x1), int(profile[x0:x1].sum()), int(rows[-1] - rows[0] + 1)])
+    merged = [runs[0]]
+    for run in runs[1:]:
+        last = merged[-1]
+        if run[1] - last[0] <= aspect * max(last[3], run[3]):
+            merged[-1] = [last[0], run[1], last[2] + run[2], max(last[3], run[3])]
+        else:
+            merged.append(run)
+    return [(x0, x1, area) for x0, x1, area, _h in merged if area >= min_area]
 
 
 def _overlap(a0, a1, b0, b1) -> float:
@@ -92,8 +107,58 @@ def _overlap(a0, a1, b0, b1) -> float:
     return inter / max(1.0, min(a1 - a0, b1 - b0))
 
 
+def _velocity(ch) -> float:
+    """Mean column speed of a chain (pixels per frame; 0 for a single frame)."""
+    if len(ch["idx"]) < 2:
+        return 0.0
+    c0 = sum(ch["cols"][0]) / 2.0
+    c1 = sum(ch["cols"][-1]) / 2.0
+    return (c1 - c0) / (ch["idx"][-1] - ch["idx"][0])
+
+
+def _join_across_occluders(chains: list, *, max_gap: int, max_overlap: int) -> list:
+    """Join a chain to one that starts where it went behind something.
+
+    A walker who passes behind a pillar wide enough to hide them entirely
+    leaves two chains: one that ends at the pillar and one that starts on its
+    far side.  The second continues the first where it starts after the first
+    ends (or overlaps it by a sliver at the pillar's edge), on the side the
+    first was heading for, moving the same way.  A walker coming the other
+    way, or one entering while the first is still in the picture, is someone
+    else.
+    """
+    chains = [dict(c) for c in chains]
+    out = []
+    while chains:
+        a = chains.pop(0)
+        while True:
+            va = _velocity(a)
+            end, ca = a["idx"][-1], sum(a["cols"][-1]) / 2.0
+            pick = None
+            for j, b in enumerate(chains):
+                start = b["idx"][0]
+                if start > end + max_gap:
+                    break
+                if start < end - max_overlap or va == 0.0:
+                    continue
+                cb = sum(b["cols"][0]) / 2.0
+                vb = _velocity(b)
+                if np.sign(cb - ca) == np.sign(va) and (vb == 0.0 or np.sign(vb) == np.sign(va)):
+                    pick = j
+                    break
+            if pick is None:
+                break
+            b = chains.pop(pick)
+            keep = [k for k, i in enumerate(b["idx"]) if i > end]
+            a = {"idx": a["idx"] + [b["idx"][k] for k in keep],
+                 "cols": a["cols"] + [b["cols"][k] for k in keep], "lost": 0}
+        out.append(a)
+    return out
+
+
 def find_walkers(mattes, frames, *, min_frames: int = 10, bridge: float = 0.02,
-                 min_area: float = 2e-4, max_lost: int = 8) -> list[Walker]:
+                 min_area: float = 2e-4, max_lost: int = 8, aspect: float = 0.6,
+                 max_hidden: int = 50) -> list[Walker]:
     """Split a shot's mattes into walkers.
 
     Parameters
@@ -110,9 +175,17 @@ def find_walkers(mattes, frames, *, min_frames: int = 10, bridge: float = 0.02,
         into one blob.
     min_area : float
         Smallest blob, as a fraction of the frame's pixels.
+    aspect : float
+        Two runs of columns whose joint width is at most this times their
+        height are one person (a pillar in front of them splits the matte;
+        two people side by side are wider than that).
     max_lost : int
         Frames a walker may go unseen (an occluder, a dropout) before its
         chain ends.
+    max_hidden : int
+        Frames a walker may be hidden behind a wide occluder and still be
+        recognised on its far side (the chain ending at the occluder is
+        joined to the one starting beyond it, moving the same way).
 
     Returns
     -------
@@ -131,8 +204,8 @@ def find_walkers(mattes, frames, *, min_frames: int = 10, bridge: float = 0.02,
     chains: list[dict] = []            # {"idx": [...], "cols": [...], "lost": k}
     active: list[dict] = []
     for i in range(n):
-        blobs = _blobs(mattes[i].sum(axis=0), min_count=min_count, bridge_px=bridge_px,
-                       min_area=min_px)
+        blobs = _blobs(mattes[i], min_count=min_count, bridge_px=bridge_px, min_area=min_px,
+                       aspect=aspect)
         # predict each active chain's columns one frame on (constant velocity)
         predicted = []
         for ch in active:
@@ -167,6 +240,8 @@ def find_walkers(mattes, frames, *, min_frames: int = 10, bridge: float = 0.02,
             if j not in used_b:
                 active.append({"idx": [i], "cols": [b[:2]], "lost": 0})
     chains.extend(active)
+    chains = _join_across_occluders(sorted(chains, key=lambda c: c["idx"][0]),
+                                    max_gap=max_hidden, max_overlap=3)
 
     walkers = []
     for ch in sorted(chains, key=lambda c: c["idx"][0]):
@@ -176,7 +251,8 @@ def find_walkers(mattes, frames, *, min_frames: int = 10, bridge: float = 0.02,
         centres = cols.mean(axis=1)
         widths = cols[:, 1] - cols[:, 0]
         # a static thing (a ghost in the plate, a flag) is not a walker
-        if np.ptp(centres) < 0.5 * np.median(widths):
+        # (quantiles: a walker passing by may join it in a frame or two)
+        if np.percentile(centres, 90) - np.percentile(centres, 10) < 0.5 * np.median(widths):
             continue
         first, last = ch["idx"][0], ch["idx"][-1]
         columns = np.zeros((last - first + 1, 2), dtype=int)
@@ -217,3 +293,27 @@ def walker_mattes(mattes, frames, walker: Walker, *, pad: float = 0.02) -> np.nd
         a, b = max(0, x0 - pad_px), min(w, x1 + pad_px)
         out[k, :, a:b] = mattes[index[int(frame)], :, a:b]
     return out
+
+
+def walker_path(path, walker: int, count: int) -> str:
+    """The output file of walker ``walker`` of ``count`` for the name the user gave.
+
+    ``{walker}`` in the name is replaced by the walker's number; otherwise a
+    shot with one walker keeps the name, and with several each walker's file
+    gets ``.wN`` before the extension: ``shot.tracks.json`` becomes
+    ``shot.tracks.w1.json``, ``shot.tracks.w2.json``.
+
+    >>> walker_path("out/shot.tracks.json", 2, 2)
+    'out/shot.tracks.w2.json'
+    >>> walker_path("out/walker{walker}.json", 1, 1)
+    'out/walker1.json'
+    """
+    import os
+
+    path = os.fspath(path)
+    if "{walker}" in path:
+        return path.replace("{walker}", str(int(walker)))
+    if count <= 1:
+        return path
+    stem, ext = os.path.splitext(path)
+    return f"{stem}.w{int(walker)}{ext}"
