@@ -73,9 +73,13 @@ def test_depth_is_finite_exactly_where_alpha_and_in_range(rendered):
 def test_rgba_is_premultiplied_and_antialiased(rendered):
     _track, frames = rendered
     for rgba, _depth in frames:
-        assert np.all(rgba[..., :3] <= rgba[..., 3:4])
-        assert np.all(rgba >= 0) and np.all(rgba[..., 3] <= 1)
         a = rgba[..., 3]
+        # premultiplied: no colour where nothing is covered.  Scene-linear
+        # colour is not bounded by alpha: a grazing highlight's sub-sample
+        # can be brighter than 1 (the lights' sum bounds it, here < 2)
+        assert np.all(rgba[..., :3][a == 0] == 0)
+        assert np.all(rgba[..., :3] <= 2.0 * rgba[..., 3:4])
+        assert np.all(rgba >= 0) and np.all(a <= 1)
         # 2x2 supersampling: edge pixels carry quarter steps of coverage
         edge = (a > 0) & (a < 1)
         assert edge.sum() > 50

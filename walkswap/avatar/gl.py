@@ -24,7 +24,7 @@ import numpy as np
 from walkswap.errors import RenderError
 
 __all__ = ["import_pyrender", "offscreen", "forget_offscreen", "without_multisampling",
-           "render_image", "EGL_HINT"]
+           "render_image", "EGL_HINT", "LINEAR_OUTPUT"]
 
 #: What to tell a user whose machine cannot make an EGL context.
 EGL_HINT = ("headless rendering needs EGL: install the Debian packages libegl1 "
@@ -32,6 +32,58 @@ EGL_HINT = ("headless rendering needs EGL: install the Debian packages libegl1 "
             "PYOPENGL_PLATFORM=egl")
 
 _GL = {"renderer": None}
+
+#: pyrender's last line of ``mesh.frag``: gamma 1/2.2 and a clamp to [0, 1].
+_GAMMA_LINE = ("frag_color = clamp(vec4(pow(color.xyz, vec3(1.0/2.2)), "
+               "color.a * base_color.a), 0.0, 1.0);")
+#: What walkswap's float render writes instead: the shader's scene-linear
+#: radiance as computed (no gamma, no upper clamp: highlights may exceed 1),
+#: negative rounding cut at 0, alpha in [0, 1].
+LINEAR_OUTPUT = ("frag_color = vec4(max(color.xyz, vec3(0.0)), "
+                 "clamp(color.a * base_color.a, 0.0, 1.0));")
+
+
+def _linear_program_cache():
+    """A pyrender shader cache whose ``mesh.frag`` writes scene-linear colour.
+
+    pyrender's PBR shader computes the lighting in linear light (base
+    colours and vertex colours linear, sRGB textures decoded) and only its
+    last line encodes the result with gamma 1/2.2 and clamps it for an 8-bit
+    buffer; that line is replaced by :data:`LINEAR_OUTPUT`.  Everything else
+    (lights, BRDF, defines) is pyrender's own.
+    """
+    from pyrender.shader_program import ShaderProgram, ShaderProgramCache
+
+    class LinearProgram(ShaderProgram):
+        def _load(self, shader_filename):
+            text = super()._load(shader_filename)
+            if os.path.basename(shader_filename) == "mesh.frag":
+                if _GAMMA_LINE not in text:
+                    raise RenderError("this pyrender's mesh.frag has no gamma line to replace "
+                                      "for walkswap's float render (pyrender version "
+                                      "not supported)")
+                text = text.replace(_GAMMA_LINE, LINEAR_OUTPUT)
+            return text
+
+    class LinearCache(ShaderProgramCache):
+        def get_program(self, vertex_shader, fragment_shader, geometry_shader=None,
+                        defines=None):
+            import OpenGL.contextdata
+
+            defines = {} if defines is None else defines
+            names = [os.path.basename(fn) for fn in (vertex_shader, fragment_shader,
+                                                     geometry_shader) if fn is not None]
+            key = tuple([OpenGL.contextdata.getContext()]
+                        + sorted([(n, 1) for n in names] + list(defines.items())))
+            if key not in self._program_cache:
+                join = lambda fn: None if fn is None else os.path.join(  # noqa: E731
+                    self.shader_dir, fn)
+                self._program_cache[key] = LinearProgram(
+                    vertex_shader=join(vertex_shader), fragment_shader=join(fragment_shader),
+                    geometry_shader=join(geometry_shader), defines=defines)
+            return self._program_cache[key]
+
+    return LinearCache()
 
 
 def import_pyrender(purpose: str = "rendering"):
@@ -126,8 +178,9 @@ class _Target:
     choose 1 or N samples, read back only that region, and skip the depth.
     """
 
-    def __init__(self, samples: int):
+    def __init__(self, samples: int, linear: bool = False):
         self.samples = samples
+        self.linear = linear
         self.size = (0, 0)
         self.fbos = []
         self.rbs = []
@@ -143,9 +196,11 @@ class _Target:
         h = -(-max(height, self.size[1]) // 64) * 64
         self.release()
 
+        colour_format = GL.GL_RGBA32F if self.linear else GL.GL_RGBA8
+
         def fbo(samples):
             cb, db = GL.glGenRenderbuffers(2)
-            for rb, fmt in ((cb, GL.GL_RGBA8), (db, GL.GL_DEPTH_COMPONENT24)):
+            for rb, fmt in ((cb, colour_format), (db, GL.GL_DEPTH_COMPONENT24)):
                 GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, rb)
                 if samples > 1:
                     GL.glRenderbufferStorageMultisample(GL.GL_RENDERBUFFER, samples, fmt, w, h)
@@ -168,7 +223,7 @@ class _Target:
         self.draw = fbo(self.samples)
         self.read = fbo(1) if self.samples > 1 else self.draw
         self.size = (w, h)
-        self.colour = np.empty(w * h * 4, np.uint8)
+        self.colour = np.empty(w * h * 4, np.float32 if self.linear else np.uint8)
         self.depth = np.empty(w * h, np.float32)
 
     def release(self) -> None:
@@ -182,7 +237,7 @@ class _Target:
 
 
 def render_image(gl, scene, width: int, height: int, *, samples: int = 1,
-                 depth: bool = True, prepare=None):
+                 depth: bool = True, prepare=None, linear: bool = False):
     """Render ``scene`` at ``width`` x ``height`` into walkswap's own framebuffer.
 
     The scene's camera projection is computed by pyrender for this
@@ -207,13 +262,19 @@ def render_image(gl, scene, width: int, height: int, *, samples: int = 1,
     prepare : callable, optional
         Called without arguments just before drawing, with the context
         current and the scene's meshes in it (to update vertex buffers).
+    linear : bool
+        Draw into a 32-bit float colour buffer with pyrender's mesh shader
+        writing its scene-linear result unencoded and unclamped above
+        (:data:`LINEAR_OUTPUT`); default False: pyrender's own 8-bit,
+        gamma-encoded output.
 
     Returns
     -------
-    colour : (height, width, 4) uint8 ndarray
-        The shader's output (pyrender's: gamma-1/2.2-encoded RGB, alpha 1
-        where an opaque surface was drawn, 0 elsewhere); top row first.  A
-        view into a buffer that the next call overwrites.
+    colour : (height, width, 4) uint8 or float32 ndarray
+        The shader's output, top row first: with ``linear`` false
+        pyrender's gamma-1/2.2-encoded 8-bit RGB, else float32 scene-linear
+        RGB; alpha 1 where an opaque surface was drawn, 0 elsewhere.  A view
+        into a buffer that the next call overwrites.
     window_depth : (height, width) float32 ndarray or None
         The depth buffer's window values in [0, 1] (1: nothing drawn), top
         row first; None when ``depth`` is false.  Also a reused buffer.
@@ -228,9 +289,9 @@ def render_image(gl, scene, width: int, height: int, *, samples: int = 1,
     out = {}
 
     def configure(flags):
-        target = targets.get(samples)
+        target = targets.get((samples, linear))
         if target is None:
-            target = targets[samples] = _Target(samples)
+            target = targets[samples, linear] = _Target(samples, linear)
         target.ensure(width, height)
         out["target"] = target
         GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, target.draw)
@@ -259,7 +320,8 @@ def render_image(gl, scene, width: int, height: int, *, samples: int = 1,
         GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
         n = width * height
         colour = target.colour[:4 * n]
-        GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE, array=colour)
+        GL.glReadPixels(0, 0, width, height, GL.GL_RGBA,
+                        GL.GL_FLOAT if target.linear else GL.GL_UNSIGNED_BYTE, array=colour)
         colour = colour.reshape(height, width, 4)[::-1]
         z = None
         if depth:
@@ -278,6 +340,13 @@ def render_image(gl, scene, width: int, height: int, *, samples: int = 1,
                       key=lambda n: (bool(n.mesh.is_transparent), n.name or ""))
 
     gl.viewport_width, gl.viewport_height = width, height
+    linear = bool(linear)
+    own_cache = renderer._program_cache
+    if linear:
+        cache = getattr(gl, "_walkswap_linear_shaders", None)
+        if cache is None:
+            cache = gl._walkswap_linear_shaders = _linear_program_cache()
+        renderer._program_cache = cache
     # instance attributes shadow pyrender's methods for this one call
     renderer._configure_forward_pass_viewport = configure
     renderer._read_main_framebuffer = read
@@ -285,6 +354,7 @@ def render_image(gl, scene, width: int, height: int, *, samples: int = 1,
     try:
         return gl.render(scene)
     finally:
+        renderer._program_cache = own_cache
         del renderer._configure_forward_pass_viewport
         del renderer._read_main_framebuffer
         del renderer._sorted_mesh_nodes

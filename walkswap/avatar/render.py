@@ -1,7 +1,12 @@
 """Rendering the posed avatar through the tracked camera (pyrender, offscreen).
 
-Outputs per frame (DESIGN.md §9): premultiplied linear RGBA and depth in
-metres along the camera's optical axis (``inf`` where the avatar is not).
+Outputs per frame (DESIGN.md §9): premultiplied scene-linear RGBA and depth
+in metres along the camera's optical axis (``inf`` where the avatar is not).
+Colour is float all the way: pyrender's PBR shader lights the linear
+materials in linear light and writes its result, unencoded, into a 32-bit
+float colour buffer (:func:`walkswap.avatar.gl.render_image` with
+``linear=True``); there is no 8-bit step before the EXR (a PNG is encoded
+from the float result at the very end).
 Edges are antialiased by supersampling: each frame is drawn ``antialias``
 times larger without multisampling and box filtered in linear light, so that
 alpha is the exact fraction of sub-samples that see the avatar and depth is
@@ -32,10 +37,6 @@ __all__ = ["Light", "Lighting", "default_lighting", "AvatarRenderer", "render_av
            "render_sequence"]
 
 _ZNEAR, _ZFAR = 0.05, 1000.0
-#: 8-bit colour from pyrender's shader (gamma 1/2.2) back to linear; alpha / 255.
-_DECODE = ((np.arange(256, dtype=np.float64) / 255.0) ** 2.2).astype(np.float32)
-_DECODE4 = np.stack([_DECODE, _DECODE, _DECODE,
-                     np.arange(256, dtype=np.float32) / 255.0], axis=-1)[None]
 _SMOOTH_ANGLE = math.radians(35.0)  # creases sharper than this keep hard normals
 
 
@@ -464,7 +465,7 @@ class AvatarRenderer:
             gl = _gl.offscreen(pyrender)
             try:
                 return _gl.render_image(gl, self.scene, (x1 - x0) * s, (y1 - y0) * s,
-                                        depth=depth, prepare=self._upload)
+                                        depth=depth, prepare=self._upload, linear=True)
             except Exception as exc:
                 # most likely another OffscreenRenderer was deleted and took
                 # the shared EGL display with it: start over once
@@ -489,8 +490,10 @@ class AvatarRenderer:
         Returns
         -------
         rgba : (H, W, 4) float32 ndarray
-            Premultiplied linear RGBA (``rgb <= alpha``); all zero for an
-            unfitted row.
+            Premultiplied scene-linear RGBA: alpha is the covered fraction
+            of the pixel, RGB the covered sub-samples' radiance summed over
+            the pixel (0 where alpha is 0; above 1 where a highlight is
+            brighter than diffuse white); all zero for an unfitted row.
         depth : (H, W) float32 ndarray or None
             Metres along the optical axis to the nearest avatar surface seen
             in the pixel; ``inf`` where alpha is 0.
@@ -512,13 +515,10 @@ class AvatarRenderer:
         # Work in GL's row order (bottom row first: the buffers' own layout,
         # contiguous) and flip the small result once when pasting it.
         colour = colour[::-1]
-        # pyrender's shader writes colour ** (1 / 2.2): undo it exactly; the
-        # opaque shader writes alpha 1 where it drew, the clear colour is 0
-        hi = cv2.LUT(colour, _DECODE4)
-        lo = hi if s == 1 else cv2.resize(hi, (w, h), interpolation=cv2.INTER_AREA)
-        # the box filter of sub-samples with rgb <= alpha keeps rgb <= alpha
-        # up to rounding
-        np.minimum(lo[..., :3], lo[..., 3:4], out=lo[..., :3])
+        # float scene-linear colour; the opaque shader writes alpha 1 where it
+        # drew, the clear colour is 0: the box filter of the sub-samples is
+        # the premultiplied pixel
+        lo = colour if s == 1 else cv2.resize(colour, (w, h), interpolation=cv2.INTER_AREA)
         rgba[y0:y1, x0:x1] = lo[::-1]
         if depth:
             # nearest sub-sample; the window depth grows with the distance,
@@ -557,7 +557,8 @@ def render_sequence(rig, track, pattern, *, frames=None, width=None, height=None
         ``.exr``: one multichannel file per frame with ``avatar.R``,
         ``avatar.G``, ``avatar.B``, ``avatar.A`` (premultiplied, half) and
         ``avatar.Z`` (float, metres, ``inf`` where empty).  ``.png``: 8-bit
-        sRGB ``R, G, B, A`` with straight alpha (no depth).
+        sRGB ``R, G, B, A`` with straight alpha (no depth), encoded from
+        the float render.
     frames : iterable of int, optional
         Plate frame numbers; default every frame of the track.  Unfitted
         frames give empty (transparent) images.
