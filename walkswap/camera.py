@@ -315,11 +315,19 @@ def parse_camera_dict(data, path="<camera>") -> CameraSetup:
     return CameraSetup(camera=camera, walk=walk, height_m=height, fps=fps)
 
 
-def load_camera_file(path) -> CameraSetup:
-    """Read a camera YAML file (format in the module docstring)."""
+def load_camera_file(path, *, width=None, height=None, pixel_aspect=1.0) -> CameraSetup:
+    """Read a camera YAML file (format in the module docstring) or a Nuke ``.chan``.
+
+    ``width``, ``height`` and ``pixel_aspect`` are the plate's, for a
+    ``.chan`` file only (it has no image size; :mod:`walkswap.io.chan`).
+    """
     import yaml
 
     path = os.fspath(path)
+    if path.lower().endswith(".chan"):
+        from walkswap.io.chan import load_chan_setup
+
+        return load_chan_setup(path, width=width, height=height, pixel_aspect=pixel_aspect)
     try:
         with open(path, encoding="utf-8") as fh:
             data = yaml.safe_load(fh)

@@ -110,14 +110,19 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_cmd_track)
 
-    p = sub.add_parser("export", help="write the tracked motion as BVH or glTF for animators",
-                       description="Export a tracks file as BVH (centimetres, y up) or as an "
-                                   "animated glTF 2.0 skeleton (.glb/.gltf); see docs/export.md.")
+    p = sub.add_parser("export", help="write the tracked motion as BVH, glTF or USD, or the "
+                                      "camera as .chan",
+                       description="Export a tracks file as BVH (centimetres, y up), as a "
+                                   "skinned, animated glTF 2.0 skeleton (.glb/.gltf), as USD "
+                                   "(UsdSkel skeleton, avatar and camera), or its camera as a "
+                                   "Nuke .chan; see docs/export.md.")
     p.add_argument("tracks", metavar="TRACKS", help="tracks file (.json) from 'walkswap track'")
-    p.add_argument("--format", choices=("bvh", "gltf"), default=None,
-                   help="output format (default: from the extension of -o: .bvh, .glb, .gltf)")
+    p.add_argument("--format", choices=("bvh", "gltf", "usd", "chan"), default=None,
+                   help="output format (default: from the extension of -o: .bvh, .glb, .gltf, "
+                        ".usda/.usd/.usdc, .chan)")
     p.add_argument("-o", "--output", required=True, metavar="FILE",
-                   help="output file: .bvh, or .glb / .gltf")
+                   help="output file: .bvh, .glb / .gltf, .usda / .usd / .usdc (skeleton, "
+                        "avatar and camera), or .chan (the camera, for Nuke)")
     p.add_argument("--names", choices=("walkswap", "mocap"), default="walkswap",
                    help="joint names: walkswap's (pelvis, hip_l, ...; default) or mocap "
                         "style (Hips, LeftUpLeg, ...) that retargeting tools recognise")
@@ -344,9 +349,12 @@ def run_track(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=Non
     from walkswap.match.track import fit_track
 
     setup = camera
-    if camera is not None and not isinstance(camera, CameraSetup):
-        setup = load_camera_file(camera)
     h, w = mattes.shape[1:]
+    if camera is not None and not isinstance(camera, CameraSetup):
+        from walkswap.io.chan import plate_pixel_aspect
+
+        setup = load_camera_file(camera, width=w, height=h,
+                                 pixel_aspect=plate_pixel_aspect(seq.path(seq.frames[0])))
     try:
         setup, notes = complete_setup(setup, mattes, width=w, height=h, height_m=height_m,
                                       focal_px=focal_px, fps=fps)
@@ -409,7 +417,9 @@ def _cmd_track(args) -> int:
     _check_output_dir(args.output)
     from walkswap.camera import load_camera_file
 
-    camera = load_camera_file(args.camera) if args.camera else None
+    camera = args.camera if args.camera else None
+    if camera is not None:
+        load_camera_file(camera)  # a bad file fails before the long work
     # Load the matcher before the long work, so a bad name fails at once.
     from walkswap.plugins import create_plugin
 
@@ -473,7 +483,8 @@ def _cmd_render(args) -> int:
     return EXIT_OK
 
 
-_EXPORT_EXTS = {"bvh": (".bvh",), "gltf": (".glb", ".gltf")}
+_EXPORT_EXTS = {"bvh": (".bvh",), "gltf": (".glb", ".gltf"), "usd": (".usda", ".usd", ".usdc"),
+                "chan": (".chan",)}
 
 
 def _cmd_export(args) -> int:
@@ -484,7 +495,7 @@ def _cmd_export(args) -> int:
     fmt = args.format or next((f for f, exts in _EXPORT_EXTS.items() if ext in exts), None)
     if fmt is None:
         raise InputError("cannot tell the export format from the extension; use .bvh, "
-                         ".glb or .gltf, or give --format", path=out)
+                         ".glb, .gltf, .usda or .chan, or give --format", path=out)
     if ext not in _EXPORT_EXTS[fmt]:
         raise InputError(f"{fmt} output must be a {' or '.join(_EXPORT_EXTS[fmt])} file",
                          path=out)
@@ -492,6 +503,10 @@ def _cmd_export(args) -> int:
     track = read_tracks(args.tracks)
     if fmt == "bvh":
         from walkswap.tracks.bvh import write_bvh as write
+    elif fmt == "usd":
+        from walkswap.tracks.usd import write_usd as write
+    elif fmt == "chan":
+        from walkswap.io.chan import write_track_chan as write
     else:
         from walkswap.tracks.gltf import write_gltf as write
     try:
@@ -506,9 +521,10 @@ def _cmd_export(args) -> int:
         _say(args, f"note: {note}")
     first, last = int(motion.frames[0]), int(motion.frames[-1])
     step = f", every {motion.frame_step} frames" if motion.frame_step != 1 else ""
-    zero = "BVH frame 0" if fmt == "bvh" else "animation time 0"
+    zero = (f"BVH frame 0 is plate frame {first}" if fmt == "bvh"
+            else "keyed at the plate's frame numbers")
     _say(args, f"wrote {out}: {motion.n_frames} frames (plate {first}-{last}{step}, "
-               f"{motion.fps:g} fps); {zero} is plate frame {first}")
+               f"{motion.fps:g} fps); {zero}")
     return EXIT_OK
 
 
