@@ -316,7 +316,13 @@ def test_bvhio_agrees(tmp_path):
 
 
 _BLENDER_SCRIPT = """
-import bpy, json
+import builtins, bpy, json
+# Debian's Blender 3.4 BVH importer opens the file with mode 'rU', which
+# Python 3.11 removed: drop the 'U'
+_open = builtins.open
+def _open_without_u(file, mode="r", *args, **kwargs):
+    return _open(file, mode.replace("U", "") or "r", *args, **kwargs)
+builtins.open = _open_without_u
 bpy.ops.wm.read_factory_settings(use_empty=True)
 bpy.ops.import_anim.bvh(filepath={bvh!r}, global_scale=0.01, frame_start={first},
                         use_fps_scale=False, rotate_mode='NATIVE',

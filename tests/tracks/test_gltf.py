@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import base64
 import json
+import shutil
 import struct
+import subprocess
 
 import numpy as np
 import pytest
@@ -16,8 +18,8 @@ from walkswap.tracks.gltf import write_gltf
 
 TOL_M = 1e-3
 JOINTS = [name for name, _ in SKELETON]
-_COMPONENTS = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}
-_DTYPES = {5126: np.float32, 5125: np.uint32}
+_COMPONENTS = {"SCALAR": 1, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+_DTYPES = {5126: np.float32, 5125: np.uint32, 5123: np.uint16}
 
 
 def parse_glb(path):
@@ -90,8 +92,8 @@ def test_trimesh_loads_it_with_the_meshes(glb):
 
     scene = trimesh.load(glb)
     assert isinstance(scene, trimesh.Scene)
-    # a box (or the head's sphere) for every joint of the skeleton
-    assert len(scene.geometry) == len(JOINTS)
+    # one skinned mesh: a box (or the head's sphere) for every joint, in the bind pose
+    assert len(scene.geometry) == 1
     assert all(len(g.faces) > 0 for g in scene.geometry.values())
     # at the first frame the stick figure stands on the floor, about H tall
     lo, hi = scene.bounds
@@ -102,16 +104,17 @@ def test_trimesh_loads_it_with_the_meshes(glb):
 def test_one_animation_with_the_frame_times(glb):
     doc, data = parse_glb(glb)
     assert doc["asset"]["version"] == "2.0"
-    assert [n["name"] for n in doc["nodes"]] == JOINTS
+    assert [n["name"] for n in doc["nodes"]] == JOINTS + ["walker"]
     (anim,) = doc["animations"]
     inputs = {s["input"] for s in anim["samplers"]}
     assert len(inputs) == 1
     t_acc = doc["accessors"][inputs.pop()]
     assert t_acc["count"] == N_FRAMES
-    assert t_acc["min"] == [0.0]
-    assert t_acc["max"][0] == pytest.approx((N_FRAMES - 1) / FPS)
+    # keys at the plate's frame numbers: time = frame / fps
+    assert t_acc["min"][0] == pytest.approx(FIRST / FPS)
+    assert t_acc["max"][0] == pytest.approx((FIRST + N_FRAMES - 1) / FPS)
     assert_allclose(accessor(doc, data, anim["samplers"][0]["input"]),
-                    np.arange(N_FRAMES) / FPS, rtol=1e-6)
+                    (FIRST + np.arange(N_FRAMES)) / FPS, rtol=1e-6)
     assert all(s["interpolation"] == "LINEAR" for s in anim["samplers"])
     targets = sorted((c["target"]["node"], c["target"]["path"]) for c in anim["channels"])
     assert targets == sorted([(0, "translation")] + [(j, "rotation")
@@ -162,7 +165,7 @@ def test_gltf_text_variant_embeds_the_buffer(tmp_path):
     (anim,) = doc["animations"]
     t_acc = doc["accessors"][anim["samplers"][0]["input"]]
     assert t_acc["count"] == N_FRAMES // 2
-    assert t_acc["max"][0] == pytest.approx((N_FRAMES - 2) / FPS)
+    assert t_acc["max"][0] == pytest.approx((FIRST + N_FRAMES - 2) / FPS)
     assert anim["extras"]["frame_step"] == 2
     world = node_world_positions(doc, data, 4)
     assert_allclose(world["ankle_r"], track.joints3d["ankle_r"][4], atol=TOL_M)
@@ -178,3 +181,119 @@ def test_mocap_names_and_bad_extension(tmp_path):
     with pytest.raises(ValueError, match="glb or .gltf"):
         write_gltf(tmp_path / "walk.fbx", track)
     assert_array_equal(sorted(p.name for p in tmp_path.iterdir()), ["walk.glb"])
+
+
+def _skin_matrices(doc, data, k):
+    """Joint world matrix at key ``k`` times its inverse bind matrix, per joint."""
+    (anim,) = doc["animations"]
+    trs = {i: {"t": np.array(n.get("translation", [0, 0, 0]), float),
+               "r": np.array(n.get("rotation", [0, 0, 0, 1]), float)}
+           for i, n in enumerate(doc["nodes"])}
+    for ch in anim["channels"]:
+        out = accessor(doc, data, anim["samplers"][ch["sampler"]]["output"])
+        trs[ch["target"]["node"]]["t" if ch["target"]["path"] == "translation" else "r"] = \
+            out[k].astype(float)
+    parent = {c: i for i, n in enumerate(doc["nodes"]) for c in n.get("children", [])}
+    world = {}
+
+    def resolve(i):
+        if i not in world:
+            m = np.eye(4)
+            m[:3, :3] = quat_matrix(trs[i]["r"])
+            m[:3, 3] = trs[i]["t"]
+            world[i] = m if i not in parent else resolve(parent[i]) @ m
+        return world[i]
+
+    (skin,) = doc["skins"]
+    ibm = accessor(doc, data, skin["inverseBindMatrices"]).reshape(-1, 4, 4).transpose(0, 2, 1)
+    return [resolve(j) @ ibm[n] for n, j in enumerate(skin["joints"])]
+
+
+def test_skin_binds_the_bone_boxes_to_the_joints(glb):
+    """Skinning the mesh at every key puts each bone's box on the tracked bone."""
+    doc, data = parse_glb(glb)
+    (skin,) = doc["skins"]
+    assert skin["joints"] == list(range(len(JOINTS))) and skin["skeleton"] == 0
+    walker = doc["nodes"][-1]
+    assert walker["skin"] == 0 and "children" not in walker
+    assert len(doc["nodes"]) - 1 in doc["scenes"][0]["nodes"]
+    attrs = doc["meshes"][walker["mesh"]]["primitives"][0]["attributes"]
+    verts = accessor(doc, data, attrs["POSITION"]).astype(float)
+    joints = accessor(doc, data, attrs["JOINTS_0"])
+    weights = accessor(doc, data, attrs["WEIGHTS_0"])
+    assert_array_equal(weights[:, 0], 1.0) and np.all(weights[:, 1:] == 0)
+    bound = joints[:, 0]
+    # the bind pose is the first frame: the inverse bind matrices undo the static pose
+    for m in _skin_matrices(doc, data, 0):
+        assert_allclose(m, np.eye(4), atol=1e-5)
+    track = standard_track("side")
+    thickness = 0.02 * 1.75
+    for k in (0, 7, N_FRAMES - 1):
+        mats = _skin_matrices(doc, data, k)
+        for parent, child in (("hip_l", "knee_l"), ("knee_r", "ankle_r"),
+                              ("shoulder_l", "elbow_l"), ("elbow_r", "wrist_r")):
+            j = JOINTS.index(parent)
+            v = verts[bound == j] @ mats[j][:3, :3].T + mats[j][:3, 3]
+            a = track.joints3d[parent][k]
+            b = track.joints3d[child][k]
+            u = (b - a) / np.linalg.norm(b - a)
+            along = (v - a) @ u
+            off = np.linalg.norm((v - a) - along[:, None] * u, axis=1)
+            assert along.min() > -1e-3 and along.max() < np.linalg.norm(b - a) + 1e-3
+            assert off.max() < thickness, (parent, k, off.max())
+
+
+_BLENDER_SCRIPT = """
+import json
+import numpy
+numpy.bool = bool  # Blender 3.4's glTF importer uses np.bool, gone in numpy 1.24
+import bpy
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.context.scene.render.fps = {fps}
+bpy.context.scene.render.fps_base = 1.0
+bpy.ops.import_scene.gltf(filepath={path!r})
+arms = [o for o in bpy.data.objects if o.type == 'ARMATURE']
+out = {{"armatures": len(arms), "meshes": [], "frames": {{}}}}
+arm = arms[0]
+out["bones"] = [b.name for b in arm.data.bones]
+out["frame_range"] = list(arm.animation_data.action.frame_range)
+for o in bpy.data.objects:
+    if o.type == 'MESH':
+        out["meshes"].append([o.name, o.parent.name if o.parent else None,
+                              [m.type for m in o.modifiers]])
+for f in {frames!r}:
+    bpy.context.scene.frame_set(f)
+    out["frames"][str(f)] = {{b.name: list(arm.matrix_world @ b.head) for b in arm.pose.bones}}
+with open({out!r}, "w") as fh:
+    json.dump(out, fh)
+"""
+
+
+@pytest.mark.slow
+def test_blender_imports_an_armature_at_the_plate_frames(tmp_path):
+    blender = shutil.which("blender")
+    if blender is None:
+        pytest.skip("Blender is not installed (no 'blender' on PATH)")
+    track = standard_track("diagonal")
+    path, out = tmp_path / "walk.glb", tmp_path / "blender.json"
+    write_gltf(path, track)
+    frames = [FIRST, FIRST + 7, FIRST + N_FRAMES - 1]
+    script = _BLENDER_SCRIPT.format(path=str(path), fps=int(FPS), frames=frames, out=str(out))
+    proc = subprocess.run([blender, "-b", "--factory-startup", "--python-exit-code", "1",
+                           "--python-expr", script], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    got = json.loads(out.read_text())
+    assert got["armatures"] == 1
+    assert sorted(got["bones"]) == sorted(JOINTS)
+    assert got["frame_range"] == [FIRST, FIRST + N_FRAMES - 1]
+    # the bone boxes are one mesh deformed by the armature
+    ((_name, parent, modifiers),) = got["meshes"]
+    assert "ARMATURE" in modifiers
+    for f in frames:
+        k = track.frame_index(f)
+        bones = got["frames"][str(f)]
+        # glTF's +Y up becomes Blender's +Z up: (x, y, z) -> (x, -z, y)
+        for name in ("pelvis", "knee_l", "ankle_r", "wrist_l", "head"):
+            x, y, z = track.joints3d[name][k]
+            assert_allclose(bones[name], [x, -z, y], atol=1e-3, err_msg=f"{name} frame {f}")

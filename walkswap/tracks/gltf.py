@@ -1,16 +1,21 @@
-"""glTF 2.0 export of a :class:`~walkswap.tracks.PoseTrack`: an animated skeleton.
+"""glTF 2.0 export of a :class:`~walkswap.tracks.PoseTrack`: a skinned, animated skeleton.
 
 The skeleton is the BVH export's (:data:`walkswap.tracks.bvh.SKELETON`,
 docs/export.md): one node per joint, ``translation`` = the rest offset from
 the parent, with one animation that drives every joint's ``rotation``
-(quaternions, LINEAR) and the root's ``translation``.  There is no skin:
-each joint node carries a small box mesh along its bone (a sphere for the
-head) so a viewer shows a stick figure.
+(quaternions, LINEAR) and the root's ``translation``.  The joints are a
+glTF ``skin`` (joints, inverse bind matrices, the root as ``skeleton``), so
+Blender, Maya and game engines import an armature; one mesh node, bound to
+the skin, holds a small box along each bone (a sphere for the head), every
+vertex rigidly bound (weight 1) to its bone's joint.  The bind pose is the
+first frame's pose, which is also the nodes' static TRS.
 
 Units and axes are glTF's own, which are walkswap's: metres, right-handed,
 +Y up; the rest pose faces +Z (glTF's "front") with the walker's left on +X.
-Animation time 0 is the track's first frame; ``extras`` on the animation
-and the scene record ``first_frame``, ``frame_step`` and ``fps``.
+Key times are the plate's frame numbers over the fps (``frame / fps``
+seconds), so an importer whose scene runs at the plate's fps puts the keys
+on the plate's frames (1001 on, not 0); ``extras`` on the animation and the
+scene record ``first_frame``, ``last_frame``, ``frame_step`` and ``fps``.
 
 trimesh (installed) writes meshes and scenes but no animations, so the
 JSON and the binary buffer are assembled here.
@@ -36,6 +41,7 @@ GLTF_EXTENSIONS = (".glb", ".gltf")
 
 _FLOAT = 5126
 _UINT32 = 5125
+_UINT16 = 5123
 _ARRAY_BUFFER = 34962
 _ELEMENT_ARRAY_BUFFER = 34963
 
@@ -124,7 +130,7 @@ def gltf_document(track, *, naming: str = "walkswap", meshes: bool = True):
     naming : {"walkswap", "mocap"}
         Joint (node) names, as for BVH (:func:`walkswap.tracks.bvh.skeleton_motion`).
     meshes : bool
-        Give each joint node a box mesh along its bone (default True).
+        Add the skinned mesh of bone boxes (default True; the skin is always there).
 
     Returns
     -------
@@ -146,6 +152,7 @@ def gltf_document(track, *, naming: str = "walkswap", meshes: bool = True):
     rotations[:, 0] = _quat_mul(heading[None], rotations[:, 0])
 
     nodes = []
+    bind = _static_world(m, rotations[0])
     for j in range(n_j):
         node = {"name": m.names[j],
                 "translation": [float(v) for v in (m.root_position[0] if j == 0
@@ -155,21 +162,43 @@ def gltf_document(track, *, naming: str = "walkswap", meshes: bool = True):
             node["children"] = children[j]
         nodes.append(node)
 
+    # the skin: every joint, bound at the first frame's pose
+    ibm = np.stack([np.linalg.inv(bind[j]).T.reshape(16) for j in range(n_j)])
+    skins = [{"name": "walkswap", "joints": list(range(n_j)), "skeleton": 0,
+              "inverseBindMatrices": buf.add(ibm.astype(np.float32), kind="MAT4",
+                                             component=_FLOAT)}]
+    scene_nodes = [0]
     mesh_list = []
     if meshes:
         radius = (track.body.get("radii") or {}).get("head_radius",
                                                      0.065 * track.body["height_m"])
+        verts, faces, joints = [], [], []
+        n = 0
         for j, mesh in sorted(_bone_meshes(m, track.body["height_m"], radius).items()):
-            pos = buf.add(np.asarray(mesh.vertices, dtype=np.float32), kind="VEC3",
-                          component=_FLOAT, target=_ARRAY_BUFFER, minmax=True)
-            idx = buf.add(np.asarray(mesh.faces, dtype=np.uint32).reshape(-1), kind="SCALAR",
-                          component=_UINT32, target=_ELEMENT_ARRAY_BUFFER)
-            mesh_list.append({"name": f"{m.names[j]}_bone",
-                              "primitives": [{"attributes": {"POSITION": pos},
-                                              "indices": idx, "mode": 4}]})
-            nodes[j]["mesh"] = len(mesh_list) - 1
+            v = np.asarray(mesh.vertices, float)
+            verts.append(v @ bind[j][:3, :3].T + bind[j][:3, 3])
+            faces.append(np.asarray(mesh.faces, np.int64) + n)
+            joints.append(np.full(len(v), j))
+            n += len(v)
+        joints = np.concatenate(joints)
+        j4 = np.zeros((n, 4), np.uint16)
+        j4[:, 0] = joints
+        w4 = np.zeros((n, 4), np.float32)
+        w4[:, 0] = 1.0
+        attributes = {
+            "POSITION": buf.add(np.concatenate(verts).astype(np.float32), kind="VEC3",
+                                component=_FLOAT, target=_ARRAY_BUFFER, minmax=True),
+            "JOINTS_0": buf.add(j4, kind="VEC4", component=_UINT16, target=_ARRAY_BUFFER),
+            "WEIGHTS_0": buf.add(w4, kind="VEC4", component=_FLOAT, target=_ARRAY_BUFFER)}
+        idx = buf.add(np.concatenate(faces).astype(np.uint32).reshape(-1), kind="SCALAR",
+                      component=_UINT32, target=_ELEMENT_ARRAY_BUFFER)
+        mesh_list.append({"name": "bones", "primitives": [{"attributes": attributes,
+                                                           "indices": idx, "mode": 4}]})
+        # a skinned mesh's node sits at the scene root (its own transform is unused)
+        nodes.append({"name": "walker", "mesh": 0, "skin": 0})
+        scene_nodes.append(len(nodes) - 1)
 
-    times = ((m.frames - m.frames[0]) / m.fps).astype(np.float32)
+    times = (m.frames / m.fps).astype(np.float32)
     t_acc = buf.add(times, kind="SCALAR", component=_FLOAT, minmax=True)
     samplers, channels = [], []
     root_t = buf.add(m.root_position.astype(np.float32), kind="VEC3", component=_FLOAT)
@@ -183,12 +212,13 @@ def gltf_document(track, *, naming: str = "walkswap", meshes: bool = True):
 
     timing = {"first_frame": int(m.frames[0]), "last_frame": int(m.frames[-1]),
               "frame_step": int(m.frame_step), "fps": float(m.fps),
-              "time_zero_is_frame": int(m.frames[0])}
+              "time": "frame / fps"}
     doc = {
         "asset": {"version": "2.0", "generator": f"walkswap {walkswap.__version__}"},
         "scene": 0,
-        "scenes": [{"name": "walkswap", "nodes": [0], "extras": dict(timing)}],
+        "scenes": [{"name": "walkswap", "nodes": scene_nodes, "extras": dict(timing)}],
         "nodes": nodes,
+        "skins": skins,
         "animations": [{"name": "walk", "samplers": samplers, "channels": channels,
                         "extras": dict(timing)}],
         "buffers": [{"byteLength": 0}],
@@ -201,6 +231,19 @@ def gltf_document(track, *, naming: str = "walkswap", meshes: bool = True):
         buf.data.append(0)
     doc["buffers"][0]["byteLength"] = len(buf.data)
     return doc, bytes(buf.data), m
+
+
+def _static_world(m: SkeletonMotion, rotations: np.ndarray) -> list:
+    """(4, 4) world matrix of every joint with the given rotations, the root at frame 0."""
+    from scipy.spatial.transform import Rotation
+
+    world = []
+    for j in range(len(m.names)):
+        local = np.eye(4)
+        local[:3, :3] = Rotation.from_quat(rotations[j]).as_matrix()  # [x, y, z, w]
+        local[:3, 3] = m.root_position[0] if j == 0 else m.offsets[j]
+        world.append(local if m.parents[j] < 0 else world[m.parents[j]] @ local)
+    return world
 
 
 def _glb(doc: dict, data: bytes) -> bytes:
@@ -225,12 +268,12 @@ def write_gltf(path, track, *, naming: str = "walkswap", meshes: bool = True):
     naming : {"walkswap", "mocap"}
         Joint (node) names, see :func:`walkswap.tracks.bvh.skeleton_motion`.
     meshes : bool
-        Give each joint a box mesh along its bone (default True).
+        Add the skinned mesh of bone boxes (default True; the skin is always there).
 
     Returns
     -------
     SkeletonMotion
-        What was written (``frames[0]`` is the plate frame at time 0).
+        What was written (key ``k`` is at time ``frames[k] / fps``).
     """
     ext = os.path.splitext(os.fspath(path))[1].lower()
     if ext not in GLTF_EXTENSIONS:
