@@ -126,6 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--names", choices=("walkswap", "mocap"), default="walkswap",
                    help="joint names: walkswap's (pelvis, hip_l, ...; default) or mocap "
                         "style (Hips, LeftUpLeg, ...) that retargeting tools recognise")
+    p.add_argument("--avatar", metavar="RIG",
+                   help="usd only: also bind this rig's meshes (.yaml) to the skeleton")
     _add_common(p)
     p.set_defaults(func=_cmd_export)
 
@@ -509,8 +511,11 @@ def _cmd_export(args) -> int:
         from walkswap.io.chan import write_track_chan as write
     else:
         from walkswap.tracks.gltf import write_gltf as write
+    if args.avatar and fmt != "usd":
+        raise InputError("--avatar is for --format usd", path=args.avatar)
+    extra = {"avatar": args.avatar} if args.avatar else {}
     try:
-        motion = write(out, track, naming=args.names)
+        motion = write(out, track, naming=args.names, **extra)
     except InputError as exc:
         if exc.path is not None:
             raise

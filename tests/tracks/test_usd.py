@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -163,3 +164,58 @@ def test_cli_writes_usd(tmp_path, capsys):
     stage = Usd.Stage.Open(str(out))
     assert stage.GetDefaultPrim().GetPath() == "/Walk"
     assert [p.name for p in tmp_path.iterdir() if ".part" in p.name] == []
+
+
+def test_avatar_parts_follow_the_renderers_pose(tmp_path):
+    """Skinned with UsdSkel, the bound avatar's points are walkswap's own posing."""
+    _pxr()
+    sys.path.insert(0, str(Path(__file__).parents[1] / "avatar"))  # the avatar tests' rig
+    from avatar_helpers import write_capsule_rig
+    from pxr import Usd, UsdSkel
+
+    from walkswap.avatar import load_rig
+    from walkswap.avatar.pose import part_transforms
+    from walkswap.tracks.usd import write_usd
+
+    track = standard_track("diagonal")
+    rig = load_rig(write_capsule_rig(tmp_path / "rig", height_m=1.75))
+    path = tmp_path / "walk.usdc"
+    write_usd(path, track, avatar=rig, meshes=False)
+    stage = Usd.Stage.Open(str(path))
+    cache = UsdSkel.Cache()
+    root = UsdSkel.Root(stage.GetPrimAtPath("/Walk/Walker"))
+    cache.Populate(root, Usd.PrimDefaultPredicate)
+    query = cache.GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Walk/Walker/Skeleton")))
+    parts = {p.name: p for p in rig}
+    for k in (0, 11, N_FRAMES - 1):
+        f = Usd.TimeCode(int(track.frames[k]))
+        xforms = query.ComputeSkinningTransforms(f)
+        for part, rigid, local in part_transforms(rig, track, k):
+            prim = stage.GetPrimAtPath(f"/Walk/Walker/Avatar/{part.name}")
+            skinning = cache.GetSkinningQuery(prim)
+            points = _vt_points(np.array(prim.GetAttribute("points").Get()))
+            assert skinning.ComputeSkinnedPoints(xforms, points, f)
+            want = np.concatenate([np.asarray(p.vertices) for p in parts[part.name].meshes])
+            want = want @ (rigid @ local)[:3, :3].T + (rigid @ local)[:3, 3]
+            assert_allclose(np.array(points), want, atol=TOL_M, err_msg=f"{part.name} {k}")
+
+
+def test_cli_binds_the_default_avatar(tmp_path):
+    _pxr()
+    from pxr import Usd
+
+    from walkswap.cli import main
+    from walkswap.demo import default_avatar_path
+    from walkswap.tracks import write_tracks
+
+    tracks = tmp_path / "t.json"
+    write_tracks(tracks, standard_track("side"))
+    out = tmp_path / "walk.usd"
+    assert main(["export", str(tracks), "-o", str(out), "--avatar", default_avatar_path(),
+                 "-q"]) == 0
+    stage = Usd.Stage.Open(str(out))
+    avatar = stage.GetPrimAtPath("/Walk/Walker/Avatar")
+    names = {c.GetName() for c in avatar.GetChildren()}
+    assert {"head", "torso", "thigh_l", "foot_r", "hand_l"} <= names
+    assert main(["export", str(tracks), "-o", str(tmp_path / "w.bvh"), "--avatar",
+                 default_avatar_path(), "-q"]) == 2

@@ -10,6 +10,7 @@ The stage (``.usda`` text, ``.usd``/``.usdc`` binary)::
             Skeleton           Skeleton: the BVH/glTF export's joints
                 Anim           SkelAnimation: per-frame translations, rotations
             Bones              Mesh: a box per bone, rigidly bound (weight 1)
+            Avatar/<part>      Mesh per avatar part, rigidly bound (with ``avatar``)
         Camera                 Camera: the camera the track was made with
 
 - Units and axes: metres (``metersPerUnit = 1``), +Y up (``upAxis = Y``),
@@ -24,6 +25,16 @@ The stage (``.usda`` text, ``.usd``/``.usdc`` binary)::
   every joint's local translation and rotation at every frame, scales 1.
   The skeleton space is the world (the SkelRoot has no transform), so
   ``ComputeJointSkelTransforms`` gives world joint positions.
+- Avatar (``avatar=``, a rig file or :class:`~walkswap.avatar.Rig`): each
+  part's meshes, posed and scaled as walkswap's renderer poses them at the
+  first fitted frame, are one ``Mesh`` bound rigidly (constant joint index,
+  weight 1) to the joint its part turns about (``thigh_l`` → ``hip_l``,
+  ``shank_l`` → ``knee_l``, ``foot_l`` → ``ankle_l``, ``upper_arm_l`` →
+  ``shoulder_l``, ``forearm_l`` → ``elbow_l``, ``hand_l`` → ``wrist_l``,
+  ``torso`` → ``spine``, ``head`` → ``head``, ``pelvis`` → ``pelvis``), with
+  the part's base colour as ``displayColor``; skinned, every frame's points
+  are the renderer's pose of that frame (the avatar's parts move rigidly
+  with the skeleton's joints).
 - Camera: USD's camera looks down its −Z with +Y up (as Nuke's); its
   transform is the camera-to-world matrix, ``focalLength`` over
   ``verticalAperture`` is walkswap's ``focal_px`` over the image height,
@@ -40,7 +51,7 @@ import numpy as np
 from walkswap.errors import InputError
 from walkswap.tracks.bvh import SkeletonMotion, skeleton_motion
 
-__all__ = ["write_usd", "USD_EXTENSIONS", "USD_MISSING"]
+__all__ = ["write_usd", "USD_EXTENSIONS", "USD_MISSING", "PART_JOINTS"]
 
 USD_EXTENSIONS = (".usda", ".usd", ".usdc")
 #: The one line for a machine without usd-core.
@@ -99,8 +110,15 @@ def _joint_paths(m: SkeletonMotion) -> list[str]:
     return paths
 
 
+#: Avatar part -> the export skeleton's joint it moves with.
+PART_JOINTS = {"pelvis": "pelvis", "torso": "spine", "head": "head",
+               **{f"{part}_{s}": f"{joint}_{s}" for s in "lr" for part, joint in (
+                   ("thigh", "hip"), ("shank", "knee"), ("foot", "ankle"),
+                   ("upper_arm", "shoulder"), ("forearm", "elbow"), ("hand", "wrist"))}}
+
+
 def write_usd(path, track, *, naming: str = "walkswap", meshes: bool = True,
-              camera: bool = True) -> SkeletonMotion:
+              camera: bool = True, avatar=None) -> SkeletonMotion:
     """Write ``track`` as a USD stage with a UsdSkel skeleton, its animation and the camera.
 
     Parameters
@@ -114,6 +132,9 @@ def write_usd(path, track, *, naming: str = "walkswap", meshes: bool = True,
         Add the bone boxes bound to the skeleton (default True).
     camera : bool
         Add the tracked camera (default True).
+    avatar : str, os.PathLike or Rig, optional
+        A rig (docs/avatar.md) whose parts are bound to the skeleton, as
+        ``/Walk/Walker/Avatar``.
 
     Returns
     -------
@@ -127,6 +148,10 @@ def write_usd(path, track, *, naming: str = "walkswap", meshes: bool = True,
     """
     Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
     path = os.fspath(path)
+    if avatar is not None and not hasattr(avatar, "parts"):
+        from walkswap.avatar import load_rig
+
+        avatar = load_rig(avatar)
     ext = os.path.splitext(path)[1].lower()
     if ext not in USD_EXTENSIONS:
         raise ValueError(f"path: expected a .usda, .usd or .usdc file, got {path!r}")
@@ -174,6 +199,9 @@ def write_usd(path, track, *, naming: str = "walkswap", meshes: bool = True,
             [anim.GetPath()])
         if meshes:
             _bound_bones(stage, Gf, UsdGeom, UsdSkel, Vt, m, track, world0, skel)
+        if avatar is not None:
+            _bound_avatar(stage, Gf, UsdGeom, UsdSkel, Vt, m, track, quats, trans, world0,
+                          skel, avatar)
         if camera:
             _camera(stage, Gf, UsdGeom, track.setup.camera)
         stage.GetRootLayer().Save()
@@ -214,6 +242,66 @@ def _bound_bones(stage, Gf, UsdGeom, UsdSkel, Vt, m, track, world0, skel):
         Vt.IntArray([int(j) for j in np.concatenate(joint_of)]))
     binding.CreateJointWeightsPrimvar(False, 1).Set(Vt.FloatArray([1.0] * len(pts)))
     binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+
+
+def _world(m, quats, trans, k) -> list:
+    """(4, 4) world matrix of every joint at key ``k``."""
+    out = []
+    for j in range(len(m.names)):
+        local = _matrix(quats[k, j], trans[k, j])
+        out.append(local if m.parents[j] < 0 else out[m.parents[j]] @ local)
+    return out
+
+
+def _bound_avatar(stage, Gf, UsdGeom, UsdSkel, Vt, m, track, quats, trans, world0, skel, rig):
+    """The rig's parts, posed at the first fitted frame, rigidly bound to their joints."""
+    from walkswap.avatar.pose import part_transforms
+    from walkswap.avatar.render import _look
+    from walkswap.tracks.bvh import SKELETON
+
+    order = [name for name, _ in SKELETON]
+    grid = {int(f): k for k, f in enumerate(m.frames)}
+    posed = None
+    for row, frame in enumerate(track.frames):
+        posed = part_transforms(rig, track, row)
+        if posed is not None:
+            key = grid[int(frame)]
+            break
+    if posed is None:
+        return
+    # the skeleton at that key, and back to the bind pose (the first key)
+    at = _world(m, quats, trans, key)
+    UsdGeom.Scope.Define(stage, "/Walk/Walker/Avatar")
+    for part, rigid, local in posed:
+        j = order.index(PART_JOINTS[part.name])
+        to_bind = world0[j] @ np.linalg.inv(at[j]) @ rigid @ local
+        points, counts, indices = [], [], []
+        n = 0
+        for piece in part.meshes:
+            v = np.asarray(piece.vertices, float)
+            points.append(v @ to_bind[:3, :3].T + to_bind[:3, 3])
+            f = np.asarray(piece.faces, np.int64)
+            counts.append(np.full(len(f), 3))
+            indices.append((f + n).reshape(-1))
+            n += len(v)
+        if not n:
+            continue
+        pts = np.concatenate(points)
+        mesh = UsdGeom.Mesh.Define(stage, f"/Walk/Walker/Avatar/{part.name}")
+        mesh.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, p)) for p in pts]))
+        mesh.CreateFaceVertexCountsAttr(Vt.IntArray([int(c) for c in np.concatenate(counts)]))
+        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray([int(i) for i in
+                                                      np.concatenate(indices)]))
+        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, pts.min(axis=0))),
+                                             Gf.Vec3f(*map(float, pts.max(axis=0)))]))
+        colour = _look(part, part.meshes[0]).base[:3]
+        mesh.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, colour))]))
+        binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+        binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
+        binding.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([j]))
+        binding.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
+        binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
 
 
 def _camera(stage, Gf, UsdGeom, cam):
