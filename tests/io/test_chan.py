@@ -136,3 +136,19 @@ def test_chan_import_track_export_round_trips(tmp_path, capsys):
     assert rows.shape == (len(frames), 8)
     assert_allclose(rows[:, 0], frames)
     assert_allclose(rows[:, 1:], np.tile(CHAN, (len(frames), 1)), atol=1e-6)
+
+
+def test_job_file_accepts_a_chan_and_refuses_a_rolled_one(tmp_path):
+    from walkswap.jobfile import load_job
+    from walkswap.testing import synthetic_walker
+
+    synthetic_walker(n_frames=2, width=160, height=90, seed=1).write(tmp_path / "shot",
+                                                                      fmt="png")
+    _write(tmp_path / "good.chan", [[1001, 0, 1.4, 6, -4, 2, 0, 35]])
+    _write(tmp_path / "rolled.chan", [[1001, 0, 1.4, 6, -4, 2, 5, 35]])
+    job = tmp_path / "job.yaml"
+    job.write_text("input: {pattern: shot/frames/shot.####.png}\ncamera: {file: good.chan}\n")
+    assert load_job(job).camera.file.endswith("good.chan")
+    job.write_text("input: {pattern: shot/frames/shot.####.png}\ncamera: {file: rolled.chan}\n")
+    with pytest.raises(InputError, match="camera.file: .*rolled.chan.*roll"):
+        load_job(job)
