@@ -138,9 +138,9 @@ def test_avatar_exr_holds_float_colour(tmp_path):
                             width=640)
     layers = read_layers(paths[0])
     # the render EXR's avatar, layered (avatar.R) or unprefixed (R)
-    channel = lambda c: layers[f"avatar.{c}"] if f"avatar.{c}" in layers else layers[c]  # noqa: E731
-    rgb = np.stack([channel(c) for c in "RGB"], axis=-1)
-    a = channel("A")
+    prefix = "avatar." if "avatar.R" in layers else ""
+    rgb = np.stack([layers[prefix + c] for c in "RGB"], axis=-1)
+    a = layers[prefix + "A"]
     solid = a == 1.0
     assert solid.sum() > 2000
     values = rgb[solid]
