@@ -316,10 +316,11 @@ def parse_camera_dict(data, path="<camera>") -> CameraSetup:
 
 
 def load_camera_file(path, *, width=None, height=None, pixel_aspect=1.0) -> CameraSetup:
-    """Read a camera YAML file (format in the module docstring) or a Nuke ``.chan``.
+    """Read a camera YAML file (format in the module docstring), a Nuke ``.chan`` or a USD.
 
     ``width``, ``height`` and ``pixel_aspect`` are the plate's, for a
-    ``.chan`` file only (it has no image size; :mod:`walkswap.io.chan`).
+    ``.chan`` or USD file only (they have no image size;
+    :mod:`walkswap.io.chan`, :mod:`walkswap.io.usd_camera`).
     """
     import yaml
 
@@ -328,6 +329,11 @@ def load_camera_file(path, *, width=None, height=None, pixel_aspect=1.0) -> Came
         from walkswap.io.chan import load_chan_setup
 
         return load_chan_setup(path, width=width, height=height, pixel_aspect=pixel_aspect)
+    if path.lower().endswith((".usda", ".usd", ".usdc")):
+        from walkswap.io.usd_camera import load_usd_camera_setup
+
+        return load_usd_camera_setup(path, width=width, height=height,
+                                     pixel_aspect=pixel_aspect)
     try:
         with open(path, encoding="utf-8") as fh:
             data = yaml.safe_load(fh)

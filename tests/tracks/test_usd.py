@@ -219,3 +219,63 @@ def test_cli_binds_the_default_avatar(tmp_path):
     assert {"head", "torso", "thigh_l", "foot_r", "hand_l"} <= names
     assert main(["export", str(tracks), "-o", str(tmp_path / "w.bvh"), "--avatar",
                  default_avatar_path(), "-q"]) == 2
+
+
+@pytest.mark.parametrize("principal", [None, (170.0, 80.0)])
+def test_usd_camera_imports_back(tmp_path, principal):
+    """--camera walk.usda: the exported camera comes back as the same walkswap camera."""
+    _pxr()
+    from walkswap.camera import load_camera_file
+    from walkswap.tracks.usd import write_usd
+
+    track = standard_track("diagonal")
+    cam = track.setup.camera
+    if principal is not None:
+        cam = replace(cam, principal=np.array(principal))
+        track = replace(track, setup=replace(track.setup, camera=cam))
+    path = tmp_path / "walk.usda"
+    write_usd(path, track, meshes=False)
+    setup = load_camera_file(path, width=cam.width, height=cam.height)
+    got = setup.camera
+    assert setup.fps == FPS
+    assert_allclose(got.position, cam.position, atol=1e-9)
+    assert_allclose(got.R, cam.R, atol=1e-7)
+    assert_allclose(got.focal_px, cam.focal_px, rtol=1e-6)
+    assert_allclose(got.principal, cam.principal, atol=1e-4)
+
+
+def test_usd_camera_refusals(tmp_path):
+    _pxr()
+    from pxr import Gf, Usd, UsdGeom
+
+    from walkswap.camera import load_camera_file
+    from walkswap.errors import InputError
+
+    def stage(name, edit):
+        path = tmp_path / name
+        st = Usd.Stage.CreateNew(str(path))
+        st.SetStartTimeCode(1001)
+        st.SetEndTimeCode(1010)
+        c = UsdGeom.Camera.Define(st, "/cam")
+        c.CreateHorizontalApertureAttr(36.0)
+        c.CreateVerticalApertureAttr(20.25)
+        c.CreateFocalLengthAttr(35.0)
+        edit(c)
+        st.GetRootLayer().Save()
+        return path
+
+    rolled = stage("rolled.usda", lambda c: c.AddRotateXYZOp().Set(Gf.Vec3f(-5, 10, 4)))
+    moving = stage("moving.usda", lambda c: (c.AddTranslateOp().Set(Gf.Vec3d(0, 1, 5), 1001),
+                                             c.GetPrim().GetAttribute("xformOp:translate")
+                                             .Set(Gf.Vec3d(1, 1, 5), 1010)))
+    level = stage("level.usda", lambda c: c.AddRotateXYZOp().Set(Gf.Vec3f(-5, 10, 0)))
+    for path, words in ((rolled, ["/cam", "roll"]), (moving, ["/cam", "moves", "1001"]),
+                        (level, ["/cam", "square pixels"])):
+        with pytest.raises(InputError) as info:
+            load_camera_file(path, width=320, height=240)  # 36 x 20.25 is 16:9, not 4:3
+        msg = str(info.value)
+        assert path.name in msg and "\n" not in msg
+        for w in words:
+            assert w in msg, msg
+    ok = load_camera_file(level, width=320, height=180).camera
+    assert_allclose(ok.focal_px, 35.0 / 20.25 * 180, rtol=1e-6)
