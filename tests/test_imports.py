@@ -179,7 +179,7 @@ STAGE_HOMES = {
     "write_mattes": {"walkswap.matte"},
     "read_mattes": {"walkswap.matte"},
     "compute_mattes": {"walkswap.matte"},
-    "fit_shot": {"walkswap.match.track"},
+    "fit_walkers": {"walkswap.match.track"},
     "write_track_qc": {"walkswap.qc"},
     "render_sequence": {"walkswap.avatar", "walkswap.avatar.render"},
     "run_job": {"walkswap.pipeline"},

@@ -32,7 +32,7 @@ import numpy as np
 
 from walkswap.errors import InputError
 
-__all__ = ["Camera", "WalkLine", "CameraSetup", "load_camera_file",
+__all__ = ["Camera", "WalkLine", "CameraSetup", "load_camera_yaml",
            "save_camera_file", "WORLD_UP"]
 
 WORLD_UP = np.array([0.0, 1.0, 0.0])
@@ -315,8 +315,12 @@ def parse_camera_dict(data, path="<camera>") -> CameraSetup:
     return CameraSetup(camera=camera, walk=walk, height_m=height, fps=fps)
 
 
-def load_camera_file(path) -> CameraSetup:
-    """Read a camera YAML file (format in the module docstring)."""
+def load_camera_yaml(path) -> CameraSetup:
+    """Read a camera YAML file (format in the module docstring).
+
+    :func:`walkswap.camera_files.load_camera_file` reads this and the other
+    camera formats (Nuke ``.chan``, USD).
+    """
     import yaml
 
     path = os.fspath(path)

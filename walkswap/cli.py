@@ -140,17 +140,24 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_cmd_track)
 
-    p = sub.add_parser("export", help="write the tracked motion as BVH or glTF for animators",
-                       description="Export a tracks file as BVH (centimetres, y up) or as an "
-                                   "animated glTF 2.0 skeleton (.glb/.gltf); see docs/export.md.")
+    p = sub.add_parser("export", help="write the tracked motion as BVH, glTF or USD, or the "
+                                      "camera as .chan",
+                       description="Export a tracks file as BVH (centimetres, y up), as a "
+                                   "skinned, animated glTF 2.0 skeleton (.glb/.gltf), as USD "
+                                   "(UsdSkel skeleton, avatar and camera), or its camera as a "
+                                   "Nuke .chan; see docs/export.md.")
     p.add_argument("tracks", metavar="TRACKS", help="tracks file (.json) from 'walkswap track'")
-    p.add_argument("--format", choices=("bvh", "gltf"), default=None,
-                   help="output format (default: from the extension of -o: .bvh, .glb, .gltf)")
+    p.add_argument("--format", choices=("bvh", "gltf", "usd", "chan"), default=None,
+                   help="output format (default: from the extension of -o: .bvh, .glb, .gltf, "
+                        ".usda/.usd/.usdc, .chan)")
     p.add_argument("-o", "--output", required=True, metavar="FILE",
-                   help="output file: .bvh, or .glb / .gltf")
+                   help="output file: .bvh, .glb / .gltf, .usda / .usd / .usdc (skeleton, "
+                        "avatar and camera), or .chan (the camera, for Nuke)")
     p.add_argument("--names", choices=("walkswap", "mocap"), default="walkswap",
                    help="joint names: walkswap's (pelvis, hip_l, ...; default) or mocap "
                         "style (Hips, LeftUpLeg, ...) that retargeting tools recognise")
+    p.add_argument("--avatar", metavar="RIG",
+                   help="usd only: also bind this rig's meshes (.yaml) to the skeleton")
     _add_common(p)
     p.set_defaults(func=_cmd_export)
 
@@ -254,7 +261,7 @@ def _cmd_matte(args) -> int:
 
 
 def _cmd_track(args) -> int:
-    from walkswap.camera import load_camera_file
+    from walkswap.camera_files import load_camera_file
     from walkswap.match.track import fit_walkers
     from walkswap.match.walkers import walker_path
     from walkswap.matte import compute_mattes, read_mattes
@@ -272,7 +279,9 @@ def _cmd_track(args) -> int:
     if not args.output.lower().endswith(".json"):
         raise InputError("tracks output must be a .json file", path=args.output)
     check_output_parent(args.output)
-    camera = load_camera_file(args.camera) if args.camera else None
+    camera = args.camera or None
+    if camera is not None:
+        load_camera_file(camera)  # a bad file fails before the long work
     # Load the matcher before the long work, so a bad name fails at once.
     create_plugin("matcher", args.matcher, options)
     if args.matte:
@@ -342,7 +351,8 @@ def _cmd_render(args) -> int:
     return EXIT_OK
 
 
-_EXPORT_EXTS = {"bvh": (".bvh",), "gltf": (".glb", ".gltf")}
+_EXPORT_EXTS = {"bvh": (".bvh",), "gltf": (".glb", ".gltf"), "usd": (".usda", ".usd", ".usdc"),
+                "chan": (".chan",)}
 
 
 def _cmd_export(args) -> int:
@@ -353,7 +363,7 @@ def _cmd_export(args) -> int:
     fmt = args.format or next((f for f, exts in _EXPORT_EXTS.items() if ext in exts), None)
     if fmt is None:
         raise InputError("cannot tell the export format from the extension; use .bvh, "
-                         ".glb or .gltf, or give --format", path=out)
+                         ".glb, .gltf, .usda or .chan, or give --format", path=out)
     if ext not in _EXPORT_EXTS[fmt]:
         raise InputError(f"{fmt} output must be a {' or '.join(_EXPORT_EXTS[fmt])} file",
                          path=out)
@@ -361,10 +371,17 @@ def _cmd_export(args) -> int:
     track = read_tracks(args.tracks)
     if fmt == "bvh":
         from walkswap.tracks.bvh import write_bvh as write
+    elif fmt == "usd":
+        from walkswap.tracks.usd import write_usd as write
+    elif fmt == "chan":
+        from walkswap.io.chan import write_track_chan as write
     else:
         from walkswap.tracks.gltf import write_gltf as write
+    if args.avatar and fmt != "usd":
+        raise InputError("--avatar is for --format usd", path=args.avatar)
+    extra = {"avatar": args.avatar} if args.avatar else {}
     try:
-        motion = write(out, track, naming=args.names)
+        motion = write(out, track, naming=args.names, **extra)
     except InputError as exc:
         if exc.path is not None:
             raise
@@ -375,9 +392,10 @@ def _cmd_export(args) -> int:
         _say(args, f"note: {note}")
     first, last = int(motion.frames[0]), int(motion.frames[-1])
     step = f", every {motion.frame_step} frames" if motion.frame_step != 1 else ""
-    zero = "BVH frame 0" if fmt == "bvh" else "animation time 0"
+    zero = (f"BVH frame 0 is plate frame {first}" if fmt == "bvh"
+            else "keyed at the plate's frame numbers")
     _say(args, f"wrote {out}: {motion.n_frames} frames (plate {first}-{last}{step}, "
-               f"{motion.fps:g} fps); {zero} is plate frame {first}")
+               f"{motion.fps:g} fps); {zero}")
     return EXIT_OK
 
 

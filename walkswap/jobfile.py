@@ -308,7 +308,7 @@ def _camera(c: _Checker, raw) -> CameraSection:
     if raw.get("fps") is not None:
         fps = c.number(raw["fps"], "camera.fps", positive=True)
     if file is not None:
-        from walkswap.camera import load_camera_file
+        from walkswap.camera_files import load_camera_file
 
         try:
             load_camera_file(file)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from walkswap.camera import load_camera_file
+from walkswap.camera_files import load_camera_file
 from walkswap.errors import InputError, RenderError
 from walkswap.io.images import read_image, read_rgb
 from walkswap.testing import SyntheticShot, synthetic_walker

@@ -508,17 +508,21 @@ def fit_walkers(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=N
         In walker order; each track's ``extensions["walkswap.walker"]`` holds
         ``{"id", "count", "first_frame", "last_frame"}``.
     """
-    from walkswap.camera import complete_setup, load_camera_file
+    from walkswap.camera import complete_setup
+    from walkswap.camera_files import load_camera_file
     from walkswap.match.walkers import find_walkers, walker_mattes
 
     if fps is None:
         fps = getattr(seq, "fps", None)       # a movie's own rate
     base = camera
-    if camera is not None and not isinstance(camera, CameraSetup):
-        base = load_camera_file(camera)
     frames = [int(f) for f in seq.frames]
     mattes = np.asarray(mattes)
     h, w = mattes.shape[1:]
+    if camera is not None and not isinstance(camera, CameraSetup):
+        from walkswap.io.chan import plate_pixel_aspect
+
+        aspect = plate_pixel_aspect(seq.path(frames[0])) if hasattr(seq, "path") else 1.0
+        base = load_camera_file(camera, width=w, height=h, pixel_aspect=aspect)
     check_trackable(mattes, frames, path=seq.pattern)
     found = find_walkers(mattes, frames, min_frames=MIN_WALKER_FRAMES)
     whole = not found
