@@ -256,3 +256,40 @@ def test_arguments_are_checked():
     with pytest.raises(ValueError, match="params_row"):
         ras.render(POSES)
     assert_allclose(ras.camera.focal_px, 275.0)
+
+
+# -- bodies past the image border ---------------------------------------------------
+def _padded_counts(params, pad=400):
+    """(inside, total) silhouette pixels, drawn by a camera whose image extends the
+    plate's by ``pad`` pixels on every side (an independent way to see past the border)."""
+    big = Camera(PLATE.width + 2 * pad, PLATE.height + 2 * pad, PLATE.focal_px,
+                 [PLATE.principal[0] + pad, PLATE.principal[1] + pad],
+                 PLATE.position, PLATE.position + PLATE.R[2])
+    sil = SilhouetteRasterizer(big, BODY, SIDE, scale=1.0).render(params)
+    inside = sil[pad:pad + PLATE.height, pad:pad + PLATE.width]
+    return int(inside.sum()), int(sil.sum())
+
+
+@pytest.mark.parametrize("q0", [-1.0, -0.6, -0.3, 3.0, 6.25, 6.5, 6.8])
+def test_visible_fraction_and_scores_count_only_the_picture(q0):
+    pose = POSES[1].copy()
+    pose[0] = q0
+    raster = SilhouetteRasterizer(PLATE, BODY, SIDE, scale=1.0)
+    inside, total = _padded_counts(pose)
+    vf = raster.visible_fraction(pose)[0]
+    assert vf == pytest.approx(inside / total, abs=2e-3)
+    # the energy's model area |M| is the part inside the picture: the image
+    # border is no silhouette edge, the rest of the body costs nothing
+    full = np.ones((PLATE.height, PLATE.width), bool)
+    a, s, m = raster.score(pose, full)[0]
+    assert m == pytest.approx(inside, rel=2e-3, abs=20) and a == m
+    if q0 in (-0.6, 6.5):     # straddling the left / right border
+        assert 0.2 < vf < 0.8
+    if q0 == 3.0:
+        assert vf == 1.0
+
+
+def test_visible_fraction_of_a_pose_behind_the_camera_is_nan():
+    raster = SilhouetteRasterizer(PLATE, BODY, WalkLine([-3.0, 0.0, 8.0], [1.0, 0.0, 0.0]),
+                                  scale=0.5)
+    assert np.isnan(raster.visible_fraction(POSES[0])[0])

@@ -25,7 +25,7 @@ from walkswap.io import read_rgb, write_image
 from walkswap.tracks.io import read_tracks, validate_tracks_dict
 from walkswap.tracks.model import PoseTrack
 
-GOLDEN = Path(__file__).resolve().parents[1] / "tracks" / "golden" / "tracks-v1.json"
+GOLDEN = Path(__file__).resolve().parents[1] / "tracks" / "golden" / "tracks-v2.json"
 
 #: Time budget per fuzz loop (seconds); the count bound usually ends it first.
 TIME_BUDGET_S = 4.0

@@ -23,6 +23,7 @@ from walkswap.tracks.io import _json_path
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 GOLDEN_V1 = GOLDEN / "tracks-v1.json"
+GOLDEN_V2 = GOLDEN / "tracks-v2.json"
 GOLDEN_V0 = GOLDEN / "tracks-v0.json"
 H = 1.75
 
@@ -32,7 +33,8 @@ TOL_M, TOL_DEG, TOL_PX, TOL_SCORE = 5.1e-7, 5.1e-5, 5.1e-4, 5.1e-7
 
 
 def golden_dict() -> dict:
-    return json.loads(GOLDEN_V1.read_text(encoding="utf-8"))
+    """The current version's golden file."""
+    return json.loads(GOLDEN_V2.read_text(encoding="utf-8"))
 
 
 def strict_loads(text: str):
@@ -177,30 +179,69 @@ def test_golden_v1_follows_body_model_and_camera_conventions():
     assert_allclose(thigh, t.body["segments"]["thigh"], atol=2e-6)
 
 
-def test_golden_v1_validates_against_the_shipped_schema():
+@pytest.mark.parametrize("version, golden", [(1, GOLDEN_V1), (2, GOLDEN_V2)])
+def test_golden_files_validate_against_their_shipped_schema(version, golden):
     import jsonschema
 
-    schema = load_schema(1)
+    schema = load_schema(version)
     assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema"
     jsonschema.Draft202012Validator.check_schema(schema)
-    jsonschema.Draft202012Validator(schema).validate(golden_dict())
-    validate_tracks_dict(golden_dict(), path=GOLDEN_V1)
+    doc = json.loads(golden.read_text(encoding="utf-8"))
+    assert doc["version"] == version
+    jsonschema.Draft202012Validator(schema).validate(doc)
+    validate_tracks_dict(upgrade_tracks_dict(doc), path=golden)
+
+
+def test_golden_v2_reads_the_visibility_fields():
+    t = read_tracks(GOLDEN_V2)
+    assert_allclose(t.visible_fraction, [1.0, 0.6125, np.nan])
+    assert t.flags == ((), ("partly_outside",), ())
+    assert t.reasons == (None, None, "person leaving the frame")
+    v1 = read_tracks(GOLDEN_V1)
+    assert v1.visible_fraction is None and v1.flags is None
+    assert_allclose(t.params, v1.params)
+
+
+def test_version_1_has_no_visibility_fields_and_version_2_types_them():
+    f1 = load_schema(1)["$defs"]["frame"]["properties"]
+    f2 = load_schema(2)["$defs"]["frame"]["properties"]
+    assert "visible_fraction" not in f1 and "flags" not in f1
+    assert set(f2) - set(f1) == {"visible_fraction", "flags"}
+    d = golden_dict()
+    d["frames"][0]["visible_fraction"] = 1.2
+    with pytest.raises(InputError, match=r"frames\[0\]\.visible_fraction"):
+        validate_tracks_dict(d)
+    d = golden_dict()
+    del d["frames"][1]["flags"]
+    with pytest.raises(InputError, match="flags must be given in every frame or in none"):
+        validate_tracks_dict(d)
 
 
 def test_schema_constants_match_the_writer():
-    props = load_schema(1)["properties"]
+    props = load_schema(SCHEMA_VERSION)["properties"]
     assert props["schema"]["const"] == SCHEMA_NAME
     assert props["version"]["const"] == SCHEMA_VERSION
     assert {k: v["const"] for k, v in props["units"]["properties"].items()} == UNITS
     assert {k: v["const"] for k, v in props["axes"]["properties"].items()} == AXES
-    frame = load_schema(1)["$defs"]["frame"]["properties"]["params"]
+    frame = load_schema(SCHEMA_VERSION)["$defs"]["frame"]["properties"]["params"]
     assert tuple(frame["required"]) == PARAM_NAMES
 
 
-def test_golden_v1_rewrites_to_the_same_data(tmp_path):
+def test_golden_v2_rewrites_to_the_same_data(tmp_path):
+    out = tmp_path / "again.json"
+    write_tracks(out, read_tracks(GOLDEN_V2))
+    again, golden = strict_loads(out.read_text()), golden_dict()
+    again.pop("generator")
+    golden.pop("generator")
+    assert again == golden
+
+
+def test_golden_v1_rewrites_as_version_2_with_the_same_data(tmp_path):
     out = tmp_path / "again.json"
     write_tracks(out, read_tracks(GOLDEN_V1))
-    again, golden = strict_loads(out.read_text()), golden_dict()
+    again = strict_loads(out.read_text())
+    golden = json.loads(GOLDEN_V1.read_text(encoding="utf-8"))
+    assert again.pop("version") == 2 and golden.pop("version") == 1
     again.pop("generator")
     golden.pop("generator")
     assert again == golden
@@ -231,9 +272,9 @@ def test_upgrade_leaves_input_alone_and_sets_version():
     d0 = json.loads(GOLDEN_V0.read_text())
     before = json.dumps(d0, sort_keys=True)
     d1 = upgrade_tracks_dict(d0)
-    assert d1["version"] == 1 and json.dumps(d0, sort_keys=True) == before
+    assert d1["version"] == SCHEMA_VERSION == 2 and json.dumps(d0, sort_keys=True) == before
     validate_tracks_dict(d1)
-    assert set(UPGRADES) == {0}
+    assert set(UPGRADES) == {0, 1}
     current = golden_dict()
     assert upgrade_tracks_dict(current) is current
 
@@ -254,7 +295,7 @@ def test_unknown_older_version_is_an_input_error(tmp_path):
     p = tmp_path / "ancient.json"
     p.write_text(json.dumps(d))
     with pytest.raises(InputError, match=r"tracks version -1 is unknown; this walkswap reads "
-                                         r"versions 0 to 1"):
+                                         r"versions 0 to 2"):
         read_tracks(p)
 
 
@@ -265,7 +306,7 @@ def test_validate_wants_an_upgraded_dict():
 
 def test_newer_version_is_rejected(tmp_path):
     d = golden_dict()
-    d["version"] = 2
+    d["version"] = 3
     d["something_new"] = {"a": 1}
     p = tmp_path / "future.tracks.json"
     p.write_text(json.dumps(d))
@@ -273,8 +314,8 @@ def test_newer_version_is_rejected(tmp_path):
         read_tracks(p)
     msg = str(info.value)
     assert msg.startswith(str(p) + ": ")
-    assert "written by a newer walkswap (tracks version 2)" in msg
-    assert "reads up to version 1" in msg and "upgrade walkswap" in msg
+    assert "written by a newer walkswap (tracks version 3)" in msg
+    assert "reads up to version 2" in msg and "upgrade walkswap" in msg
     assert isinstance(info.value, InputError)  # the CLI's one-line handling applies
 
 
@@ -629,7 +670,7 @@ def test_reader_agrees_with_the_shipped_schema_file(edit):
 
     d = golden_dict()
     edit(d)
-    raw = jsonschema.Draft202012Validator(load_schema(1))
+    raw = jsonschema.Draft202012Validator(load_schema(SCHEMA_VERSION))
     expected = {tuple(e.absolute_path) for e in raw.iter_errors(d)}
     assert expected
     with pytest.raises(InputError) as info:

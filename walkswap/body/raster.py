@@ -525,6 +525,48 @@ class SilhouetteRasterizer:
         self.evaluations += k
         return out
 
+    def visible_fraction(self, params, *, degrees: bool = True) -> np.ndarray:
+        """Share of each pose's silhouette that lies inside the picture.
+
+        The silhouette is drawn without the image's clipping (on a canvas
+        that holds the whole body, wherever it is) and its pixels inside the
+        processing image are counted: 1 for a body wholly in the picture,
+        0.3 for one with 70 % of its silhouette past the image border.
+
+        Parameters
+        ----------
+        params : (K, 9) or (9,) array_like
+
+        Returns
+        -------
+        (K,) float ndarray
+            In [0, 1]; NaN for rows that are not finite, have part of the
+            body behind the camera, or draw nothing.
+        """
+        q = _as_params(params)
+        h, w = self.shape
+        out = np.full(q.shape[0], np.nan)
+        for start in range(0, q.shape[0], _CHUNK):
+            polys, valid, _names = self.polygons(q[start:start + _CHUNK], degrees=degrees)
+            for i in np.flatnonzero(valid):
+                pts = polys[i].reshape(-1, 2)
+                if np.abs(pts).max() > _COORD_LIMIT:
+                    continue
+                x0 = int(math.floor(min(pts[:, 0].min(), 0.0))) - 2
+                y0 = int(math.floor(min(pts[:, 1].min(), 0.0))) - 2
+                x1 = int(math.ceil(max(pts[:, 0].max(), w - 1.0))) + 3
+                y1 = int(math.ceil(max(pts[:, 1].max(), h - 1.0))) + 3
+                buf = np.zeros((y1 - y0, x1 - x0), np.uint8)
+                shifted = np.rint((polys[i] - [x0, y0]) * _ONE).astype(np.int32)
+                for poly in shifted:
+                    cv2.fillConvexPoly(buf, poly, 1, cv2.LINE_8, _SHIFT)
+                total = cv2.countNonZero(buf)
+                if total:
+                    inside = cv2.countNonZero(buf[-y0:-y0 + h, -x0:-x0 + w])
+                    out[start + i] = inside / total
+        self.evaluations += q.shape[0]
+        return out
+
     # -- mattes --------------------------------------------------------------
     def downscale_matte(self, matte) -> np.ndarray:
         """A plate-resolution matte at the processing scale.

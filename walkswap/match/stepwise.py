@@ -273,6 +273,10 @@ class StepwiseMatcher:
         "min_area_frac": Option(0.25, float, "a frame whose matte is smaller than this "
                                 "fraction of the median matte area has 'no person'",
                                 min=0.0, max=1.0),
+        "edge_area_frac": Option(0.1, float, "a matte touching the image border is the "
+                                 "walker entering or leaving from this fraction of the "
+                                 "median matte area on (below it: 'person mostly outside "
+                                 "the frame')", min=0.0, max=1.0),
         "bridge_s": Option(1.0, float, "interpolate through gaps (occlusion) up to this long (s)",
                            min=0.0, max=10.0),
     }
@@ -323,15 +327,19 @@ class StepwiseMatcher:
         valid = np.zeros(n, bool)
         h, w = raster.shape
         for i in range(n):
-            if sarea[i] < max(10, self.config["min_area_frac"] * med):
-                reasons[i] = "no person"
+            m = small[i]
+            # The image border is not the walker's outline: a walker entering
+            # or leaving shows only part of the body, which the energy (the
+            # model counted inside the picture only) fits as it is.
+            at_edge = bool(m[:, 0].any() or m[:, -1].any() or m[0].any() or m[-1].any())
+            frac = self.config["edge_area_frac"] if at_edge else self.config["min_area_frac"]
+            if sarea[i] < max(10, frac * med):
+                reasons[i] = "person mostly outside the frame" if at_edge and sarea[i] >= 10 \
+                    else "no person"
                 continue
             valid[i] = True
-            m = small[i]
             if crowded[i]:
                 reasons[i] = "more than one person in the matte: fitted the largest"
-            elif m[:, 0].any() or m[:, -1].any() or m[0].any() or m[-1].any():
-                reasons[i] = "person partly outside the frame"
         # A short run of frames without enough person inside the walk (the
         # walker behind a pillar) is bridged: the whole-sequence model
         # interpolates it from the frames around it.

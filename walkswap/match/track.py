@@ -227,6 +227,7 @@ def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher:
         params[i] = np.nan
         reasons[i] = reasons[i] or "not fitted"
     stance = tuple(s if ok[i] else None for i, s in enumerate(result.stance))
+    visible, flags = _visibility(setup, body, params, ok)
     segs = body.segment_lengths()
     body_d = {"height_m": body.height_m,
               "segments": {"thigh": segs["thigh_length"], "shank": segs["shank_length"],
@@ -252,6 +253,10 @@ def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher:
     unfitted = int((~ok).sum())
     if unfitted:
         warnings.append(f"{unfitted} of {n} frames not fitted")
+    partly = sum(1 for f in flags if "partly_outside" in f)
+    if partly:
+        warnings.append(f"{partly} frame(s): person partly outside the picture, fitted to "
+                        f"the part in view (visible_fraction in the tracks)")
     from collections import Counter
 
     for reason, count in Counter(r for r in reasons if r).most_common():
@@ -267,7 +272,30 @@ def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher:
                      source=source, matcher=matcher, stance=stance, reasons=tuple(reasons),
                      joints3d={name: j3[:, k] for k, name in enumerate(JOINT_NAMES)},
                      joints2d={name: j2[:, k] for k, name in enumerate(JOINT_NAMES)},
-                     summary=summary)
+                     summary=summary, visible_fraction=visible, flags=flags)
+
+
+#: A fitted body with less of its silhouette than this inside the picture is
+#: flagged ``partly_outside``.
+PARTLY_OUTSIDE_BELOW = 0.99
+
+
+def _visibility(setup, body, params, ok):
+    """Per frame: the share of the fitted silhouette in the picture, and the flags."""
+    from walkswap.body.raster import SilhouetteRasterizer
+
+    n = len(params)
+    visible = np.full(n, np.nan)
+    if ok.any():
+        cam = setup.camera
+        # about 480 px on the long side: a share to 0.005 at a fraction of
+        # the cost of the full resolution
+        scale = min(1.0, 480.0 / max(cam.width, cam.height))
+        raster = SilhouetteRasterizer(cam, body, setup.walk, scale=scale)
+        visible[ok] = raster.visible_fraction(params[ok])
+    flags = tuple(("partly_outside",) if ok[i] and np.isfinite(visible[i])
+                  and visible[i] < PARTLY_OUTSIDE_BELOW else () for i in range(n))
+    return visible, flags
 
 
 def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",

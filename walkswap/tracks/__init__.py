@@ -1,20 +1,20 @@
 """Joint tracks: the :class:`PoseTrack` and its versioned JSON file.
 
-The file format (``"schema": "walkswap.tracks"``, ``"version": 1``) is
+The file format (``"schema": "walkswap.tracks"``, ``"version": 2``) is
 documented in docs/tracks-schema.md; its JSON Schema ships as
-``walkswap/tracks/schemas/tracks-1.json``.
+``walkswap/tracks/schemas/tracks-2.json``.
 """
 
 from walkswap.tracks.io import (AXES, DECIMALS, UNITS, UPGRADES, dumps_tracks, load_schema,
                                 read_tracks, upgrade_tracks_dict, validate_tracks_dict,
                                 write_tracks)
-from walkswap.tracks.model import (JOINT_NAMES, PARAM_NAMES, REQUIRED_SEGMENTS, SCHEMA_NAME,
-                                   SCHEMA_VERSION, STANCES, PoseTrack)
+from walkswap.tracks.model import (FRAME_FLAGS, JOINT_NAMES, PARAM_NAMES, REQUIRED_SEGMENTS,
+                                   SCHEMA_NAME, SCHEMA_VERSION, STANCES, PoseTrack)
 
 __all__ = ["PoseTrack", "read_tracks", "write_tracks", "validate_tracks_dict",
            "upgrade_tracks_dict", "dumps_tracks", "load_schema", "UPGRADES",
            "SCHEMA_NAME", "SCHEMA_VERSION", "PARAM_NAMES", "JOINT_NAMES", "STANCES",
-           "REQUIRED_SEGMENTS", "UNITS", "AXES", "DECIMALS"]
+           "FRAME_FLAGS", "REQUIRED_SEGMENTS", "UNITS", "AXES", "DECIMALS"]
 
 
 def __getattr__(name):

@@ -53,7 +53,8 @@ AXES = MappingProxyType({
 #: Decimal places the writer keeps: 1e-6 m for lengths, 1e-4 deg for angles,
 #: 1e-3 px for image positions, 1e-6 for scores, 1e-4 frames for the period.
 #: Far below what a silhouette fit can resolve, and short enough to diff.
-DECIMALS = MappingProxyType({"length": 6, "angle": 4, "pixel": 3, "score": 6, "period": 4})
+DECIMALS = MappingProxyType({"length": 6, "angle": 4, "pixel": 3, "score": 6, "period": 4,
+                             "fraction": 4})
 
 _INDENT = " "
 
@@ -150,9 +151,20 @@ def _upgrade_0_to_1(d: dict) -> dict:
     }
 
 
+def _upgrade_1_to_2(d: dict) -> dict:
+    """Version 1 to version 2: nothing to change.
+
+    Version 2 adds two optional per-frame fields, ``visible_fraction`` (the
+    share of the fitted body inside the picture) and ``flags`` (e.g.
+    ``["partly_outside"]``); a version-1 file has neither and reads as a
+    track without them (``PoseTrack.visible_fraction`` and ``flags`` None).
+    """
+    return d
+
+
 #: ``UPGRADES[k]`` turns a version-``k`` mapping into a version-``k + 1`` one.
 #: It gets a deep copy and may change it; the version number is set after it.
-UPGRADES: dict[int, Callable[[dict], dict]] = {0: _upgrade_0_to_1}
+UPGRADES: dict[int, Callable[[dict], dict]] = {0: _upgrade_0_to_1, 1: _upgrade_1_to_2}
 
 
 def _header_version(d, path) -> int:
@@ -404,6 +416,10 @@ def _check_rules(d, path):
             if not f["reason"]:
                 _fail(d, ["frames", i, "reason"], "a frame without params must say why "
                       "(e.g. \"no person\")", path)
+        for key in ("visible_fraction", "flags"):
+            if (key in f) != (key in first):
+                _fail(d, ["frames", i], f"{key} must be given in every frame or in none "
+                      f"(frames[0] {'has' if key in first else 'has not'} it)", path)
         for key in ("joints3d", "joints2d"):
             if (key in f) != (key in first):
                 _fail(d, ["frames", i], f"{key} must be given in every frame or in none "
@@ -474,6 +490,8 @@ def track_to_dict(track: PoseTrack) -> dict:
     scores = _rounded(track.scores, DECIMALS["score"])
     j3 = {k: _rounded(v, L) for k, v in (track.joints3d or {}).items()}
     j2 = {k: _rounded(v, P) for k, v in (track.joints2d or {}).items()}
+    vis = None if track.visible_fraction is None else \
+        _rounded(track.visible_fraction, DECIMALS["fraction"])
 
     def point(p):
         return None if all(c is None for c in p) else p
@@ -486,6 +504,10 @@ def track_to_dict(track: PoseTrack) -> dict:
              "stance": track.stance[i],
              "score": scores[i],
              "reason": track.reasons[i]}
+        if vis is not None:
+            f["visible_fraction"] = vis[i]
+        if track.flags is not None:
+            f["flags"] = list(track.flags[i])
         if track.joints3d is not None:
             f["joints3d"] = {k: point(v[i]) for k, v in j3.items()}
         if track.joints2d is not None:
@@ -559,6 +581,12 @@ def track_from_dict(d, *, path=None) -> PoseTrack:
         return out
 
     cam = {k: v for k, v in d["camera"].items() if k != "estimated"}
+    # optional per-frame fields of version 2: all frames or none
+    vis = flags = None
+    if any("visible_fraction" in f for f in rows):
+        vis = np.array([_nan(f.get("visible_fraction")) for f in rows], dtype=np.float64)
+    if any("flags" in f for f in rows):
+        flags = tuple(tuple(f.get("flags", ())) for f in rows)
     try:
         return PoseTrack(
             frames=np.array([int(f["frame"]) for f in rows], dtype=np.int64),
@@ -577,6 +605,8 @@ def track_from_dict(d, *, path=None) -> PoseTrack:
             summary=d.get("summary", {}),
             extensions=d.get("extensions", {}),
             extra={k: v for k, v in d.items() if k not in _KNOWN_TOP},
+            visible_fraction=vis,
+            flags=flags,
         )
     except ValueError as exc:  # a rule the schema and _check_rules did not cover
         raise InputError(str(exc), path=path) from None

@@ -19,10 +19,10 @@ import numpy as np
 from walkswap.camera import CameraSetup
 
 __all__ = ["SCHEMA_NAME", "SCHEMA_VERSION", "PARAM_NAMES", "JOINT_NAMES",
-           "STANCES", "REQUIRED_SEGMENTS", "SOURCE_KEYS", "SUMMARY_KEYS", "PoseTrack"]
+           "STANCES", "FRAME_FLAGS", "REQUIRED_SEGMENTS", "SOURCE_KEYS", "SUMMARY_KEYS", "PoseTrack"]
 
 SCHEMA_NAME = "walkswap.tracks"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 # Defined here rather than imported from walkswap.body: the order is part of
 # the file format, which must not move if the code does.  A test checks that
@@ -37,6 +37,11 @@ JOINT_NAMES = ("pelvis", "hip_l", "hip_r", "knee_l", "knee_r", "ankle_l", "ankle
                "neck", "head")
 
 STANCES = ("left", "right")
+
+#: Per-frame flags walkswap writes (``PoseTrack.flags``; a file may hold others).
+#: ``partly_outside``: part of the fitted body is past the image border (see
+#: ``visible_fraction``); the pose is fitted to the part in the picture.
+FRAME_FLAGS = ("partly_outside",)
 
 _FLEXIONS = ("elbow_l", "elbow_r", "knee_l", "knee_r")
 
@@ -144,6 +149,14 @@ class PoseTrack:
     extra : dict, optional
         Unknown top-level entries of a file read with this version, kept so
         that they survive a round trip.  New data belongs in ``extensions``.
+    visible_fraction : (N,) array_like of float, optional
+        Per frame, the share of the fitted body's silhouette inside the
+        picture (1: wholly in view; 0.4: 60 % past the image border); NaN
+        where not fitted.  None: not recorded (version-1 files).
+    flags : sequence of sequence of str, optional
+        Per frame, the conditions of a fitted frame worth knowing, as names
+        (:data:`FRAME_FLAGS`: ``"partly_outside"``, ...); ``()`` for none.
+        None: not recorded.
     """
 
     frames: np.ndarray
@@ -162,6 +175,8 @@ class PoseTrack:
     summary: dict = field(default_factory=dict)
     extensions: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)
+    visible_fraction: np.ndarray | None = None
+    flags: tuple | None = None
 
     def __post_init__(self):
         def set_(name, value):  # the dataclass is frozen; normalise through object
@@ -217,6 +232,25 @@ class PoseTrack:
             if r is not None and not isinstance(r, str):
                 raise ValueError(f"reasons: expected str or None, got {r!r}")
         set_("reasons", reasons)
+
+        if self.visible_fraction is not None:
+            vf = np.array(self.visible_fraction, dtype=np.float64, copy=True)
+            if vf.shape != (n,):
+                raise ValueError(f"visible_fraction: expected shape ({n},), got {vf.shape}")
+            if np.any(np.isinf(vf)) or np.any((vf < 0) | (vf > 1)):
+                raise ValueError("visible_fraction: expected values in [0, 1] (NaN where "
+                                 "unknown)")
+            set_("visible_fraction", _frozen(vf))
+        if self.flags is not None:
+            flags = tuple(tuple(f) for f in self.flags)
+            if len(flags) != n:
+                raise ValueError(f"flags: expected {n} entries, got {len(flags)}")
+            for row in flags:
+                for name in row:
+                    _check_name(name, "flags")
+                if len(set(row)) != len(row):
+                    raise ValueError(f"flags: a frame lists a flag twice: {list(row)}")
+            set_("flags", flags)
 
         unfitted = np.all(np.isnan(params), axis=1)
         for i in np.flatnonzero(unfitted):
