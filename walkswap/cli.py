@@ -104,6 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="matcher plugin (default: stepwise; see 'walkswap plugins')")
     p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                    help="matcher option, repeatable")
+    p.add_argument("--walker", type=int, metavar="N",
+                   help="where several people walk through one after another: track the "
+                        "N-th to appear (default: the first)")
     p.add_argument("-o", "--output", required=True, metavar="TRACKS",
                    help="output tracks file (.json)")
     p.add_argument("--qc", metavar="DIR",
@@ -347,13 +350,14 @@ def compute_mattes(seq, *, model_name="histogram-mode", progress=None):
 
 
 def run_track(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=None,
-              matcher="stepwise", options=None, progress=None):
+              matcher="stepwise", options=None, progress=None, walker=None):
     """Complete the camera set-up from the mattes and fit the track.
 
     ``camera`` is a camera file path or an already loaded CameraSetup.
     ``fps`` (``--fps``, the job's ``camera.fps``) overrides the frame rate;
     without it a movie's own rate is used, else the camera file's (25 by
-    default).
+    default).  ``walker`` (``--walker``, the job's ``matcher.walker``)
+    picks one of several walkers walking through one after another.
     """
     from walkswap.camera import CameraSetup, complete_setup, load_camera_file
     from walkswap.match.track import fit_track
@@ -368,6 +372,10 @@ def run_track(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=Non
         setup = load_camera_file(camera)
     h, w = mattes.shape[1:]
     check_trackable(mattes, list(seq.frames), path=seq.pattern)
+    from walkswap.match.walkers import select_walker
+
+    mattes, walker_info, walker_notes = select_walker(mattes, list(seq.frames), walker,
+                                                      path=seq.pattern)
     try:
         setup, notes = complete_setup(setup, mattes, width=w, height=h, height_m=height_m,
                                       focal_px=focal_px, fps=fps)
@@ -379,7 +387,8 @@ def run_track(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=Non
         raise
     source = {"pattern": seq.pattern}
     track = fit_track(mattes, list(seq.frames), setup, matcher=matcher, options=options,
-                      source=source, notes=notes, progress=progress)
+                      source=source, notes=walker_notes + list(notes), progress=progress,
+                      walker=walker_info)
     return require_fitted(track, path=seq.pattern)
 
 
@@ -423,6 +432,8 @@ def _cmd_track(args) -> int:
     options = parse_option_strings(args.option, plugin=args.matcher)
     if args.height_m is not None and not 0.3 < args.height_m < 3.0:
         raise InputError(f"--height-m: {args.height_m} m is not a plausible height")
+    if args.walker is not None and args.walker < 1:
+        raise InputError(f"--walker: walkers are numbered from 1, got {args.walker}")
     if args.fps is not None and not 0 < args.fps < 1000:
         raise InputError(f"--fps: expected a frame rate above 0, got {args.fps:g}")
     if args.focal_px is not None and not args.focal_px > 0:
@@ -449,7 +460,7 @@ def _cmd_track(args) -> int:
     with _progress(args, "track", None) as bar:
         track = run_track(seq, mattes=mattes, camera=camera, height_m=args.height_m,
                           focal_px=args.focal_px, fps=args.fps, matcher=args.matcher,
-                          options=options, progress=bar)
+                          options=options, progress=bar, walker=args.walker)
     write_tracks(args.output, track)
     for w in track.summary.get("warnings", []):
         _say(args, f"note: {w}")

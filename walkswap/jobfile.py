@@ -77,6 +77,9 @@ class MatcherSection:
 
     name: str = "stepwise"
     options: dict = field(default_factory=dict)
+    #: Which walker to track where several walk through one after another
+    #: (1 = the first to appear); None: the first, with a note.
+    walker: int | None = None
 
 
 @dataclass(frozen=True)
@@ -319,8 +322,8 @@ def _camera(c: _Checker, raw) -> CameraSection:
     return CameraSection(file=file, focal_px=focal, height_m=height, fps=fps)
 
 
-def _plugin_section(c: _Checker, raw, section, kind, name_key, default):
-    raw = c.mapping(raw, section, (name_key, "options"))
+def _plugin_section(c: _Checker, raw, section, kind, name_key, default, extra=()):
+    raw = c.mapping(raw, section, (name_key, "options") + tuple(extra))
     name = c.string(raw.get(name_key, default), f"{section}.{name_key}")
     given = c.mapping(raw.get("options"), f"{section}.options")
     from walkswap.options import validate_options
@@ -483,13 +486,17 @@ def parse_job(data, *, path="job.yaml", root=None) -> Job:
     bg_model, bg_options = _plugin_section(c, data.get("background"), "background",
                                            "background", "model", "histogram-mode")
     m_name, m_options = _plugin_section(c, data.get("matcher"), "matcher", "matcher", "name",
-                                        "stepwise")
+                                        "stepwise", extra=("walker",))
+    m_walker = (data.get("matcher") or {}).get("walker")
+    if m_walker is not None and (isinstance(m_walker, bool) or not isinstance(m_walker, int)
+                                 or m_walker < 1):
+        c.fail("matcher.walker", f"expected a walker number from 1, got {_describe(m_walker)}")
     return Job(path=label, root=root,
                input=_input(c, data.get("input")),
                camera=_camera(c, data.get("camera")),
                background=BackgroundSection(model=bg_model, options=bg_options),
                matte=_matte(c, data.get("matte")),
-               matcher=MatcherSection(name=m_name, options=m_options),
+               matcher=MatcherSection(name=m_name, options=m_options, walker=m_walker),
                avatar=_avatar(c, data.get("avatar")),
                occlusion=_occlusion(c, data.get("occlusion")),
                shadow=_shadow(c, data.get("shadow")),

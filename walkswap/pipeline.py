@@ -381,7 +381,8 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
         with run.bar("track", None) as bar:
             result = run_track(seq, mattes=run.mattes, camera=cam.file, height_m=cam.height_m,
                                focal_px=cam.focal_px, fps=cam.fps, matcher=job.matcher.name,
-                               options=job.matcher.options, progress=bar)
+                               options=job.matcher.options, progress=bar,
+                               walker=job.matcher.walker)
         write_tracks(run.path("tracks.json"), result)
         for note in result.summary.get("warnings", []):
             run.log(f"note: {note}")

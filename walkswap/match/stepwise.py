@@ -458,7 +458,10 @@ class StepwiseMatcher:
             fwd = rel @ walk.forward
             # the ground footprint of one pixel row widens the window
             g2 = cam.unproject_to_plane(px + [0.0, -1.0], 0.0)
-            row_fp = float(np.nanmedian(np.linalg.norm(g2 - g, axis=1)))
+            steps = np.linalg.norm(g2 - g, axis=1)
+            steps = steps[np.isfinite(steps)]
+            # (rows above the horizon do not meet the floor)
+            row_fp = float(np.median(steps)) if steps.size else np.nan
             tol = max(0.08, 1.2 * row_fp) if np.isfinite(row_fp) else 0.12
             ok = np.isfinite(fwd) & (depth > -0.25) & (depth < tol)
             if ok.any():

@@ -205,7 +205,7 @@ def check_result(result, n: int, name, *, frames=None) -> MatchResult:
 
 
 def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher: dict,
-                    source: dict, notes=()) -> PoseTrack:
+                    source: dict, notes=(), walker: dict | None = None) -> PoseTrack:
     """Assemble the tracks object: parameters, joints in 3D and 2D, gait."""
     frames = np.asarray(frames, dtype=int)
     body = BodyModel(setup.height_m, girth=float(result.summary.get("girth", 1.0)))
@@ -272,7 +272,8 @@ def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher:
                      source=source, matcher=matcher, stance=stance, reasons=tuple(reasons),
                      joints3d={name: j3[:, k] for k, name in enumerate(JOINT_NAMES)},
                      joints2d={name: j2[:, k] for k, name in enumerate(JOINT_NAMES)},
-                     summary=summary, visible_fraction=visible, flags=flags)
+                     summary=summary, visible_fraction=visible, flags=flags,
+                     walker=walker)
 
 
 #: A fitted body with less of its silhouette than this inside the picture is
@@ -300,7 +301,7 @@ def _visibility(setup, body, params, ok):
 
 def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
               options: dict | None = None, source: dict | None = None, notes=(),
-              progress=None):
+              progress=None, walker: dict | None = None):
     """Fit the walker's motion to the mattes and return a PoseTrack.
 
     Parameters
@@ -314,6 +315,9 @@ def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
         Registered matcher name.
     options : dict, optional
         Matcher options.
+    walker : dict, optional
+        Which walker of several the mattes hold (``PoseTrack.walker``; see
+        :func:`walkswap.match.walkers.select_walker`).
 
     Returns
     -------
@@ -352,7 +356,8 @@ def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
     info = {"name": matcher, "options": dict(getattr(instance, "config", options or {})),
             "version": version}
     try:
-        track = result_to_track(result, frames, setup, matcher=info, source=src, notes=notes)
+        track = result_to_track(result, frames, setup, matcher=info, source=src, notes=notes,
+                                walker=walker)
         # What write_tracks will do: a result that passes check_result but
         # cannot be written (a summary JSON cannot hold) is the plugin's fault.
         from walkswap.tracks.io import dumps_tracks, track_to_dict, validate_tracks_dict

@@ -156,8 +156,10 @@ def _upgrade_1_to_2(d: dict) -> dict:
 
     Version 2 adds two optional per-frame fields, ``visible_fraction`` (the
     share of the fitted body inside the picture) and ``flags`` (e.g.
-    ``["partly_outside"]``); a version-1 file has neither and reads as a
-    track without them (``PoseTrack.visible_fraction`` and ``flags`` None).
+    ``["partly_outside"]``), and the optional top-level ``walker`` (which
+    walker of several); a version-1 file has none of them and reads as a
+    track without them (``PoseTrack.visible_fraction``, ``flags`` and
+    ``walker`` None).
     """
     return d
 
@@ -544,6 +546,8 @@ def track_to_dict(track: PoseTrack) -> dict:
         "summary": summary,
         "extensions": _jsonable(track.extensions, "extensions"),
     }
+    if track.walker is not None:
+        out["walker"] = dict(track.walker)
     for k, v in track.extra.items():
         out[k] = _jsonable(v, k)
     out["frames"] = frames
@@ -607,6 +611,7 @@ def track_from_dict(d, *, path=None) -> PoseTrack:
             extra={k: v for k, v in d.items() if k not in _KNOWN_TOP},
             visible_fraction=vis,
             flags=flags,
+            walker=d.get("walker"),
         )
     except ValueError as exc:  # a rule the schema and _check_rules did not cover
         raise InputError(str(exc), path=path) from None

@@ -57,7 +57,7 @@ SUMMARY_KEYS = ("frames", "frames_fitted", "mean_score")
 
 _KNOWN_TOP = frozenset({"schema", "version", "generator", "units", "axes", "source",
                         "camera", "body", "gait", "matcher", "summary", "extensions",
-                        "frames"})
+                        "frames", "walker"})
 
 
 def _is_int(value) -> bool:
@@ -157,6 +157,11 @@ class PoseTrack:
         Per frame, the conditions of a fitted frame worth knowing, as names
         (:data:`FRAME_FLAGS`: ``"partly_outside"``, ...); ``()`` for none.
         None: not recorded.
+    walker : dict, optional
+        Which walker of the shot the track follows, where several walk
+        through one after another: ``{"index": k, "count": n, "first_frame":
+        int, "last_frame": int}`` (``k`` from 1, in the order they appear).
+        None: the shot's only walker (or not recorded).
     """
 
     frames: np.ndarray
@@ -177,6 +182,7 @@ class PoseTrack:
     extra: dict = field(default_factory=dict)
     visible_fraction: np.ndarray | None = None
     flags: tuple | None = None
+    walker: dict | None = None
 
     def __post_init__(self):
         def set_(name, value):  # the dataclass is frozen; normalise through object
@@ -251,6 +257,9 @@ class PoseTrack:
                 if len(set(row)) != len(row):
                     raise ValueError(f"flags: a frame lists a flag twice: {list(row)}")
             set_("flags", flags)
+
+        if self.walker is not None:
+            set_("walker", _check_walker(self.walker))
 
         unfitted = np.all(np.isnan(params), axis=1)
         for i in np.flatnonzero(unfitted):
@@ -454,6 +463,20 @@ def _check_source(source, frames) -> dict:
         raise ValueError(f"source: size must be positive, got {w}x{h}")
     return {"pattern": pattern, "first_frame": first, "last_frame": last,
             "width": w, "height": h, "fps": _positive(source["fps"], "source.fps")}
+
+
+def _check_walker(walker) -> dict:
+    keys = ("index", "count", "first_frame", "last_frame")
+    if not isinstance(walker, dict) or set(walker) != set(keys):
+        raise ValueError(f"walker: expected a dict with {', '.join(keys)}")
+    if not all(_is_int(walker[k]) for k in keys):
+        raise ValueError(f"walker: expected integers, got {walker!r}")
+    out = {k: int(walker[k]) for k in keys}
+    if not 1 <= out["index"] <= out["count"]:
+        raise ValueError(f"walker: index {out['index']} is not in 1..{out['count']}")
+    if out["last_frame"] < out["first_frame"]:
+        raise ValueError("walker: last_frame is before first_frame")
+    return out
 
 
 def _check_matcher(matcher) -> dict:
