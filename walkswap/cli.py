@@ -297,8 +297,8 @@ def _cmd_track(args) -> int:
                              walkers=None if args.walker is None else [args.walker],
                              progress=bar)
     for track in tracks:
-        info = track.extensions.get("walkswap.walker", {})
-        k, count = info.get("id", 1), info.get("count", 1)
+        info = track.walker or {}
+        k, count = info.get("index", 1), info.get("count", 1)
         shown = 1 if args.walker is not None else count
         out = walker_path(args.output, k, shown)
         write_tracks(out, track)

@@ -33,8 +33,8 @@ def test_each_walker_gets_its_own_track(two_walkers):
 
     case, seq, mattes = two_walkers
     tracks = fit_walkers(seq, mattes=mattes, camera=case.setup)
-    assert [t.extensions["walkswap.walker"]["id"] for t in tracks] == [1, 2]
-    assert all(t.extensions["walkswap.walker"]["count"] == 2 for t in tracks)
+    assert [t.walker["index"] for t in tracks] == [1, 2]
+    assert all(t.walker["count"] == 2 for t in tracks)
     frames = np.array(seq.frames)
     for track, start in zip(tracks, (0, DELAY)):
         assert len(track.frames) == len(frames)          # each track spans the shot
@@ -54,7 +54,7 @@ def test_the_walker_asked_for_and_a_walker_that_is_not_there(two_walkers):
 
     case, seq, mattes = two_walkers
     second = fit_shot(seq, mattes=mattes, camera=case.setup, walker=2)
-    assert second.extensions["walkswap.walker"] == {"id": 2, "count": 2,
+    assert second.walker == {"index": 2, "count": 2,
                                                    "first_frame": 1001 + DELAY,
                                                    "last_frame": 1000 + DELAY + N}
     assert any("2 walkers" in w for w in second.summary["warnings"])

@@ -211,7 +211,7 @@ def check_result(result, n: int, name, *, frames=None) -> MatchResult:
 
 
 def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher: dict,
-                    source: dict, notes=()) -> PoseTrack:
+                    source: dict, notes=(), walker: dict | None = None) -> PoseTrack:
     """Assemble the tracks object: parameters, joints in 3D and 2D, gait."""
     frames = np.asarray(frames, dtype=int)
     body = BodyModel(setup.height_m, girth=float(result.summary.get("girth", 1.0)))
@@ -233,6 +233,7 @@ def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher:
         params[i] = np.nan
         reasons[i] = reasons[i] or "not fitted"
     stance = tuple(s if ok[i] else None for i, s in enumerate(result.stance))
+    visible, flags = _visibility(setup, body, params, ok)
     segs = body.segment_lengths()
     body_d = {"height_m": body.height_m,
               "segments": {"thigh": segs["thigh_length"], "shank": segs["shank_length"],
@@ -258,6 +259,10 @@ def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher:
     unfitted = int((~ok).sum())
     if unfitted:
         warnings.append(f"{unfitted} of {n} frames not fitted")
+    partly = sum(1 for f in flags if "partly_outside" in f)
+    if partly:
+        warnings.append(f"{partly} frame(s): person partly outside the picture, fitted to "
+                        f"the part in view (visible_fraction in the tracks)")
     from collections import Counter
 
     for reason, count in Counter(r for r in reasons if r).most_common():
@@ -273,12 +278,36 @@ def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher:
                      source=source, matcher=matcher, stance=stance, reasons=tuple(reasons),
                      joints3d={name: j3[:, k] for k, name in enumerate(JOINT_NAMES)},
                      joints2d={name: j2[:, k] for k, name in enumerate(JOINT_NAMES)},
-                     summary=summary)
+                     summary=summary, visible_fraction=visible, flags=flags,
+                     walker=walker)
+
+
+#: A fitted body with less of its silhouette than this inside the picture is
+#: flagged ``partly_outside``.
+PARTLY_OUTSIDE_BELOW = 0.99
+
+
+def _visibility(setup, body, params, ok):
+    """Per frame: the share of the fitted silhouette in the picture, and the flags."""
+    from walkswap.body.raster import SilhouetteRasterizer
+
+    n = len(params)
+    visible = np.full(n, np.nan)
+    if ok.any():
+        cam = setup.camera
+        # about 480 px on the long side: a share to 0.005 at a fraction of
+        # the cost of the full resolution
+        scale = min(1.0, 480.0 / max(cam.width, cam.height))
+        raster = SilhouetteRasterizer(cam, body, setup.walk, scale=scale)
+        visible[ok] = raster.visible_fraction(params[ok])
+    flags = tuple(("partly_outside",) if ok[i] and np.isfinite(visible[i])
+                  and visible[i] < PARTLY_OUTSIDE_BELOW else () for i in range(n))
+    return visible, flags
 
 
 def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
               options: dict | None = None, source: dict | None = None, notes=(),
-              progress=None):
+              progress=None, walker: dict | None = None):
     """Fit the walker's motion to the mattes and return a PoseTrack.
 
     Parameters
@@ -292,6 +321,9 @@ def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
         Registered matcher name.
     options : dict, optional
         Matcher options.
+    walker : dict, optional
+        Which walker of several the mattes hold (``PoseTrack.walker``; see
+        :func:`fit_walkers`).
 
     Returns
     -------
@@ -330,7 +362,8 @@ def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
     info = {"name": matcher, "options": dict(getattr(instance, "config", options or {})),
             "version": version}
     try:
-        track = result_to_track(result, frames, setup, matcher=info, source=src, notes=notes)
+        track = result_to_track(result, frames, setup, matcher=info, source=src, notes=notes,
+                                walker=walker)
         # What write_tracks will do: a result that passes check_result but
         # cannot be written (a summary JSON cannot hold) is the plugin's fault.
         from walkswap.tracks.io import dumps_tracks, track_to_dict, validate_tracks_dict
@@ -505,8 +538,10 @@ def fit_walkers(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=N
     Returns
     -------
     list of PoseTrack
-        In walker order; each track's ``extensions["walkswap.walker"]`` holds
-        ``{"id", "count", "first_frame", "last_frame"}``.
+        In walker order; with several walkers each track's
+        :attr:`~walkswap.tracks.PoseTrack.walker` is
+        ``{"index", "count", "first_frame", "last_frame"}`` (None for a shot
+        with one walker).
     """
     from walkswap.camera import complete_setup
     from walkswap.camera_files import load_camera_file
@@ -564,11 +599,12 @@ def fit_walkers(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=N
         if count > 1:
             notes.append(f"the shot holds {count} walkers; this track is walker {k} "
                          f"(frames {span[0]}-{span[1]})")
+        info = None
+        if count > 1:
+            info = {"index": k, "count": count, "first_frame": int(span[0]),
+                    "last_frame": int(span[1])}
         track = fit_track(sub, frames, setup, matcher=matcher, options=options,
-                          source={"pattern": seq.pattern}, notes=notes, progress=progress)
-        ext = dict(track.extensions)
-        ext["walkswap.walker"] = {"id": k, "count": count, "first_frame": int(span[0]),
-                                  "last_frame": int(span[1])}
-        track = dataclasses.replace(track, extensions=ext)
+                          source={"pattern": seq.pattern}, notes=notes, progress=progress,
+                          walker=info)
         tracks.append(require_fitted(track, path=seq.pattern))
     return tracks
