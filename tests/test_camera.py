@@ -139,3 +139,51 @@ def test_no_person_cannot_estimate():
         from walkswap.camera import CameraSetup
 
         complete_setup(CameraSetup(CAM.scaled(0.1)), mattes, width=128, height=72)
+
+
+def _diagonal_walk_mattes(height_m=1.75):
+    a = math.radians(35.0)
+    walk = WalkLine([-2.0, 0, -1.0], [math.cos(a), 0, math.sin(a)])
+    return _box_person_mattes(CAM, walk, height_m, np.linspace(0.0, 4.0, 40), width=0.05)
+
+
+def test_estimate_reports_uncertainty_and_goes_into_the_setup():
+    setup, notes = complete_setup(None, _diagonal_walk_mattes(), width=1280, height=720,
+                                  height_m=1.75)
+    est = setup.extra["camera_estimate"]
+    assert setup.estimated
+    for key in ("focal_px", "focal_std_px", "pitch_deg", "pitch_std_deg", "camera_height_m",
+                "camera_height_std_m", "height_ratio", "reliable", "reasons"):
+        assert key in est
+    assert est["camera_height_std_m"] > 0 and est["pitch_std_deg"] > 0
+    # the box walks a receding line: the camera height is found (true 1.4 m)
+    assert est["camera_height_m"] == pytest.approx(1.4, abs=max(0.1, 3 * est["camera_height_std_m"]))
+    assert any("camera estimated from the walker" in n and "±" in n for n in notes)
+
+
+def test_given_focal_length_wins_and_camera_file_is_not_estimated():
+    mattes = _diagonal_walk_mattes()
+    setup, _ = complete_setup(None, mattes, width=1280, height=720, focal_px=1234.0)
+    assert setup.camera.focal_px == 1234.0
+    assert setup.extra["camera_estimate"]["focal_source"] == "given"
+    from walkswap.camera import CameraSetup
+
+    setup, notes = complete_setup(CameraSetup(CAM), mattes, width=1280, height=720)
+    assert setup.camera is CAM and not setup.estimated
+    assert "camera_estimate" not in setup.extra
+    assert not any("camera estimated" in n for n in notes)
+
+
+def test_few_frames_fall_back_and_say_unreliable():
+    mattes = _diagonal_walk_mattes()[:5]
+    setup, notes = complete_setup(None, mattes, width=1280, height=720)
+    est = setup.extra["camera_estimate"]
+    assert not est["reliable"] and est["method"] == "simple"
+    assert any("unreliable" in n for n in notes)
+
+
+def test_camera_height_given_gives_walker_height():
+    setup, notes = complete_setup(None, _diagonal_walk_mattes(1.80), width=1280, height=720,
+                                  focal_px=1100.0, camera_height_m=1.4)
+    assert setup.extra["camera_estimate"]["subject_height_source"] == "from camera height"
+    assert setup.height_m == pytest.approx(1.80, rel=0.05)

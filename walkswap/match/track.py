@@ -242,6 +242,8 @@ def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher:
                           "frame_off": int(fh["frame_off"]), "position": list(map(float, pos))})
     period = result.gait.get("period_frames")
     summary = dict(result.summary)
+    if "camera_estimate" in setup.extra:  # the walker-only camera and its uncertainty
+        summary["camera_estimate"] = setup.extra["camera_estimate"]
     warnings = list(notes) + list(summary.pop("notes", []))
     unfitted = int((~ok).sum())
     if unfitted:
