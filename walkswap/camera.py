@@ -712,7 +712,7 @@ class _WalkerModel:
     def n_data(self):
         return 6 * self.n
 
-    def initial(self, f, width):
+    def initial(self, f):
         """A start from the vertical vanishing point and a level-camera horizon."""
         fp, hp, t = self.foot, self.head, self.tau
         L = np.maximum(fp[:, 1] - hp[:, 1], 1.0)
@@ -769,7 +769,7 @@ def _fit_walker(fp, hp, ap, frames, width, height, *, focal_px):
     best = None
     for fs in starts:
         try:
-            p0 = model.initial(fs, width)
+            p0 = model.initial(fs)
         except (ValueError, np.linalg.LinAlgError):
             continue
         lo = np.full(p0.shape, -np.inf)

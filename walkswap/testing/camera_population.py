@@ -121,7 +121,8 @@ def _in_view(camera, pts, margin=2):
     uv = camera.project(pts)
     return bool(np.all(np.isfinite(uv)) and np.all(uv[..., 0] > margin)
                 and np.all(uv[..., 0] < camera.width - 1 - margin)
-                and np.all(uv[..., 1] > margin) and np.all(uv[..., 1] < camera.height - 1 - margin))
+                and np.all(uv[..., 1] > margin)
+                and np.all(uv[..., 1] < camera.height - 1 - margin))
 
 
 def random_walker_shot(rng, *, long_side: int = 640, n_frames: int = 75,
