@@ -3,6 +3,7 @@
 #   make demo    create .venv if missing, install what is missing, run the demo job
 #   make test    the same set-up, then the whole test suite (slow tests included)
 #   make bench   the benchmarks (see BENCHMARKS.md)
+#   make check-wheel  build the wheel, install it in a fresh venv, run the demo there
 #
 # Works on a fresh Debian 12 machine with Python 3.11 (run as root, or with the
 # system packages below already installed).
@@ -17,7 +18,7 @@ SYSPKGS  := libegl1 libegl-mesa0 libgl1-mesa-dri ffmpeg openimageio-tools
 PLUGINS  := $(wildcard plugins/*/pyproject.toml)
 export PYOPENGL_PLATFORM := egl
 
-.PHONY: all test test-fast demo bench sysdeps venv clean
+.PHONY: all test test-fast check-wheel demo bench sysdeps venv clean
 
 all: test
 
@@ -50,6 +51,10 @@ test: $(STAMP)
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow"
+
+# the wheel in a fresh environment, running the full `walkswap demo -o DIR`
+check-wheel: $(STAMP)
+	WALKSWAP_WHEEL_DEMO=1 $(BIN)/python -m pytest tests/test_packaging.py
 
 demo: $(STAMP)
 	@$(MAKE) --no-print-directory sysdeps

@@ -93,14 +93,16 @@ def installed(wheel, tmp_path_factory) -> dict:
     purelib = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()"
                                              "['purelib'])"],
                              capture_output=True, text=True, check=True).stdout.strip()
-    # the dependencies of the running environment, without its .pth files
-    deps = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
-    Path(purelib, "walkswap_test_deps.pth").write_text("\n".join(sorted(deps)) + "\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     proc = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install",
                            "--no-deps", "--no-index", "-q", str(wheel)],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, env=env, cwd=root)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    assert (Path(purelib) / "walkswap" / "__init__.py").is_file(), proc.stdout
+    # then the dependencies of the running environment (after the install, or
+    # pip would take its editable walkswap for this one), without its .pth files
+    deps = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
+    Path(purelib, "walkswap_test_deps.pth").write_text("\n".join(sorted(deps)) + "\n")
     cwd = root / "work"
     cwd.mkdir()
     return {"python": py, "bin": venv / "bin", "site": Path(purelib), "env": env, "cwd": cwd}

@@ -390,3 +390,18 @@ def test_missing_ffmpeg_warns_and_skips_the_preview(shot, first_run, monkeypatch
     assert not (job.parent / "out" / "preview.mp4").exists()
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("warning: ffmpeg is not on PATH")
+
+
+def test_stages_are_records_in_run_order():
+    from walkswap.pipeline import PIPELINE, STAGES
+
+    assert STAGES == tuple(s.name for s in PIPELINE) == (
+        "plate", "matte", "track", "qc", "occlusion", "render", "composite", "preview")
+    seen = set()
+    for stage in PIPELINE:
+        # a stage's inputs are declared stages that run before it
+        inputs = stage.inputs if not callable(stage.inputs) else ("plate", "matte", "track")
+        assert set(inputs) <= seen, (stage.name, inputs)
+        seen.add(stage.name)
+    per_frame = {s.name for s in PIPELINE if s.per_frame}
+    assert per_frame == {"matte", "qc", "render", "composite"}

@@ -9,6 +9,12 @@ folder records the key and the outputs of every finished stage; a stage
 whose key is unchanged and whose outputs all exist is skipped.  Changing the
 avatar therefore reruns render, composite and preview only.  See
 docs/jobfile.md.
+
+Every stage is declared once, as a :class:`Stage` record in
+:data:`PIPELINE` (name, inputs, settings that go into its key, outputs,
+per-frame or whole-shot, and its function, which calls down into the
+stage functions of the domain modules); :func:`run_job` is a loop over
+them.
 """
 
 from __future__ import annotations
@@ -23,14 +29,10 @@ import time
 from walkswap.errors import InputError
 from walkswap.validate import check_output_folder, plugin_passes
 
-__all__ = ["MANIFEST_NAME", "STAGES", "run_job"]
+__all__ = ["MANIFEST_NAME", "PIPELINE", "STAGES", "Stage", "run_job"]
 
 MANIFEST_NAME = "walkswap-manifest.json"
 MANIFEST_VERSION = 1
-#: Every stage in run order (qc only runs when the job asks for it, preview
-#: only where ffmpeg is on PATH).
-STAGES = ("plate", "matte", "track", "qc", "occlusion", "render", "composite", "preview")
-
 # Files up to this size are fingerprinted by content, larger ones by size and mtime.
 _SMALL_FILE = 1 << 20
 
@@ -77,6 +79,7 @@ class _Run:
         self.manifest = self._read_manifest()
         self.status = {}
         self.keys = {}
+        self.frames = []        # the shot's frame numbers (set by run_job)
         self._cache = {}
 
     # -- manifest -----------------------------------------------------------------
@@ -293,6 +296,320 @@ def _frames_of(pattern, frames) -> list:
     return [frame_path(pattern, f) for f in frames]
 
 
+# -- the stages -----------------------------------------------------------------------
+#
+# Each stage is declared once, as a Stage record; run_job is a loop over
+# PIPELINE.  A stage's key is the keys of its upstream stages plus its own
+# settings (its part of the job and the files it reads), hashed; the outputs
+# are relative to the output folder.  Adding a pass is one more record (and
+# its function).
+
+def _always(_run) -> bool:
+    return True
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    """One stage of ``walkswap run``, declared once.
+
+    Attributes
+    ----------
+    name : str
+        The stage's name (manifest entry, log lines).
+    inputs : tuple of str, or callable
+        The stages whose keys go into this one's (a callable ``run -> tuple``
+        where that depends on the job); upstream stages run first.
+    settings : callable
+        ``run -> dict``: the job's part and the fingerprints of the files the
+        stage reads, besides its inputs' outputs.
+    outputs : callable
+        ``run -> list of str``: what it writes, relative to the output folder;
+        the stage is skipped when its key is unchanged and they all exist.
+    per_frame : bool
+        Per-frame work (each frame on its own: matte, qc, render,
+        composite), or whole-shot (plate, track, occlusion, preview).
+    run : callable
+        ``run -> None``: does the work, through the stage functions of the
+        domain modules.
+    when : callable
+        ``run -> bool``: whether the job has this stage at all.
+    """
+
+    name: str
+    inputs: object
+    settings: object
+    outputs: object
+    per_frame: bool
+    run: object
+    when: object = _always
+
+    def upstream(self, run) -> tuple:
+        return tuple(self.inputs(run) if callable(self.inputs) else self.inputs)
+
+    def key(self, run) -> dict:
+        return {**{name: run.keys[name] for name in self.upstream(run)}, **self.settings(run)}
+
+
+# plate ------------------------------------------------------------------------------
+def _plate_settings(run) -> dict:
+    seq, job = run.seq, run.job
+    if seq.is_movie:
+        source = [_fingerprint(seq.pattern)]
+    else:
+        source = [_fingerprint(seq.path(f))[1:] + [f] for f in run.frames]
+    return {"input": _section(job.input), "frames": run.frames, "source": source,
+            "background": _section(job.background)}
+
+
+def _plate_run(run) -> None:
+    from walkswap.background import write_plate
+    from walkswap.plugins import load_plugin
+
+    job, seq = run.job, run.seq
+    passes = plugin_passes(load_plugin("background", job.background.model))
+    with run.bar("plate", passes * len(seq)) as bar:
+        write_plate(seq, run.path(PLATE_NAME), model=job.background.model,
+                    options=job.background.options, progress=bar)
+    run._cache.pop("plate", None)
+
+
+# matte ------------------------------------------------------------------------------
+def _matte_run(run) -> None:
+    from walkswap.matte import write_mattes
+
+    os.makedirs(run.path("matte"), exist_ok=True)
+    with run.bar("matte", len(run.seq)) as bar:
+        write_mattes(run.seq, run.plate, run.path(MATTE_PATTERN),
+                     threshold=run.job.matte.threshold, progress=bar)
+    run._cache.pop("mattes", None)
+
+
+# track ------------------------------------------------------------------------------
+def _track_settings(run) -> dict:
+    job = run.job
+    return {"camera": _section(job.camera),
+            "camera_file": [_fingerprint(job.camera.file)] if job.camera.file else [],
+            "matcher": _section(job.matcher)}
+
+
+def _track_run(run) -> None:
+    from walkswap.match.track import fit_shot
+    from walkswap.tracks import write_tracks
+    from walkswap.tracks.bvh import write_bvh
+
+    job = run.job
+    cam = job.camera
+    with run.bar("track", None) as bar:
+        result = fit_shot(run.seq, mattes=run.mattes, camera=cam.file, height_m=cam.height_m,
+                          focal_px=cam.focal_px, fps=cam.fps, matcher=job.matcher.name,
+                          options=job.matcher.options, progress=bar)
+    write_tracks(run.path("tracks.json"), result)
+    for note in result.summary.get("warnings", []):
+        run.log(f"note: {note}")
+    # Later stages use the track as stored (rounded in the file), so that
+    # a resumed run renders exactly what an unbroken one does.
+    run._cache.pop("track", None)
+    write_bvh(run.path("tracks.bvh"), run.track)
+
+
+# qc ---------------------------------------------------------------------------------
+def _qc_outputs(run) -> list:
+    return [os.path.join("qc", f"qc.{f:04d}.png") for f in run.frames] \
+        + [os.path.join("qc", "params.png")]
+
+
+def _qc_run(run) -> None:
+    from walkswap.qc import write_track_qc
+
+    write_track_qc(run.path("qc"), run.seq, run.track, run.mattes)
+
+
+# occlusion --------------------------------------------------------------------------
+def _occlusion_inputs(run) -> tuple:
+    if run.job.occlusion.mode == "estimated":
+        return ("plate", "matte", "track")
+    return ("plate",)
+
+
+def _occlusion_settings(run) -> dict:
+    occ = run.job.occlusion
+    return {"occlusion": _section(occ),
+            "mask_file": [_fingerprint(occ.mask)] if occ.mask else []}
+
+
+def _occlusion_run(run) -> None:
+    import numpy as np
+
+    from walkswap.io import read_image, write_image
+    from walkswap.match.track import model_silhouettes
+    from walkswap.occlusion import estimate_occlusion, polygon_mask
+
+    h, w = run.plate.shape[:2]
+    occ = run.job.occlusion
+    if occ.mode == "none":
+        mask = np.zeros((h, w), bool)
+    elif occ.mode == "estimated":
+        mask = estimate_occlusion(run.plate, run.mattes, list(model_silhouettes(run.track)))
+    elif occ.mask is not None:
+        img, _names = read_image(occ.mask)
+        if img.shape[:2] != (h, w):
+            raise InputError(f"occlusion mask is {img.shape[1]}x{img.shape[0]} but the "
+                             f"plate is {w}x{h}", path=occ.mask)
+        mask = img[..., -1] > 0.5 if img.shape[2] in (2, 4) else img[..., 0] > 0.5
+    else:
+        mask = polygon_mask([list(p) for p in occ.polygons], w, h)
+    write_image(run.path(OCCLUSION_NAME), mask)
+    run._cache["occlusion"] = mask
+
+
+# render -----------------------------------------------------------------------------
+def _render_settings(run) -> dict:
+    avatar = run.job.avatar
+    return {"avatar": _section(avatar),
+            "rig_files": _tree_fingerprint(os.path.dirname(avatar.rig))}
+
+
+def _render_run(run) -> None:
+    from walkswap.avatar import load_rig, render_sequence
+
+    os.makedirs(run.path("render"), exist_ok=True)
+    rig = load_rig(run.job.avatar.rig)
+    with run.bar("render", len(run.frames)) as bar:
+        render_sequence(rig, run.track, run.path(RENDER_PATTERN), frames=run.frames,
+                        progress=bar)
+
+
+# composite --------------------------------------------------------------------------
+def _composite_settings(run) -> dict:
+    o = run.job.output
+    return {"shadow": _section(run.job.shadow),
+            "output": {"passes": o.passes, "formats": o.formats, "compression": o.compression,
+                       "depth": o.depth}}
+
+
+def _composite_outputs(run) -> list:
+    o = run.job.output
+    files = []
+    if "exr" in o.formats:
+        files += _frames_of(PASSES_PATTERN, run.frames)
+    if "png" in o.formats:
+        files += _frames_of(COMPOSITE_PATTERN, run.frames)
+    return files
+
+
+def _composite_run(run) -> None:
+    import numpy as np
+
+    from walkswap.composite import composite_frame, pass_layers
+    from walkswap.io import frame_path, read_layers, write_image, write_layers
+
+    job, frames = run.job, run.frames
+    o = job.output
+    for sub in ("passes", "composite"):
+        if (sub == "passes" and "exr" in o.formats) or (sub == "composite"
+                                                       and "png" in o.formats):
+            os.makedirs(run.path(sub), exist_ok=True)
+    plate, mattes = run.plate, run.mattes
+    occ = run.occlusion if job.occlusion.mode != "none" else None
+    shadow = None
+    if job.shadow.enabled:
+        from walkswap.avatar import load_rig
+        from walkswap.shadow import ContactShadow
+
+        shadow = ContactShadow(load_rig(job.avatar.rig), run.track,
+                               options=job.shadow.options())
+    index = {f: i for i, f in enumerate(run.track.frames)}
+    movie = _PreviewStream(run, plate.shape[:2]) if o.preview else None
+    try:
+        with run.bar("composite", len(frames)) as bar:
+            for i, frame in enumerate(frames):
+                layers = read_layers(run.path(frame_path(RENDER_PATTERN, frame)))
+                rgba = np.stack([layers[f"avatar.{c}"] for c in "RGBA"], axis=-1)
+                sh = shadow.render(index[frame]) if shadow is not None else None
+                comp = composite_frame(plate, rgba, occ, shadow=sh)
+                if "exr" in o.formats:
+                    ch = pass_layers(
+                        composite=comp,
+                        cleanplate=plate if "cleanplate" in o.passes else None,
+                        matte=mattes[i] if "matte" in o.passes else None,
+                        avatar_rgba=rgba if "avatar" in o.passes else None,
+                        avatar_z=layers["avatar.Z"] if "avatar" in o.passes else None,
+                        occlusion=(run.occlusion if "occlusion" in o.passes else None),
+                        shadow=sh if "shadow" in o.passes else None)
+                    if "composite" not in o.passes:
+                        for c in "RGBA":
+                            del ch[c]
+                    if ch:
+                        write_layers(run.path(frame_path(PASSES_PATTERN, frame)), ch,
+                                     compression=o.compression,
+                                     depth_channels_float=o.depth == "float")
+                if "png" in o.formats:
+                    write_image(run.path(frame_path(COMPOSITE_PATTERN, frame)), comp[..., :3])
+                if movie is not None:
+                    movie.write(comp)
+                bar(i + 1, len(frames))
+    except BaseException:
+        if movie is not None:
+            movie.abort()
+        raise
+    if movie is not None:
+        movie.finish()
+
+
+# preview (H.264 movie; skipped with a warning where ffmpeg is missing) ---------------
+def _preview_when(run) -> bool:
+    from walkswap.preview import MISSING_FFMPEG, find_ffmpeg
+
+    if not run.job.output.preview:
+        return False
+    if find_ffmpeg() is None:
+        run.warn(MISSING_FFMPEG)
+        return False
+    return True
+
+
+def _preview_settings(run) -> dict:
+    # keyed on what the composite's pixels depend on, not on the composite
+    # stage's own key: a new EXR compression does not change the movie
+    o = run.job.output
+    return {"shadow": _section(run.job.shadow),
+            "source": "png" if "png" in o.formats else "exr",
+            "fps": float(run.track.setup.fps), "encoder": _PREVIEW_SETTINGS}
+
+
+def _preview_run(run) -> None:
+    if run._cache.pop("preview_streamed", False):
+        return      # the composite stage has just written it
+    _preview_from_files(run, run.frames, float(run.track.setup.fps))
+
+
+PLATE_NAME = "cleanplate.exr"
+OCCLUSION_NAME = "occlusion.png"
+
+#: The stages of ``walkswap run``, in run order.
+PIPELINE = (
+    Stage("plate", (), _plate_settings, lambda run: [PLATE_NAME], False, _plate_run),
+    Stage("matte", ("plate",), lambda run: {"matte": _section(run.job.matte)},
+          lambda run: _frames_of(MATTE_PATTERN, run.frames), True, _matte_run),
+    Stage("track", ("matte",), _track_settings, lambda run: ["tracks.json", "tracks.bvh"],
+          False, _track_run),
+    Stage("qc", ("track",), lambda run: {}, _qc_outputs, True, _qc_run,
+          when=lambda run: run.job.output.qc),
+    Stage("occlusion", _occlusion_inputs, _occlusion_settings, lambda run: [OCCLUSION_NAME],
+          False, _occlusion_run),
+    Stage("render", ("track",), _render_settings,
+          lambda run: _frames_of(RENDER_PATTERN, run.frames), True, _render_run),
+    Stage("composite", ("plate", "matte", "occlusion", "render"), _composite_settings,
+          _composite_outputs, True, _composite_run),
+    Stage("preview", ("plate", "occlusion", "render"), _preview_settings,
+          lambda run: [PREVIEW_NAME], False, _preview_run, when=_preview_when),
+)
+
+#: Every stage in run order (qc only runs when the job asks for it, preview
+#: only where ffmpeg is on PATH).
+STAGES = tuple(s.name for s in PIPELINE)
+
+
 def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> dict:
     """Run (or bring up to date) every stage of a job.
 
@@ -328,233 +645,23 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
         job = load_job(job)
     out = check_output_folder(job.output.dir, create=True)
     run = _Run(job, force=force, progress=progress, log=log)
-    seq = run.seq
-    frames = list(seq.frames)
+    run.frames = list(run.seq.frames)
+    for stage in PIPELINE:
+        if stage.when(run):
+            run.stage(stage.name, stage.key(run), stage.outputs(run),
+                      lambda stage=stage: stage.run(run))
 
-    # -- plate
-    def plate():
-        from walkswap.background import write_plate
-        from walkswap.plugins import load_plugin
-
-        passes = plugin_passes(load_plugin("background", job.background.model))
-        with run.bar("plate", passes * len(seq)) as bar:
-            write_plate(seq, run.path("cleanplate.exr"), model=job.background.model,
-                        options=job.background.options, progress=bar)
-        run._cache.pop("plate", None)
-
-    if seq.is_movie:
-        source = [_fingerprint(seq.pattern)]
-    else:
-        source = [_fingerprint(seq.path(f))[1:] + [f] for f in frames]
-    run.stage("plate", {"input": _section(job.input), "frames": frames, "source": source,
-                        "background": _section(job.background)}, ["cleanplate.exr"], plate)
-
-    # -- matte
-    matte_files = _frames_of(MATTE_PATTERN, frames)
-
-    def matte():
-        from walkswap.matte import write_mattes
-
-        os.makedirs(run.path("matte"), exist_ok=True)
-        with run.bar("matte", len(seq)) as bar:
-            write_mattes(seq, run.plate, run.path(MATTE_PATTERN), threshold=job.matte.threshold,
-                         progress=bar)
-        run._cache.pop("mattes", None)
-
-    run.stage("matte", {"plate": run.keys["plate"], "matte": _section(job.matte)},
-              matte_files, matte)
-
-    # -- track (+ BVH)
-    def track():
-        from walkswap.match.track import fit_shot
-        from walkswap.tracks import write_tracks
-        from walkswap.tracks.bvh import write_bvh
-
-        cam = job.camera
-        with run.bar("track", None) as bar:
-            result = fit_shot(seq, mattes=run.mattes, camera=cam.file, height_m=cam.height_m,
-                              focal_px=cam.focal_px, fps=cam.fps, matcher=job.matcher.name,
-                              options=job.matcher.options, progress=bar)
-        write_tracks(run.path("tracks.json"), result)
-        for note in result.summary.get("warnings", []):
-            run.log(f"note: {note}")
-        # Later stages use the track as stored (rounded in the file), so that
-        # a resumed run renders exactly what an unbroken one does.
-        run._cache.pop("track", None)
-        write_bvh(run.path("tracks.bvh"), run.track)
-
-    camera_files = [_fingerprint(job.camera.file)] if job.camera.file else []
-    run.stage("track", {"matte": run.keys["matte"], "camera": _section(job.camera),
-                        "camera_file": camera_files, "matcher": _section(job.matcher)},
-              ["tracks.json", "tracks.bvh"], track)
-
-    # -- qc (optional)
-    if job.output.qc:
-        qc_files = [os.path.join("qc", f"qc.{f:04d}.png") for f in frames] \
-            + [os.path.join("qc", "params.png")]
-
-        def qc():
-            from walkswap.qc import write_track_qc
-
-            write_track_qc(run.path("qc"), seq, run.track, run.mattes)
-
-        run.stage("qc", {"track": run.keys["track"]}, qc_files, qc)
-
-    # -- occlusion
-    def occlusion():
-        import numpy as np
-
-        from walkswap.io import read_image, write_image
-        from walkswap.match.track import model_silhouettes
-        from walkswap.occlusion import estimate_occlusion, polygon_mask
-
-        h, w = run.plate.shape[:2]
-        occ = job.occlusion
-        if occ.mode == "none":
-            mask = np.zeros((h, w), bool)
-        elif occ.mode == "estimated":
-            mattes = run.mattes
-            mask = estimate_occlusion(run.plate, mattes,
-                                      list(model_silhouettes(run.track)))
-        elif occ.mask is not None:
-            img, _names = read_image(occ.mask)
-            if img.shape[:2] != (h, w):
-                raise InputError(f"occlusion mask is {img.shape[1]}x{img.shape[0]} but the "
-                                 f"plate is {w}x{h}", path=occ.mask)
-            mask = img[..., -1] > 0.5 if img.shape[2] in (2, 4) else img[..., 0] > 0.5
-        else:
-            mask = polygon_mask([list(p) for p in occ.polygons], w, h)
-        write_image(run.path("occlusion.png"), mask)
-        run._cache["occlusion"] = mask
-
-    occ_upstream = {"plate": run.keys["plate"]}
-    if job.occlusion.mode == "estimated":
-        occ_upstream.update(matte=run.keys["matte"], track=run.keys["track"])
-    run.stage("occlusion", {**occ_upstream, "occlusion": _section(job.occlusion),
-                            "mask_file": [_fingerprint(job.occlusion.mask)]
-                            if job.occlusion.mask else []},
-              ["occlusion.png"], occlusion)
-
-    # -- render
-    render_files = _frames_of(RENDER_PATTERN, frames)
-
-    def render():
-        from walkswap.avatar import load_rig, render_sequence
-
-        os.makedirs(run.path("render"), exist_ok=True)
-        rig = load_rig(job.avatar.rig)
-        with run.bar("render", len(frames)) as bar:
-            render_sequence(rig, run.track, run.path(RENDER_PATTERN), frames=frames,
-                            progress=bar)
-
-    run.stage("render", {"track": run.keys["track"], "avatar": _section(job.avatar),
-                         "rig_files": _tree_fingerprint(os.path.dirname(job.avatar.rig))},
-              render_files, render)
-
-    # -- composite
     o = job.output
-    comp_files = []
-    if "exr" in o.formats:
-        comp_files += _frames_of(PASSES_PATTERN, frames)
-    if "png" in o.formats:
-        comp_files += _frames_of(COMPOSITE_PATTERN, frames)
-
-    def composite():
-        import numpy as np
-
-        from walkswap.composite import composite_frame, pass_layers
-        from walkswap.io import frame_path, read_layers, write_image, write_layers
-
-        for sub in ("passes", "composite"):
-            if (sub == "passes" and "exr" in o.formats) or (sub == "composite"
-                                                           and "png" in o.formats):
-                os.makedirs(run.path(sub), exist_ok=True)
-        plate, mattes = run.plate, run.mattes
-        occ = run.occlusion if job.occlusion.mode != "none" else None
-        shadow = None
-        if job.shadow.enabled:
-            from walkswap.avatar import load_rig
-            from walkswap.shadow import ContactShadow
-
-            shadow = ContactShadow(load_rig(job.avatar.rig), run.track,
-                                   options=job.shadow.options())
-        index = {f: i for i, f in enumerate(run.track.frames)}
-        movie = _PreviewStream(run, plate.shape[:2]) if o.preview else None
-        try:
-            with run.bar("composite", len(frames)) as bar:
-                for i, frame in enumerate(frames):
-                    layers = read_layers(run.path(frame_path(RENDER_PATTERN, frame)))
-                    rgba = np.stack([layers[f"avatar.{c}"] for c in "RGBA"], axis=-1)
-                    sh = shadow.render(index[frame]) if shadow is not None else None
-                    comp = composite_frame(plate, rgba, occ, shadow=sh)
-                    if "exr" in o.formats:
-                        ch = pass_layers(
-                            composite=comp,
-                            cleanplate=plate if "cleanplate" in o.passes else None,
-                            matte=mattes[i] if "matte" in o.passes else None,
-                            avatar_rgba=rgba if "avatar" in o.passes else None,
-                            avatar_z=layers["avatar.Z"] if "avatar" in o.passes else None,
-                            occlusion=(run.occlusion if "occlusion" in o.passes else None),
-                            shadow=sh if "shadow" in o.passes else None)
-                        if "composite" not in o.passes:
-                            for c in "RGBA":
-                                del ch[c]
-                        if ch:
-                            write_layers(run.path(frame_path(PASSES_PATTERN, frame)), ch,
-                                         compression=o.compression,
-                                         depth_channels_float=o.depth == "float")
-                    if "png" in o.formats:
-                        write_image(run.path(frame_path(COMPOSITE_PATTERN, frame)),
-                                    comp[..., :3])
-                    if movie is not None:
-                        movie.write(comp)
-                    bar(i + 1, len(frames))
-        except BaseException:
-            if movie is not None:
-                movie.abort()
-            raise
-        if movie is not None:
-            movie.finish()
-
-    run.stage("composite", {"plate": run.keys["plate"], "matte": run.keys["matte"],
-                            "occlusion": run.keys["occlusion"], "render": run.keys["render"],
-                            "shadow": _section(job.shadow),
-                            "output": {"passes": o.passes, "formats": o.formats,
-                                       "compression": o.compression, "depth": o.depth}},
-              comp_files, composite)
-
-    # -- preview (H.264 movie; skipped with a warning where ffmpeg is missing)
-    from walkswap.preview import MISSING_FFMPEG, find_ffmpeg
-
-    preview_ok = o.preview and find_ffmpeg() is not None
-    if o.preview and not preview_ok:
-        run.warn(MISSING_FFMPEG)
-    if preview_ok:
-        fps = float(run.track.setup.fps)
-
-        def preview():
-            if run._cache.pop("preview_streamed", False):
-                return      # the composite stage has just written it
-            _preview_from_files(run, frames, fps)
-
-        # keyed on what the composite's pixels depend on, not on the composite
-        # stage's own key: a new EXR compression does not change the movie
-        run.stage("preview", {"plate": run.keys["plate"], "occlusion": run.keys["occlusion"],
-                              "render": run.keys["render"], "shadow": _section(job.shadow),
-                              "source": "png" if "png" in o.formats else "exr",
-                              "fps": fps, "encoder": _PREVIEW_SETTINGS},
-                  [PREVIEW_NAME], preview)
-
-    files = {"cleanplate": run.path("cleanplate.exr"), "matte": run.path(MATTE_PATTERN),
+    files = {"cleanplate": run.path(PLATE_NAME), "matte": run.path(MATTE_PATTERN),
              "tracks": run.path("tracks.json"), "bvh": run.path("tracks.bvh"),
-             "occlusion": run.path("occlusion.png"), "render": run.path(RENDER_PATTERN)}
+             "occlusion": run.path(OCCLUSION_NAME), "render": run.path(RENDER_PATTERN)}
     if "exr" in o.formats:
         files["passes"] = run.path(PASSES_PATTERN)
     if "png" in o.formats:
         files["composite"] = run.path(COMPOSITE_PATTERN)
     if o.qc:
         files["qc"] = run.path(os.path.join("qc", "qc.####.png"))
-    if preview_ok:
+    if "preview" in run.status:
         files["preview"] = run.path(PREVIEW_NAME)
     ran = [s for s in STAGES if run.status.get(s) == "ran"]
     run.log("everything up to date" if not ran else f"ran {', '.join(ran)}; results in {out}")
