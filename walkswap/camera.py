@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from walkswap.errors import InputError
+from walkswap.validate import HEIGHT_RANGE_M, check_height_m
 
 __all__ = ["Camera", "WalkLine", "CameraSetup", "load_camera_file",
            "save_camera_file", "WORLD_UP"]
@@ -302,9 +303,7 @@ def parse_camera_dict(data, path="<camera>") -> CameraSetup:
         except (TypeError, ValueError, OverflowError):
             raise InputError(f"subject.height_m: expected a number, got {s['height_m']!r}",
                              path=path) from None
-        if not (0.3 < height < 3.0):
-            raise InputError(f"subject.height_m: {height} m is not a plausible height",
-                             path=path)
+        check_height_m(height, key="subject.height_m", path=path)
     fps = data.get("fps", 25.0)
     try:
         fps = float(fps)
@@ -435,7 +434,7 @@ def estimate_height(camera: Camera, foot_px, head_px, valid) -> float:
             s, hgt = np.linalg.solve(a, b)
         except np.linalg.LinAlgError:
             continue
-        if s > 0 and 0.3 < hgt < 3.0:
+        if s > 0 and HEIGHT_RANGE_M[0] < hgt < HEIGHT_RANGE_M[1]:
             heights.append(hgt)
     if len(heights) < 3:
         raise InputError("cannot estimate the subject height from the matte; "
