@@ -15,6 +15,18 @@ alike (both arrive as scene-linear float32) and bright highlights do not
 dominate.  The distance is the largest per-channel difference, so a change
 of hue at equal brightness counts as much as a change of brightness.
 
+Real footage needs more than one threshold (``method="adaptive"``, the
+default of :class:`MatteOptions`, see docs/matte.md): the threshold is set
+per pixel in units of that pixel's noise (from the background model, see
+:func:`walkswap.background.plate_noise`), each frame's global gain and
+offset are fitted against the plate first (flicker, auto-exposure), weak
+but spatially coherent evidence is grown from confident seeds
+(hysteresis, helped by the previous frame's matte), and shadows (darker
+than the plate with its chromaticity) and floor reflections (a dimmer,
+vertically mirrored copy of the legs below the contact line) are taken
+out.  :func:`compute_matte` keeps the plain difference matte unless given
+options; :func:`iter_mattes` runs the adaptive matte over a shot.
+
 The module returns arrays; writing them (8-bit PNG, or ``matte.A`` in an
 EXR) is the caller's business (see :mod:`walkswap.io`).
 """
@@ -32,6 +44,7 @@ from walkswap.errors import InputError
 __all__ = [
     "DEFAULT_THRESHOLD",
     "MatteOptions",
+    "MatteState",
     "perceptual",
     "colour_distance",
     "auto_threshold",
@@ -199,6 +212,55 @@ class MatteOptions:
         component of at least ``min_area_frac``.
     near_frac : float
         See ``keep``.
+    method : {"adaptive", "difference"}
+        ``"adaptive"`` (default): the real-conditions matte below, where
+        ``threshold`` is only the floor of a seed's difference (default
+        0.03).  ``"difference"``: one threshold ``T_d`` for every pixel
+        (the options from here on are ignored).
+    noise_k : float
+        Adaptive: a pixel is a confident *seed* where some channel differs
+        from the plate by more than ``noise_k`` times that pixel's noise
+        (and by at least the floor).
+    grow_k : float
+        Adaptive: weaker evidence joins a seed's region where the difference,
+        averaged over a ``(2 smooth_px + 1)`` square, exceeds ``grow_k``
+        times the noise of such an average (measured on the frame itself, so
+        that correlated, compressed noise is not taken for a walker), and
+        the pixel's own difference exceeds 1.5 times its noise.
+    smooth_px : int
+        Adaptive: radius of that averaging square (0 = per pixel).
+    noise_floor : float
+        Adaptive: the least noise (perceptual units) assumed for a pixel, so
+        that a noise-free render or a flat 8-bit plate is not infinitely
+        sensitive.
+    gain : bool
+        Adaptive: fit each frame's gain and offset per channel against the
+        plate on likely background pixels (a robust, iterated fit) before
+        differencing.
+    shadows : bool
+        Adaptive: remove shadows: pixels whose colour (averaged over the
+        smoothing square) is the plate's scaled by a factor in
+        ``shadow_range`` with the plate's chromaticity (within
+        ``shadow_chroma``), after Cucchiara et al. 2003.  Faint ones (at
+        least 0.75 of the plate) go wherever they are (a walker darkens the
+        wall beside them); darker ones only on the ground, from a little
+        above the feet down.  The lower bound keeps dark clothing: a dark
+        garment is much darker than a shadow.
+    shadow_range : tuple of float
+        Adaptive: (lowest, highest) brightness ratio, linear, of a shadow.
+        A shadow region must also hold pixels at most 0.8 times as bright
+        as the plate (its core): a faint darkening alone, with no darker
+        core, is as likely low-contrast clothing.
+    shadow_chroma : float
+        Adaptive: largest chromaticity change of a shadow, as a fraction of
+        its brightness.
+    reflections : bool
+        Adaptive: find the contact line (where the matte below mirrors the
+        matte above, dimmer) and remove the mirrored copy below it.
+    temporal : bool
+        Adaptive (in :func:`iter_mattes`): weak evidence next to the
+        previous frame's matte seeds a region too, so low-contrast clothing
+        found in one frame stays in the next.
     """
 
     threshold: float | str | None = None
@@ -208,6 +270,17 @@ class MatteOptions:
     min_area_frac: float = 0.0005
     keep: str = "walker"
     near_frac: float = 0.25
+    method: str = "adaptive"
+    noise_k: float = 5.0
+    grow_k: float = 4.0
+    smooth_px: int = 2
+    noise_floor: float = 0.004
+    gain: bool = True
+    shadows: bool = True
+    shadow_range: tuple = (0.3, 0.95)
+    shadow_chroma: float = 0.03
+    reflections: bool = True
+    temporal: bool = True
 
     def __post_init__(self):
         t = self.threshold
@@ -233,6 +306,31 @@ class MatteOptions:
             object.__setattr__(self, name, float(v))
         if self.keep not in ("walker", "all"):
             raise InputError(f"keep: expected 'walker' or 'all', got {self.keep!r}")
+        if self.method not in ("adaptive", "difference"):
+            raise InputError(f"method: expected 'adaptive' or 'difference', got {self.method!r}")
+        for name in ("noise_k", "grow_k", "noise_floor", "shadow_chroma"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                    or not np.isfinite(v) or v <= 0:
+                raise InputError(f"{name}: expected a positive number, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        v = self.smooth_px
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v <= 16:
+            raise InputError(f"smooth_px: expected an integer from 0 to 16, got {v!r}")
+        object.__setattr__(self, "smooth_px", int(v))
+        for name in ("gain", "shadows", "reflections", "temporal"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise InputError(f"{name}: expected true or false, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, bool(getattr(self, name)))
+        r = self.shadow_range
+        try:
+            lo, hi = (float(x) for x in r)
+        except (TypeError, ValueError):
+            raise InputError(f"shadow_range: expected two numbers [low, high], got {r!r}") \
+                from None
+        if not 0 < lo < hi < 1:
+            raise InputError(f"shadow_range: expected 0 < low < high < 1, got {r!r}")
+        object.__setattr__(self, "shadow_range", (lo, hi))
 
     def threshold_for(self, distance: np.ndarray) -> float:
         """The ``T_d`` to use on one frame's distance image."""
@@ -332,7 +430,8 @@ def _matte(frame, plate_roots, opts, return_distance):
 def compute_matte(frame: np.ndarray, plate: np.ndarray, *, threshold=None, open_px: int = 1,
                   close_px: int = 2, fill_holes_frac: float = 0.02,
                   min_area_frac: float = 0.0005, keep: str = "walker", near_frac: float = 0.25,
-                  return_distance: bool = False):
+                  return_distance: bool = False, options: MatteOptions | None = None,
+                  noise: np.ndarray | None = None):
     """The walker's matte in one frame.
 
     Parameters
@@ -340,9 +439,16 @@ def compute_matte(frame: np.ndarray, plate: np.ndarray, *, threshold=None, open_
     frame, plate : (H, W, 3) ndarray of float32
         The frame and the clean plate, scene-linear, same size.
     threshold, open_px, close_px, fill_holes_frac, min_area_frac, keep, near_frac
-        See :class:`MatteOptions`.
+        See :class:`MatteOptions`; these make the plain difference matte
+        (``method="difference"``).  Ignored when ``options`` is given.
     return_distance : bool
         Also return the soft distance image (for debugging and tuning).
+    options : MatteOptions, optional
+        All the options (``MatteOptions()`` is the adaptive matte, here one
+        frame without the previous frame's help).
+    noise : (H, W, 3) ndarray, optional
+        Adaptive matte: per-pixel noise of the background, linear standard
+        deviations (:func:`walkswap.background.plate_noise`).
 
     Returns
     -------
@@ -356,18 +462,29 @@ def compute_matte(frame: np.ndarray, plate: np.ndarray, *, threshold=None, open_
     InputError
         Images of the wrong shape or dtype, or invalid options.
     """
-    opts = MatteOptions(threshold=threshold, open_px=open_px, close_px=close_px,
-                        fill_holes_frac=fill_holes_frac, min_area_frac=min_area_frac,
-                        keep=keep, near_frac=near_frac)
+    if options is None:
+        opts = MatteOptions(threshold=threshold, open_px=open_px, close_px=close_px,
+                            fill_holes_frac=fill_holes_frac, min_area_frac=min_area_frac,
+                            keep=keep, near_frac=near_frac, method="difference")
+    elif not isinstance(options, MatteOptions):
+        raise InputError(f"options: expected MatteOptions, got {type(options).__name__}")
+    else:
+        opts = options
     frame = _check_image(frame, "frame")
     plate = _check_image(plate, "plate")
     if frame.shape != plate.shape:
         raise InputError(f"frame shape {frame.shape} differs from plate shape {plate.shape}")
+    if opts.method == "adaptive":
+        matte = MatteState(plate, noise=noise, options=opts).matte(frame)
+        if return_distance:
+            return matte, _distance_to(frame, _roots(plate))
+        return matte
     return _matte(frame, _roots(plate), opts, return_distance)
 
 
 def iter_mattes(frames: Iterable[tuple[int, np.ndarray]], plate: np.ndarray,
-                options: MatteOptions | None = None) -> Iterator[tuple[int, np.ndarray]]:
+                options: MatteOptions | None = None, *,
+                noise: np.ndarray | None = None) -> Iterator[tuple[int, np.ndarray]]:
     """Stream the mattes of a shot.
 
     Parameters
@@ -377,7 +494,11 @@ def iter_mattes(frames: Iterable[tuple[int, np.ndarray]], plate: np.ndarray,
     plate : (H, W, 3) ndarray of float32
         The clean plate.
     options : MatteOptions, optional
-        Defaults to ``MatteOptions()``.
+        Defaults to ``MatteOptions()`` (the adaptive matte).
+    noise : (H, W, 3) ndarray, optional
+        Per-pixel background noise, linear standard deviations
+        (:func:`walkswap.background.plate_noise`); without it the adaptive
+        matte estimates one noise level per frame and channel.
 
     Yields
     ------
@@ -394,9 +515,405 @@ def iter_mattes(frames: Iterable[tuple[int, np.ndarray]], plate: np.ndarray,
         raise InputError(f"options: expected MatteOptions, got {type(opts).__name__}")
     plate = _check_image(plate, "plate")
     plate_roots = _roots(plate)
+    state = MatteState(plate, noise=noise, options=opts) if opts.method == "adaptive" else None
     for number, frame in frames:
         frame = np.asarray(frame)
         if frame.shape != plate.shape:
             raise InputError(f"frame shape {frame.shape} differs from plate shape {plate.shape}",
                              frame=number)
-        yield number, _matte(_check_image(frame, "frame"), plate_roots, opts, False)
+        frame = _check_image(frame, "frame")
+        if state is not None:
+            yield number, state.matte(frame)
+        else:
+            yield number, _matte(frame, plate_roots, opts, False)
+
+
+# --------------------------------------------------------------------------
+# The adaptive matte: per-pixel noise, gain, hysteresis, shadows, reflections
+
+# Median of sqrt(chi2_3 / 3): the RMS over three channels of unit Gaussian noise.
+_RMS3_MEDIAN = 0.8880
+# Seed floor (perceptual units) where `threshold` is None or "auto".
+_SEED_FLOOR = 0.03
+# A pixel joining a seed's region must itself differ by this many noise units (RMS).
+_GROW_PIXEL_K = 1.5
+# ... and one within smooth_px of that region's edge, this many.
+_EDGE_PIXEL_K = 2.0
+# Gain fit: pixels on a grid of about this many, inlier bound in noise units.
+_GAIN_SAMPLES = 1 << 14
+_GAIN_INLIER_K = 3.0
+# Shadows lie on the ground: only the lower part of the walker's region is tested.
+_SHADOW_FROM = 0.55
+# A shadow region must hold a core at most this bright (relative to the plate):
+# a faint, plate-coloured darkening alone is as likely low-contrast clothing.
+_SHADOW_CORE = 0.8
+# A faint shadow (at least this bright) is removed wherever it lies: a walker
+# lit by the room's lights darkens the wall beside and behind them.
+_SHADOW_FAINT = 0.75
+# ... and lies no higher than this fraction of the walker's height above the feet.
+_SHADOW_ABOVE_FEET = 0.04
+# Reflections: the blend weight of a mirrored pixel, and the search below the matte.
+_REFLECT_RHO = (0.03, 0.8)
+_REFLECT_SEARCH = 0.45
+
+
+def _slope(linear: np.ndarray) -> np.ndarray:
+    """d perceptual / d linear at ``linear`` (float32)."""
+    return (np.float32(_SCALE) * np.float32(0.5)
+            / np.sqrt(np.maximum(linear, 0.0) + np.float32(_TOE))).astype(np.float32)
+
+
+def _box(img: np.ndarray, r: int) -> np.ndarray:
+    if r <= 0:
+        return img
+    return cv2.blur(img, (2 * r + 1, 2 * r + 1), borderType=cv2.BORDER_REFLECT)
+
+
+def _fit_gain(frame, plate, sigma_lin, valid):
+    """Per-channel ``frame ~ a * plate + b`` on likely-background pixels; (a, b) float32 (3,)."""
+    h, w, _ = frame.shape
+    step = max(1, int(np.sqrt(h * w / _GAIN_SAMPLES)))
+    f = frame[::step, ::step].reshape(-1, 3).astype(np.float64)
+    p = plate[::step, ::step].reshape(-1, 3).astype(np.float64)
+    s = sigma_lin[::step, ::step].reshape(-1, 3).astype(np.float64)
+    ok = valid[::step, ::step].reshape(-1) & np.all(np.isfinite(f), axis=1)
+    a = np.ones(3)
+    b = np.zeros(3)
+    # Start from the median ratio (a large exposure change puts every pixel
+    # outside a first inlier bound), then iterate least squares on inliers.
+    bright = ok & np.all(p > 0.02, axis=1)
+    if np.count_nonzero(bright) >= 50:
+        a = np.median(f[bright] / p[bright], axis=0)
+    for it in range(4):
+        r = (f - (a * p + b)) / s
+        k = _GAIN_INLIER_K * (2.0 if it == 0 else 1.0)
+        inl = ok & np.all(np.abs(r) <= k, axis=1)
+        if np.count_nonzero(inl) < 50:
+            return np.ones(3, np.float32), np.zeros(3, np.float32)
+        for c in range(3):
+            pc, fc = p[inl, c], f[inl, c]
+            if np.std(pc) < 0.02:            # too little range for an offset
+                a[c], b[c] = np.sum(pc * fc) / max(np.sum(pc * pc), 1e-12), 0.0
+            else:
+                a[c], b[c] = np.polyfit(pc, fc, 1)
+    a = np.clip(a, 0.25, 4.0)
+    return a.astype(np.float32), b.astype(np.float32)
+
+
+def _hysteresis(strong: np.ndarray, weak: np.ndarray, min_seed: int) -> np.ndarray:
+    """Connected regions of ``weak | strong`` holding at least ``min_seed`` strong pixels."""
+    region = (weak | strong).astype(np.uint8)
+    n, labels = cv2.connectedComponents(region, connectivity=8)
+    if n <= 1:
+        return np.zeros(strong.shape, bool)
+    counts = np.bincount(labels[strong], minlength=n)
+    keep = counts >= max(1, min_seed)
+    keep[0] = False
+    return keep[labels]
+
+
+def _main_box(mask: np.ndarray):
+    """Rows and columns (y0, y1, x0, x1) of the largest component of ``mask``; None if empty."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    if n <= 1:
+        return None
+    i = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    x, y, w, h = (int(stats[i, k]) for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP,
+                                              cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
+    return y, y + h, x, x + w
+
+
+def _shadow_pixels(frame, plate, sigma_lin, opts, r):
+    """Shadow tests (after Cucchiara et al. 2003) on frame and plate averaged over ``r``.
+
+    Returns ``(shade, core, faint)``: the pixel is the plate darkened to a
+    ratio within ``shadow_range`` with the plate's chromaticity; the same at
+    most 0.8 times as bright; the same at least 0.75 times as bright.
+    """
+    f = _box(frame.astype(np.float32), r)
+    p = _box(plate.astype(np.float32), r)
+    pp = np.einsum("ijc,ijc->ij", p, p) + np.float32(1e-8)
+    ratio = np.einsum("ijc,ijc->ij", f, p) / pp
+    resid = f - ratio[..., None] * p
+    err = np.sqrt(np.einsum("ijc,ijc->ij", resid, resid))
+    size = ratio * np.sqrt(pp)
+    noise = np.sqrt(np.einsum("ijc,ijc->ij", sigma_lin, sigma_lin)) / np.float32(2 * r + 1)
+    lo, hi = opts.shadow_range
+    shade = (ratio >= lo) & (ratio <= hi) & (err <= opts.shadow_chroma * size + noise)
+    return shade, shade & (ratio <= _SHADOW_CORE), shade & (ratio >= _SHADOW_FAINT)
+
+
+def _reflection_pixels(frame, plate, sigma_lin, mask, r, neutral=None, shadow_lo=0.3):
+    """Pixels of ``mask`` below the contact line that mirror the matte above it, dimmer.
+
+    Returns ``(removed, contact_row)``; ``removed`` is all False (and the row
+    None) where no line explains a reflection.
+    """
+    box = _main_box(mask)
+    removed = np.zeros(mask.shape, bool)
+    if box is None:
+        return removed, None
+    y0, y1, x0, x1 = box
+    height = y1 - y0
+    if height < 12:
+        return removed, None
+    m = mask[y0:y1, x0:x1]
+    # Averaged over the smoothing square: a low-contrast leg's noisy
+    # difference must not pass for a dimmer copy of itself.
+    f = _box(frame[y0:y1, x0:x1].astype(np.float32), r)
+    p = _box(plate[y0:y1, x0:x1].astype(np.float32), r)
+    d = f - p
+    s = np.sqrt(np.sum(sigma_lin[y0:y1, x0:x1] ** 2, axis=2)) / np.float32(2 * r + 1)
+    dn = np.sqrt(np.sum(d * d, axis=2))
+    lo_rho, hi_rho = _REFLECT_RHO
+
+    def explain(c):
+        """(explained, unexplained) masks of the rows below line ``c`` (box rows)."""
+        rows = np.arange(c + 1, height)
+        src = 2 * c - rows
+        ok = src >= 0
+        rows, src = rows[ok], src[ok]
+        if rows.size == 0:
+            return None
+        here = m[rows]
+        # The floor here, dimmed by a shadow (a), plus the mirrored colour
+        # (rho): f = a p + rho m, fitted per pixel by least squares.
+        pm, mm = p[rows], f[src]
+        spp = np.sum(pm * pm, axis=2)
+        smm = np.maximum(np.sum(mm * mm, axis=2), 1e-10)
+        spm = np.sum(pm * mm, axis=2)
+        fr = f[rows]
+        sfp = np.sum(fr * pm, axis=2)
+        sfm = np.sum(fr * mm, axis=2)
+        det = spp * smm - spm * spm
+        ok_det = det > 1e-6 * spp * smm
+        det = np.where(ok_det, det, 1.0)
+        a_sh = (smm * sfp - spm * sfm) / det
+        rho = (spp * sfm - spm * sfp) / det
+        e = fr - a_sh[..., None] * pm - rho[..., None] * mm
+        en = np.sqrt(np.sum(e * e, axis=2))
+        # Dimmer by more than the noise of rho: a copy of the same colour is
+        # the walker itself.
+        margin = 2.0 * s[rows] / np.sqrt(smm)
+        good = (m[src] & here & ok_det & (rho >= lo_rho) & (rho + margin <= hi_rho)
+                & (a_sh >= shadow_lo) & (a_sh + rho <= 1.1)
+                & (en <= 0.35 * dn[rows] + 2.5 * s[rows]))
+        bad = here & ~good
+        if neutral is not None:
+            bad &= ~neutral[y0:y1, x0:x1][rows]
+        return rows, good, bad
+
+    best, best_c = 0, None
+    step = max(1, height // 120)
+    first = max(1, int(height * (1.0 - _REFLECT_SEARCH)))
+
+    def score(c):
+        out = explain(c)
+        if out is None:
+            return -1
+        _, good, bad = out
+        return int(np.count_nonzero(good)) - int(np.count_nonzero(bad))
+
+    cands = list(range(first, height - 1, step))
+    scores = [score(c) for c in cands]
+    if not scores:
+        return removed, None
+    k = int(np.argmax(scores))
+    best, best_c = scores[k], cands[k]
+    if step > 1:
+        for c in range(max(first, best_c - step + 1), min(height - 1, best_c + step)):
+            sc = score(c)
+            if sc > best:
+                best, best_c = sc, c
+    if best_c is None or best < max(20, 0.01 * np.count_nonzero(m)):
+        return removed, None
+    rows, good, _ = explain(best_c)
+    removed[y0 + rows, x0:x1] = good
+    return removed, y0 + best_c
+
+
+def _refine_edge(mask, frame, plate, sigma_lin):
+    """Move the matte's edge to where the walker covers half a pixel.
+
+    An edge pixel is ``alpha * F + (1 - alpha) * B`` in linear light, with
+    ``B`` its plate colour and ``F`` the walker's colour, read off the
+    nearby inside pixels (their mean); it is in the matte where the
+    projected ``alpha`` is at least 0.5.  Only pixels within one pixel of the
+    edge change, and only where ``F`` differs from ``B`` by over 4 noise
+    units (elsewhere alpha would be noise).
+    """
+    inner = cv2.erode(mask.astype(np.uint8), _kernel(cv2.MORPH_RECT, 1))
+    outer = cv2.dilate(mask.astype(np.uint8), _kernel(cv2.MORPH_RECT, 1))
+    ring = (outer > 0) & (inner == 0)
+    w = inner.astype(np.float32)
+    k = (7, 7)
+    count = cv2.blur(w, k)
+    fg = cv2.blur(frame * w[..., None], k) / np.maximum(count, 1e-6)[..., None]
+    span = fg - plate
+    ss = np.einsum("ijc,ijc->ij", span, span)
+    alpha = np.einsum("ijc,ijc->ij", frame - plate, span) / np.maximum(ss, 1e-12)
+    sure = ss > 16.0 * np.einsum("ijc,ijc->ij", sigma_lin, sigma_lin)
+    decide = ring & (count > 0.05) & sure
+    out = mask.copy()
+    out[decide] = alpha[decide] >= 0.5
+    return out
+
+
+class MatteState:
+    """The adaptive matte of a shot, frame after frame (see :class:`MatteOptions`).
+
+    Parameters
+    ----------
+    plate : (H, W, 3) ndarray of float32
+        The clean plate, scene-linear.
+    noise : (H, W, 3) ndarray, optional
+        Per-pixel noise of the background, linear standard deviations
+        (:func:`walkswap.background.plate_noise`).  Without it each frame's
+        noise level is estimated per channel from the frame itself (the
+        median absolute difference from the plate), the same for every pixel.
+    options : MatteOptions, optional
+
+    Attributes
+    ----------
+    last : dict
+        After :meth:`matte`: ``gain`` and ``offset`` (per channel), ``contact_row``
+        (None when no reflection was found), ``shadow_px`` and ``reflection_px``
+        (pixels removed).
+    """
+
+    def __init__(self, plate, *, noise=None, options: MatteOptions | None = None):
+        self.options = options if options is not None else MatteOptions()
+        self.plate = _check_image(plate, "plate").astype(np.float32, copy=False)
+        if noise is not None:
+            noise = np.asarray(noise, dtype=np.float32)
+            if noise.ndim == 2:
+                noise = np.repeat(noise[..., None], 3, axis=2)
+            if noise.shape != self.plate.shape:
+                raise InputError(f"noise: shape {noise.shape} differs from the plate's "
+                                 f"{self.plate.shape}")
+            if not np.all(np.isfinite(noise)) or np.any(noise < 0):
+                raise InputError("noise: expected finite, non-negative standard deviations")
+        self.noise = noise
+        self.valid = np.all(np.isfinite(self.plate), axis=2)
+        self.prev = None
+        self.last = {}
+
+    def reset(self) -> None:
+        """Forget the previous frame (at a cut, or before re-running)."""
+        self.prev = None
+
+    def matte(self, frame: np.ndarray) -> np.ndarray:
+        """The matte of the next frame, (H, W) bool."""
+        opts = self.options
+        frame = _check_image(frame, "frame")
+        if frame.shape != self.plate.shape:
+            raise InputError(f"frame shape {frame.shape} differs from plate shape "
+                             f"{self.plate.shape}")
+        f = np.nan_to_num(frame.astype(np.float32, copy=False), nan=0.0, posinf=0.0)
+        finite = np.all(np.isfinite(frame), axis=2) & self.valid
+        plate = self.plate
+        pp = perceptual(plate)
+        pf = perceptual(f)
+        slope = _slope(plate)
+        if self.noise is not None:
+            sigma_p = self.noise * slope
+        else:
+            # One level per channel: the median |difference| of a normal is 0.674 s.
+            med = np.median(np.abs(pf - pp)[::2, ::2].reshape(-1, 3), axis=0) / 0.6745
+            sigma_p = np.broadcast_to(med.astype(np.float32), plate.shape)
+        sigma_p = np.maximum(sigma_p, np.float32(opts.noise_floor))
+        sigma_lin = sigma_p / slope
+        gain, offset = np.ones(3, np.float32), np.zeros(3, np.float32)
+        if opts.gain:
+            gain, offset = _fit_gain(f, plate, sigma_lin, finite)
+            plate = plate * gain + offset
+            pp = perceptual(plate)
+            sigma_p = sigma_p * gain * _slope(plate) / slope
+            sigma_p = np.maximum(sigma_p, np.float32(opts.noise_floor))
+            sigma_lin = sigma_p / _slope(plate)
+        delta = pf - pp
+        delta[~finite] = 0.0
+        z = delta / sigma_p
+        zr = np.sqrt(np.mean(z * z, axis=2))
+        # The noise model may be too optimistic for this frame (a compressed
+        # frame, a model without noise): never below what the frame shows.
+        zr_scale = max(1.0, float(np.median(zr[::2, ::2])) / _RMS3_MEDIAN)
+        z /= zr_scale
+        zr /= zr_scale
+        r = opts.smooth_px
+        zs = _box(z, r)
+        zsr = np.sqrt(np.mean(zs * zs, axis=2))
+        zs_scale = max(float(np.median(zsr[::2, ::2])) / _RMS3_MEDIAN, 1.0 / (2 * r + 1))
+        zsr /= zs_scale
+        adelta = np.abs(delta).max(axis=2)
+        t = opts.threshold
+        floor = _SEED_FLOOR if t is None or t == "auto" else float(t)
+        strong = (np.abs(z).max(axis=2) > opts.noise_k) & (adelta > floor) & finite
+        if opts.open_px:
+            strong = cv2.morphologyEx(strong.astype(np.uint8), cv2.MORPH_OPEN,
+                                      _kernel(cv2.MORPH_RECT, opts.open_px)) > 0
+        weak = (zsr > opts.grow_k) & (zr > _GROW_PIXEL_K) & finite
+        # Twice the grow level, averaged, is as sure as a seed.
+        strong |= (zsr > 2.0 * opts.grow_k) & weak
+        if r:
+            # The average blurs the region's edge inwards: pixels within the
+            # averaging radius of it that differ on their own join it too.
+            edge = cv2.dilate(weak.astype(np.uint8), _kernel(cv2.MORPH_ELLIPSE, r)) > 0
+            weak |= edge & (zr > _EDGE_PIXEL_K) & finite
+        if opts.temporal and self.prev is not None:
+            near = cv2.dilate(self.prev.astype(np.uint8),
+                              _kernel(cv2.MORPH_ELLIPSE, max(2, r + 1))) > 0
+            strong = strong | (near & weak)
+        min_seed = max(4, int(2e-5 * strong.size))
+        cand = _hysteresis(strong, weak, min_seed)
+        info = {"gain": gain.tolist(), "offset": offset.tolist(), "contact_row": None,
+                "shadow_px": 0, "reflection_px": 0}
+        shade = core = None
+        if opts.shadows and cand.any():
+            shade, core, faint = _shadow_pixels(f, plate, sigma_lin, opts, max(2, r))
+        contact = None
+        if opts.reflections and cand.any():
+            # Shadow-like pixels below the line neither explain nor refute a
+            # reflection (the floor under the walker is often both).
+            refl, contact = _reflection_pixels(f, plate, sigma_lin, cand, max(1, r),
+                                               neutral=shade, shadow_lo=opts.shadow_range[0])
+            if contact is not None:
+                info["reflection_px"] = int(np.count_nonzero(refl))
+                info["contact_row"] = int(contact)
+                cand &= ~refl
+                # What the reflection held up below the line goes with it.
+                cand = _hysteresis(strong & cand, cand, min_seed)
+        if shade is not None and cand.any():
+            shadow = np.zeros(cand.shape, bool)
+            y0, y1 = _main_box(cand)[:2]
+            # First the lower part of the region; then only from a little
+            # above the feet (the contact line, or the lowest rows that are
+            # not shadow): shadows lie on the ground, and clothing of the
+            # floor's colour above the feet stays.
+            for first in (True, False):
+                if first:
+                    start = y0 + _SHADOW_FROM * (y1 - y0)
+                else:
+                    if contact is not None:
+                        feet = contact
+                    else:
+                        # The shoes may be apart from the rest after the first pass.
+                        per_row = np.count_nonzero(cand & ~shadow, axis=1)
+                        rows = np.flatnonzero(per_row >= 3)
+                        if rows.size == 0:
+                            break
+                        feet = rows[-1]
+                    start = feet - _SHADOW_ABOVE_FEET * (feet - y0)
+                band = np.zeros(cand.shape, bool)
+                band[max(0, int(start)):] = True
+                shadow = _hysteresis(band & cand & core, band & cand & shade, min_seed)
+            shadow |= cand & faint
+            if shadow.any():
+                info["shadow_px"] = int(np.count_nonzero(shadow))
+                cand = _hysteresis(strong & cand & ~shadow, cand & ~shadow, min_seed)
+        matte = _clean(cand, opts)
+        if matte.any():
+            matte = _refine_edge(matte, f, plate, sigma_lin)
+        self.prev = matte
+        self.last = info
+        return matte

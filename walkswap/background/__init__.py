@@ -13,6 +13,7 @@ from walkswap.background.base import (
     BackgroundModel,
     Option,
     build_plate,
+    plate_noise,
     validate_options,
 )
 from walkswap.background.histogram import HistogramModeBackground
@@ -23,6 +24,7 @@ __all__ = [
     "BackgroundModel",
     "Option",
     "build_plate",
+    "plate_noise",
     "validate_options",
     "HistogramModeBackground",
     "MedianBackground",

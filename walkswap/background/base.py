@@ -35,6 +35,7 @@ __all__ = [
     "Option",
     "validate_options",
     "build_plate",
+    "plate_noise",
 ]
 
 #: Version of the background-model contract described here.
@@ -81,6 +82,16 @@ class BackgroundModel(Protocol):
         How many times the model wants to see the shot (default 1).
     ``begin_pass(index: int) -> None``
         Called before pass ``index`` (0-based), before its first ``update``.
+
+    A third optional member gives the matte a per-pixel noise model
+    (:func:`plate_noise` reads it; a model without it gets the matte's
+    fallback, a noise level estimated from each frame):
+
+    ``noise() -> ndarray or None``
+        After ``background()``: the (H, W, 3) float32 standard deviation, in
+        linear units, of the background's values around the plate, per
+        pixel and channel (how far a frame may stray from the plate where
+        nothing moved), or None when the model has none.
     """
 
     name: str
@@ -209,3 +220,47 @@ def build_plate(model, frames: Callable[[], Iterable[tuple[int, np.ndarray]]], *
                                 f"frames, pass 1 saw {first_count}")
     plate = call_plugin(model, "background", model.background)
     return _check_plate(model, plate, shape)
+
+
+def plate_noise(model, shape=None) -> np.ndarray | None:
+    """A model's per-pixel noise (its optional ``noise()``), checked; None if it has none.
+
+    Parameters
+    ----------
+    model : BackgroundModel
+        A model whose :meth:`~BackgroundModel.background` has been called.
+    shape : tuple, optional
+        The plate's shape, which the noise must have ((H, W, 3); (H, W) is
+        broadcast to the three channels).
+
+    Returns
+    -------
+    (H, W, 3) ndarray of float32 or None
+
+    Raises
+    ------
+    PluginError
+        ``noise()`` fails or returns something other than a finite,
+        non-negative array of the plate's shape.
+    """
+    method = getattr(model, "noise", None)
+    if method is None or not callable(method):
+        return None
+    noise = call_plugin(model, "noise", method)
+    if noise is None:
+        return None
+    try:
+        noise = np.asarray(noise, dtype=np.float32)
+    except (TypeError, ValueError) as exc:
+        raise plugin_fault(model, f"noise() returned {type(noise).__name__}, not an array: "
+                                  f"{exc}") from None
+    if noise.ndim == 2:
+        noise = np.repeat(noise[..., None], 3, axis=2)
+    if shape is not None and noise.shape != tuple(shape):
+        raise plugin_fault(model, f"noise() returned shape {noise.shape}, expected {tuple(shape)}, "
+                                  f"the plate's shape")
+    if noise.ndim != 3 or noise.shape[2] != 3:
+        raise plugin_fault(model, f"noise() returned shape {noise.shape}, expected (H, W, 3)")
+    if not np.all(np.isfinite(noise)) or np.any(noise < 0):
+        raise plugin_fault(model, "noise() returned negative or non-finite values")
+    return noise

@@ -71,6 +71,45 @@ _STRIPE_BYTES = 2 << 20
 # Values re-heated or resolved per numpy call, to bound temporary memory.
 _CHUNK = 1 << 18
 _MAX_FRAMES = int(np.iinfo(np.uint16).max)
+# Half-width, in bins, of the window whose samples give a pixel's noise.
+_NOISE_HALF_BINS = 1.5
+
+
+def _truncation_table():
+    """``(ratio, t)``: var / h^2 of N(0, 1) truncated to [-t, t] (h = t), increasing ratio."""
+    from math import erf, exp, pi, sqrt
+
+    t = np.geomspace(0.3, 8.0, 400)
+    phi = np.array([exp(-v * v / 2) / sqrt(2 * pi) for v in t])
+    mass = np.array([erf(v / sqrt(2)) for v in t])
+    var = 1.0 - 2.0 * t * phi / mass
+    ratio = var / (t * t)
+    return ratio[::-1], t[::-1]
+
+
+_TRUNC_RATIO, _TRUNC_T = _truncation_table()
+
+
+def _window_sigma(sums, squares, taken, half) -> np.ndarray:
+    """Standard deviation of the noise from the samples within +-half of a centre.
+
+    The samples' variance within the window underestimates the noise's
+    (the tails are cut off); for a normal distribution centred in the window
+    ``var_window / half^2`` is a known decreasing function of ``half / sigma``,
+    inverted here by table.  A spread that fills the window (noise much wider
+    than it) is capped at ``sigma = half / 0.3``; no sample gives 0.
+    """
+    n = np.maximum(taken.astype(np.float32), 1.0)
+    mean = sums / n
+    var = np.maximum(squares / n - mean * mean, 0.0)
+    # n / (n - 1): the unbiased variance.
+    var *= n / np.maximum(n - 1.0, 1.0)
+    h = np.maximum(half, np.float32(1e-12))
+    ratio = var / (h * h)
+    t = np.interp(ratio.ravel(), _TRUNC_RATIO, _TRUNC_T).reshape(ratio.shape)
+    sigma = (h / t).astype(np.float32)
+    sigma[(taken < 2) | (var <= 0)] = 0.0
+    return sigma
 
 
 def bin_edges(bins: int, range_max: float = 1.0) -> np.ndarray:
@@ -134,6 +173,7 @@ class _TemporalHistogramModel:
 
     # -- state -------------------------------------------------------------
     def _reset(self) -> None:
+        self._noise = None
         self._pass = 0
         self._shape = None
         self._n = [0, 0]
@@ -226,6 +266,18 @@ class _TemporalHistogramModel:
         self._upper = upper[self._winner]
         self._sums = np.zeros((rows, cols), np.float32)
         self._taken = np.zeros((rows, cols), np.uint16)
+        # The noise window: 1.5 bin widths either side of the chosen bin's
+        # centre; the spread of the samples in it gives the pixel's noise.
+        centres = self._centres.astype(np.float64)
+        widths = np.diff(bin_edges(self.bins, self.range_max))
+        self._ncentre = centres.astype(np.float32)[self._winner]
+        half = (_NOISE_HALF_BINS * widths).astype(np.float32)[self._winner]
+        self._nlower = self._ncentre - half
+        self._nupper = self._ncentre + half
+        self._nhalf = half
+        self._nsum = np.zeros((rows, cols), np.float32)
+        self._nsq = np.zeros((rows, cols), np.float32)
+        self._ntaken = np.zeros((rows, cols), np.uint16)
         self._pass = 1
 
     def update(self, frame: np.ndarray) -> None:
@@ -260,6 +312,10 @@ class _TemporalHistogramModel:
             fallback = ~np.isfinite(plate)
             plate[fallback] = self._centres[self._winner[fallback]]
             del self._sums, self._taken, self._lower, self._upper
+            self._noise = _window_sigma(self._nsum, self._nsq, self._ntaken, self._nhalf)
+            self._noise = self._noise.reshape(self._shape)
+            del self._nsum, self._nsq, self._ntaken, self._nlower, self._nupper
+            del self._ncentre, self._nhalf
         self._close_pool()
         self._plate = plate.reshape(self._shape).astype(np.float32, copy=False)
         return self._plate
@@ -402,6 +458,21 @@ class _TemporalHistogramModel:
         # multiply by the mask and let a NaN elsewhere in the frame through.
         cv2.add(self._sums[r0:r1], xs, dst=self._sums[r0:r1], mask=inbin)
         cv2.add(self._taken[r0:r1], 1, dst=self._taken[r0:r1], mask=inbin)
+        inwin = cv2.inRange(xs, self._nlower[r0:r1], self._nupper[r0:r1])
+        d = cv2.subtract(xs, self._ncentre[r0:r1])
+        cv2.add(self._nsum[r0:r1], d, dst=self._nsum[r0:r1], mask=inwin)
+        cv2.add(self._nsq[r0:r1], cv2.multiply(d, d), dst=self._nsq[r0:r1], mask=inwin)
+        cv2.add(self._ntaken[r0:r1], 1, dst=self._ntaken[r0:r1], mask=inwin)
+
+    def noise(self) -> np.ndarray | None:
+        """Per-pixel noise of the background: (H, W, 3) float32 linear standard deviations.
+
+        From the second pass: the spread of the samples within 1.5 bin widths
+        of the chosen bin's centre, corrected for that truncation (a
+        truncated-normal model).  None for a one-pass model
+        (``refine="center"``) or before :meth:`background`.
+        """
+        return getattr(self, "_noise", None)
 
 
 class HistogramModeBackground(_TemporalHistogramModel):
