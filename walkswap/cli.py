@@ -83,6 +83,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threshold", default=None, metavar="T",
                    help="colour distance threshold T_d, in perceptual (about sRGB) units "
                         "0-1 (default 0.08), or 'auto' to set it from the frame's noise")
+    p.add_argument("--method", choices=("adaptive", "difference"), default="adaptive",
+                   help="adaptive (default; docs/matte.md) or the plain difference matte")
     _add_common(p)
     p.set_defaults(func=_cmd_matte)
 
@@ -197,6 +199,10 @@ def run_plate(seq, output, *, model_name="histogram-mode", options=None, progres
     step = None if progress is None else (lambda _frame: progress(1))
     plate = build_plate(model, lambda: iter(seq), progress=step)
     write_image(output, plate)
+    from walkswap.background import plate_noise
+    from walkswap.matte import write_noise
+
+    write_noise(output, plate_noise(model, plate.shape))   # the adaptive matte's noise model
     return plate
 
 
@@ -249,19 +255,26 @@ def _parse_threshold(text):
     return value
 
 
-def run_matte(seq, plate, output_pattern, *, threshold=None, progress=None):
-    """Compute and write the matte of every frame; return {frame: path}."""
-    from walkswap.io import frame_path, write_image
-    from walkswap.matte import compute_matte
+def run_matte(seq, plate, output_pattern, *, threshold=None, progress=None, options=None,
+              noise=None):
+    """Compute and write the matte of every frame; return {frame: path}.
 
+    ``options`` (MatteOptions) wins over ``threshold``; ``noise`` is the
+    background model's per-pixel noise (walkswap.matte.read_noise).
+    """
+    from walkswap.io import frame_path, write_image
+    from walkswap.matte import MatteOptions, MatteState
+
+    if options is None:
+        options = MatteOptions(threshold=threshold)
+    state = MatteState(plate, noise=noise, options=options)
     written = {}
     for frame, image in seq:
         if image.shape[:2] != plate.shape[:2]:
             raise InputError(f"frame is {image.shape[1]}x{image.shape[0]} but the plate is "
                              f"{plate.shape[1]}x{plate.shape[0]}", path=seq.path(frame),
                              frame=frame)
-        kwargs = {} if threshold is None else {"threshold": threshold}
-        matte = compute_matte(image, plate, **kwargs)
+        matte = state.matte(image)
         path = frame_path(output_pattern, frame)
         if path.lower().endswith(".exr"):
             write_image(path, matte.astype("float32"), channels=["matte.A"])
@@ -285,8 +298,12 @@ def _cmd_matte(args) -> int:
 
     frame_path(args.output, seq.frames[0])   # the pattern has a frame placeholder
     _check_output_dir(args.output, create=True)
+    from walkswap.matte import MatteOptions, read_noise
+
+    options = MatteOptions(threshold=threshold, method=args.method)
     with _progress(args, "matte", len(seq)) as bar:
-        written = run_matte(seq, plate, args.output, threshold=threshold, progress=bar)
+        written = run_matte(seq, plate, args.output, options=options, progress=bar,
+                            noise=read_noise(args.plate, plate.shape))
     _say(args, f"wrote {len(written)} mattes to {args.output}")
     return EXIT_OK
 
@@ -316,16 +333,17 @@ def compute_mattes(seq, *, model_name="histogram-mode", progress=None):
     """Clean plate and mattes in memory (bool (N, H, W)), for ``track`` without --matte."""
     import numpy as np
 
-    from walkswap.background import build_plate
-    from walkswap.matte import compute_matte
+    from walkswap.background import build_plate, plate_noise
+    from walkswap.matte import MatteState
     from walkswap.plugins import create_plugin
 
     model = create_plugin("background", model_name)
     step = None if progress is None else (lambda _frame: progress(1))
     plate = build_plate(model, lambda: iter(seq), progress=step)
+    state = MatteState(plate, noise=plate_noise(model, plate.shape))
     out = None
     for i, (frame, image) in enumerate(seq):
-        m = compute_matte(image, plate)
+        m = state.matte(image)
         if out is None:
             out = np.zeros((len(seq),) + m.shape, dtype=bool)
         out[i] = m

@@ -66,9 +66,29 @@ class BackgroundSection:
 
 @dataclass(frozen=True)
 class MatteSection:
-    """Matte threshold: a number in (0, 1), ``"auto"``, or None (the default 0.08)."""
+    """Matte options (walkswap.matte.MatteOptions; docs/matte.md).
+
+    ``threshold``: a number in (0, 1), ``"auto"``, or None: the difference
+    matte's ``T_d`` (default 0.08), the adaptive matte's seed floor (0.03).
+    """
 
     threshold: float | str | None = None
+    method: str = "adaptive"
+    noise_k: float = 5.0
+    grow_k: float = 4.0
+    gain: bool = True
+    shadows: bool = True
+    reflections: bool = True
+    temporal: bool = True
+
+    def options(self):
+        """The section as :class:`walkswap.matte.MatteOptions`."""
+        from walkswap.matte import MatteOptions
+
+        return MatteOptions(threshold=self.threshold, method=self.method,
+                            noise_k=self.noise_k, grow_k=self.grow_k, gain=self.gain,
+                            shadows=self.shadows, reflections=self.reflections,
+                            temporal=self.temporal)
 
 
 @dataclass(frozen=True)
@@ -345,13 +365,21 @@ def _plugin_section(c: _Checker, raw, section, kind, name_key, default):
 
 
 def _matte(c: _Checker, raw) -> MatteSection:
-    raw = c.mapping(raw, "matte", ("threshold",))
+    raw = c.mapping(raw, "matte", ("threshold", "method", "noise_k", "grow_k", "gain",
+                                   "shadows", "reflections", "temporal"))
     t = raw.get("threshold")
-    if t is None or t == "auto":
-        return MatteSection(threshold=t)
-    if isinstance(t, str):
+    if isinstance(t, str) and t != "auto":
         c.fail("matte.threshold", f"expected a number or 'auto', got {t!r}")
-    return MatteSection(threshold=c.number(t, "matte.threshold", lo=0.0, hi=1.0))
+    if t is not None and t != "auto":
+        t = c.number(t, "matte.threshold", lo=0.0, hi=1.0)
+    d = MatteSection()
+    kw = {k: c.number(raw[k], f"matte.{k}", positive=True) for k in ("noise_k", "grow_k")
+          if k in raw}
+    kw.update({k: c.boolean(raw[k], f"matte.{k}") for k in ("gain", "shadows", "reflections",
+                                                            "temporal") if k in raw})
+    method = c.string(raw.get("method", d.method), "matte.method",
+                      choices=("adaptive", "difference"))
+    return MatteSection(threshold=t, method=method, **kw)
 
 
 def _avatar(c: _Checker, raw) -> AvatarSection:

@@ -45,6 +45,9 @@ __all__ = [
     "DEFAULT_THRESHOLD",
     "MatteOptions",
     "MatteState",
+    "noise_path",
+    "read_noise",
+    "write_noise",
     "perceptual",
     "colour_distance",
     "auto_threshold",
@@ -572,7 +575,7 @@ def _box(img: np.ndarray, r: int) -> np.ndarray:
 def _fit_gain(frame, plate, sigma_lin, valid):
     """Per-channel ``frame ~ a * plate + b`` on likely-background pixels; (a, b) float32 (3,)."""
     h, w, _ = frame.shape
-    step = max(1, int(np.sqrt(h * w / _GAIN_SAMPLES)))
+    step = max(1, int(np.ceil(np.sqrt(h * w / _GAIN_SAMPLES))))
     f = frame[::step, ::step].reshape(-1, 3).astype(np.float64)
     p = plate[::step, ::step].reshape(-1, 3).astype(np.float64)
     s = sigma_lin[::step, ::step].reshape(-1, 3).astype(np.float64)
@@ -584,18 +587,22 @@ def _fit_gain(frame, plate, sigma_lin, valid):
     bright = ok & np.all(p > 0.02, axis=1)
     if np.count_nonzero(bright) >= 50:
         a = np.median(f[bright] / p[bright], axis=0)
-    for it in range(4):
+    for it in range(3):
         r = (f - (a * p + b)) / s
         k = _GAIN_INLIER_K * (2.0 if it == 0 else 1.0)
         inl = ok & np.all(np.abs(r) <= k, axis=1)
-        if np.count_nonzero(inl) < 50:
+        n = np.count_nonzero(inl)
+        if n < 50:
             return np.ones(3, np.float32), np.zeros(3, np.float32)
-        for c in range(3):
-            pc, fc = p[inl, c], f[inl, c]
-            if np.std(pc) < 0.02:            # too little range for an offset
-                a[c], b[c] = np.sum(pc * fc) / max(np.sum(pc * pc), 1e-12), 0.0
-            else:
-                a[c], b[c] = np.polyfit(pc, fc, 1)
+        pc, fc = p[inl], f[inl]
+        mp, mf = pc.mean(axis=0), fc.mean(axis=0)
+        var = ((pc - mp) ** 2).mean(axis=0)
+        cov = ((pc - mp) * (fc - mf)).mean(axis=0)
+        # Too little range of plate values for an offset: gain alone.
+        flat = var < 0.02 ** 2
+        a = np.where(flat, (pc * fc).sum(axis=0) / np.maximum((pc * pc).sum(axis=0), 1e-12),
+                     cov / np.maximum(var, 1e-12))
+        b = np.where(flat, 0.0, mf - a * mp)
     a = np.clip(a, 0.25, 4.0)
     return a.astype(np.float32), b.astype(np.float32)
 
@@ -704,7 +711,7 @@ def _reflection_pixels(frame, plate, sigma_lin, mask, r, neutral=None, shadow_lo
         return rows, good, bad
 
     best, best_c = 0, None
-    step = max(1, height // 120)
+    step = max(1, height // 30)
     first = max(1, int(height * (1.0 - _REFLECT_SEARCH)))
 
     def score(c):
@@ -917,3 +924,55 @@ class MatteState:
         self.prev = matte
         self.last = info
         return matte
+
+
+# --------------------------------------------------------------------------
+# The noise file beside a plate
+
+def noise_path(plate_path) -> str:
+    """Where a plate's noise is stored: ``shot_plate.exr`` -> ``shot_plate.noise.exr``."""
+    import os
+
+    root, _ext = os.path.splitext(os.fspath(plate_path))
+    return root + ".noise.exr"
+
+
+def write_noise(plate_path, noise) -> str | None:
+    """Write the background model's noise beside the plate (or remove a stale one).
+
+    ``noise`` None (a model without a noise model) removes an existing noise
+    file, so that a later matte does not use another plate's noise.
+    Returns the path written, or None.
+    """
+    import os
+
+    from walkswap.io import write_image
+
+    path = noise_path(plate_path)
+    if noise is None:
+        if os.path.exists(path):
+            os.remove(path)
+        return None
+    write_image(path, np.asarray(noise, np.float32), channels=["R", "G", "B"], half=False)
+    return path
+
+
+def read_noise(plate_path, shape=None) -> np.ndarray | None:
+    """The noise stored beside a plate, (H, W, 3) float32, or None if there is none.
+
+    A noise file older than its plate (the plate was replaced) or of another
+    size is ignored.
+    """
+    import os
+
+    from walkswap.io import read_rgb
+
+    path = noise_path(plate_path)
+    if not os.path.exists(path):
+        return None
+    if os.path.exists(plate_path) and os.path.getmtime(path) < os.path.getmtime(plate_path):
+        return None
+    noise = read_rgb(path)
+    if shape is not None and noise.shape != tuple(shape):
+        return None
+    return np.maximum(noise, 0.0).astype(np.float32)

@@ -364,7 +364,10 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
 
         os.makedirs(run.path("matte"), exist_ok=True)
         with run.bar("matte", len(seq)) as bar:
-            run_matte(seq, run.plate, run.path(MATTE_PATTERN), threshold=job.matte.threshold,
+            from walkswap.matte import read_noise
+
+            run_matte(seq, run.plate, run.path(MATTE_PATTERN), options=job.matte.options(),
+                      noise=read_noise(run.path("cleanplate.exr"), run.plate.shape),
                       progress=bar)
         run._cache.pop("mattes", None)
 
