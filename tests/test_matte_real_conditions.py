@@ -221,3 +221,31 @@ def test_job_file_matte_section(tmp_path):
         _matte(c, {"method": "magic"})
     with pytest.raises(InputError, match="matte.gain"):
         _matte(c, {"gain": 1})
+
+
+def test_plate_writes_the_noise_and_matte_uses_it(tmp_path):
+    from walkswap.cli import main
+    from walkswap.io import write_image
+    from walkswap.io.images import read_mask
+
+    shot = condition_shot(n_frames=16, width=128, height=96, contrast=0.05, noise=3 / 255,
+                          flicker=0.02, seed=5)
+    for n, frame in shot.frames():
+        write_image(tmp_path / f"f.{n:04d}.png", frame, bit_depth=8)
+    plate = tmp_path / "plate.exr"
+    assert main(["plate", str(tmp_path / "f.####.png"), "-o", str(plate), "-q"]) == 0
+    noise = read_noise(plate)
+    assert noise is not None and noise.shape == (96, 128, 3)
+    assert 1.0 < np.median(noise) * 255 * 3 < 12.0      # a few code values, in linear units
+    scores = {}
+    for method in ("adaptive", "difference"):
+        out = tmp_path / method
+        out.mkdir()
+        assert main(["matte", str(tmp_path / "f.####.png"), "--plate", str(plate),
+                     "--method", method, "-o", str(out / "m.####.png"), "-q"]) == 0
+        scores[method] = _score(shot, [read_mask(out / f"m.{n:04d}.png")
+                                       for n in shot.frame_numbers])
+    assert scores["adaptive"][0] >= 0.9
+    assert scores["adaptive"][2] >= scores["difference"][2] + 0.2, scores
+    assert main(["matte", str(tmp_path / "f.####.png"), "--plate", str(plate),
+                 "--method", "magic", "-o", str(tmp_path / "x.####.png"), "-q"]) == 2

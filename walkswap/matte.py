@@ -804,18 +804,23 @@ class MatteState:
         self.valid = np.all(np.isfinite(self.plate), axis=2)
         self.prev = None
         self.last = {}
+        self._roots = None
 
     def reset(self) -> None:
         """Forget the previous frame (at a cut, or before re-running)."""
         self.prev = None
 
     def matte(self, frame: np.ndarray) -> np.ndarray:
-        """The matte of the next frame, (H, W) bool."""
+        """The matte of the next frame, (H, W) bool (``method="difference"``: the plain one)."""
         opts = self.options
         frame = _check_image(frame, "frame")
         if frame.shape != self.plate.shape:
             raise InputError(f"frame shape {frame.shape} differs from plate shape "
                              f"{self.plate.shape}")
+        if opts.method == "difference":
+            if self._roots is None:
+                self._roots = _roots(self.plate)
+            return _matte(frame, self._roots, opts, False)
         f = np.nan_to_num(frame.astype(np.float32, copy=False), nan=0.0, posinf=0.0)
         finite = np.all(np.isfinite(frame), axis=2) & self.valid
         plate = self.plate
