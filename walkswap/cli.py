@@ -106,6 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threshold", default=None, metavar="T",
                    help="colour distance threshold T_d, in perceptual (about sRGB) units "
                         "0-1 (default 0.08), or 'auto' to set it from the frame's noise")
+    p.add_argument("--method", choices=("adaptive", "difference"), default="adaptive",
+                   help="adaptive (default; docs/matte.md) or the plain difference matte")
     _add_common(p)
     p.set_defaults(func=_cmd_matte)
 
@@ -245,7 +247,7 @@ def _cmd_plate(args) -> int:
 
 def _cmd_matte(args) -> int:
     from walkswap.io import frame_path, read_rgb
-    from walkswap.matte import write_mattes
+    from walkswap.matte import MatteOptions, read_noise, write_mattes
 
     threshold = parse_threshold(args.threshold, key="--threshold")
     seq = _open(args)
@@ -255,7 +257,9 @@ def _cmd_matte(args) -> int:
     frame_path(args.output, seq.frames[0])   # the pattern has a frame placeholder
     check_output_parent(args.output, create=True)
     with _progress(args, "matte", len(seq)) as bar:
-        written = write_mattes(seq, plate, args.output, threshold=threshold, progress=bar)
+        written = write_mattes(seq, plate, args.output,
+                               options=MatteOptions(threshold=threshold, method=args.method),
+                               noise=read_noise(args.plate, plate.shape), progress=bar)
     _say(args, f"wrote {len(written)} mattes to {args.output}")
     return EXIT_OK
 

@@ -380,12 +380,13 @@ def _plate_run(run) -> None:
 
 # matte ------------------------------------------------------------------------------
 def _matte_run(run) -> None:
-    from walkswap.matte import write_mattes
+    from walkswap.matte import read_noise, write_mattes
 
     os.makedirs(run.path("matte"), exist_ok=True)
     with run.bar("matte", len(run.seq)) as bar:
         write_mattes(run.seq, run.plate, run.path(MATTE_PATTERN),
-                     threshold=run.job.matte.threshold, progress=bar)
+                     options=run.job.matte.options(),
+                     noise=read_noise(run.path(PLATE_NAME), run.plate.shape), progress=bar)
     run._cache.pop("mattes", None)
 
 

@@ -14,6 +14,7 @@ from walkswap.background.base import (
     BackgroundModel,
     Option,
     build_plate,
+    plate_noise,
     validate_options,
 )
 from walkswap.background.histogram import HistogramModeBackground
@@ -25,6 +26,7 @@ __all__ = [
     "BackgroundModel",
     "Option",
     "build_plate",
+    "plate_noise",
     "validate_options",
     "HistogramModeBackground",
     "MedianBackground",

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from walkswap.background.base import build_plate
 from walkswap.progress import chained
 from walkswap.validate import check_output_file, plugin_passes
 
-__all__ = ["write_plate"]
+__all__ = ["write_plate", "noise_path", "write_noise", "read_noise"]
 
 
 def write_plate(seq, output, *, model="histogram-mode", options=None, progress=None):
@@ -30,6 +32,8 @@ def write_plate(seq, output, *, model="histogram-mode", options=None, progress=N
     -------
     (H, W, 3) float32 ndarray
         The plate as computed (the file holds it rounded to its format).
+        The model's per-pixel noise, where it has one, is written beside it
+        (:func:`write_noise`: ``PLATE.noise.exr``).
     """
     from walkswap.io import write_image
     from walkswap.plugins import create_plugin
@@ -40,4 +44,58 @@ def write_plate(seq, output, *, model="histogram-mode", options=None, progress=N
     report = chained(progress, 0, len(seq) * plugin_passes(instance))
     plate = build_plate(instance, lambda: iter(seq), progress=report)
     write_image(output, plate)
+    from walkswap.background.base import plate_noise
+
+    write_noise(output, plate_noise(instance, plate.shape))   # the adaptive matte's noise model
     return plate
+
+
+# -- the noise file beside a plate (the adaptive matte reads it) --------------------------
+
+def noise_path(plate_path) -> str:
+    """Where a plate's noise is stored: ``shot_plate.exr`` -> ``shot_plate.noise.exr``."""
+    import os
+
+    root, _ext = os.path.splitext(os.fspath(plate_path))
+    return root + ".noise.exr"
+
+
+def write_noise(plate_path, noise) -> str | None:
+    """Write the background model's noise beside the plate (or remove a stale one).
+
+    ``noise`` None (a model without a noise model) removes an existing noise
+    file, so that a later matte does not use another plate's noise.
+    Returns the path written, or None.
+    """
+    import os
+
+    from walkswap.io import write_image
+
+    path = noise_path(plate_path)
+    if noise is None:
+        if os.path.exists(path):
+            os.remove(path)
+        return None
+    write_image(path, np.asarray(noise, np.float32), channels=["R", "G", "B"], half=False)
+    return path
+
+
+def read_noise(plate_path, shape=None) -> np.ndarray | None:
+    """The noise stored beside a plate, (H, W, 3) float32, or None if there is none.
+
+    A noise file older than its plate (the plate was replaced) or of another
+    size is ignored.
+    """
+    import os
+
+    from walkswap.io import read_rgb
+
+    path = noise_path(plate_path)
+    if not os.path.exists(path):
+        return None
+    if os.path.exists(plate_path) and os.path.getmtime(path) < os.path.getmtime(plate_path):
+        return None
+    noise = read_rgb(path)
+    if shape is not None and noise.shape != tuple(shape):
+        return None
+    return np.maximum(noise, 0.0).astype(np.float32)
