@@ -30,6 +30,11 @@ What is measured
 * The frozen-mean baseline: each true angle frozen at its mean over the shot
   (:func:`walkswap.testing.population.frozen_mean_rmse`), per group, and
   each matcher's RMSE as a ratio of it, per shot.
+* With ``--mediapipe-python``: MediaPipe Pose as the peer on the first
+  ``--peer-shots`` shots (rendered again to PNG frames, run out of process
+  by ``_mediapipe_pose.py`` in its own environment), against stepwise on the
+  same frames: 3D knee and elbow flexion from MediaPipe's world landmarks and
+  from stepwise's parameters, both against the true skeleton's 3D flexion.
 * Distributions over the shots: median, 90th percentile (linear
   interpolation) and worst.  Results of each fitted shot are kept in a
   JSON-lines file in the temp directory (keyed by the population and the
@@ -125,6 +130,112 @@ def run_shot(spec, matchers, bvh) -> list:
         return out
     finally:
         shot.close()
+
+
+# -- MediaPipe Pose as the peer ----------------------------------------------------
+
+#: MediaPipe Pose landmark indices (the person's own left and right)
+MP = {"hip_l": 23, "hip_r": 24, "knee_l": 25, "knee_r": 26, "ankle_l": 27, "ankle_r": 28,
+      "shoulder_l": 11, "shoulder_r": 12, "elbow_l": 13, "elbow_r": 14, "wrist_l": 15,
+      "wrist_r": 16}
+
+
+def flexion_3d(a, b, c):
+    """Flexion (deg) at joint b of the chain a-b-c: 0 straight, from 3D points (N, 3)."""
+    u, v = a - b, c - b
+    cos = np.sum(u * v, axis=1) / (np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1))
+    return 180.0 - np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def true_flexions(joints) -> dict:
+    """3D knee and elbow flexion of the true skeleton: {name: (N,)}."""
+    out = {}
+    for s in "lr":
+        out[f"knee_{s}"] = flexion_3d(joints[f"hip_{s}"], joints[f"knee_{s}"],
+                                      joints[f"ankle_{s}"])
+        out[f"elbow_{s}"] = flexion_3d(joints[f"shoulder_{s}"], joints[f"elbow_{s}"],
+                                       joints[f"wrist_{s}"])
+    return out
+
+
+def flexion_rmse(est: dict, true: dict) -> dict:
+    """Knee and elbow RMSE under the better global left/right labeling; NaN frames = inf."""
+    best = None
+    for swap in (False, True):
+        err = {}
+        for g in ("knee", "elbow"):
+            d = []
+            for s, o in (("l", "r"), ("r", "l")):
+                e = est[f"{g}_{o if swap else s}"]
+                d.append(e - true[f"{g}_{s}"])
+            d = np.concatenate(d)
+            err[g + "s"] = (float(np.sqrt(np.mean(d ** 2))) if np.all(np.isfinite(d))
+                            else math.inf)
+        if best is None or sum(err.values()) < sum(best.values()):
+            best = err
+    return best
+
+
+def run_peer(spec, mp_python: Path, bvh, workdir: Path) -> dict:
+    """MediaPipe Pose and stepwise on the same frames: 3D knee and elbow flexion RMSE."""
+    import subprocess
+
+    from walkswap.io.images import write_image
+    from walkswap.match.track import fit_track
+
+    shot = population_shot(spec, bvh_path=bvh)
+    try:
+        folder = workdir / f"shot{spec.index:02d}"
+        folder.mkdir(parents=True, exist_ok=True)
+        for k, (_f, img) in enumerate(shot.shot.frames(), start=1):
+            write_image(folder / f"{k:04d}.png", img)
+        out = folder / "mediapipe.json"
+        subprocess.run([str(mp_python), str(HERE / "_mediapipe_pose.py"),
+                        str(folder / "%04d.png"), str(out)], check=True,
+                       stderr=subprocess.DEVNULL)
+        got = json.loads(out.read_text())
+        n = len(shot.frame_numbers)
+        world = np.full((n, 33, 3), np.nan)
+        for key, lms in got["world"].items():
+            world[int(key) - 1] = np.asarray(lms, float)[:, :3]
+        P = {k: world[:, i] for k, i in MP.items()}
+        mp_flex = true_flexions(P)
+        truth = true_flexions(shot.joints3d)
+        mattes = shot.input_mattes()
+        setup, _ = shot.matcher_setup(mattes)
+        track = fit_track(mattes, shot.frame_numbers, setup, matcher="stepwise")
+        ws = {"knee_l": track.params[:, 7], "knee_r": track.params[:, 8],
+              "elbow_l": track.params[:, 3], "elbow_r": track.params[:, 4]}
+        return {"index": spec.index, "mediapipe": flexion_rmse(mp_flex, truth),
+                "stepwise": flexion_rmse(ws, truth),
+                "mp_frames": int(np.all(np.isfinite(world[:, :, 0]), axis=1).sum()),
+                "frames": n, "camera_given": spec.camera_given}
+    finally:
+        shot.close()
+
+
+def peer_lines(peers):
+    lines = ["### MediaPipe Pose as the peer", "",
+             "The first shots again, rendered to PNG frames: MediaPipe Pose "
+             "(`mediapipe==0.10.5`, bundled full model, video mode, in its own virtual "
+             "environment through `benchmarks/_mediapipe_pose.py`) and stepwise on the same "
+             "frames. 3D knee and elbow flexion (0 = straight) from MediaPipe's world "
+             "landmarks and from stepwise's parameters (its model is planar, so its "
+             "flexion parameter is its 3D flexion), both against the 3D flexion of the "
+             "true skeleton, under the better left/right labeling; a frame without a "
+             "person counts as `inf`.", "",
+             "| shot | camera | MediaPipe knees ° | stepwise knees ° | ratio | "
+             "MediaPipe elbows ° | stepwise elbows ° | ratio | MediaPipe frames |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for p in peers:
+        m, w = p["mediapipe"], p["stepwise"]
+        rk = w["knees"] / m["knees"] if math.isfinite(m["knees"]) else math.nan
+        re_ = w["elbows"] / m["elbows"] if math.isfinite(m["elbows"]) else math.nan
+        lines.append(f"| {p['index']} | {'given' if p['camera_given'] else 'estimated'} | "
+                     f"{_fmt(m['knees'])} | {_fmt(w['knees'])} | {_fmt(rk, digits=2)} | "
+                     f"{_fmt(m['elbows'])} | {_fmt(w['elbows'])} | {_fmt(re_, digits=2)} | "
+                     f"{p['mp_frames']}/{p['frames']} |")
+    return lines
 
 
 # -- statistics ------------------------------------------------------------------
@@ -301,6 +412,10 @@ def main(argv=None):
     ap.add_argument("--cache", default=None,
                     help="JSON-lines results cache (default in the temp directory)")
     ap.add_argument("--rerun", action="store_true", help="ignore cached shot results")
+    ap.add_argument("--mediapipe-python", type=Path, default=None, metavar="PYTHON",
+                    help="python of a virtual environment with mediapipe==0.10.5: also run "
+                         "MediaPipe Pose as the peer on the first --peer-shots shots")
+    ap.add_argument("--peer-shots", type=int, default=6, help="shots for the peer (default 6)")
     ap.add_argument("--part", default=None, metavar="K/M",
                     help="fit only the shots whose index is K modulo M (to run M processes "
                          "side by side on one cache each; a last run without --part "
@@ -355,14 +470,28 @@ def main(argv=None):
     summary = summarise(rows, matchers)
     print()
     print("\n".join(table_lines(summary, matchers)))
+    peers = []
+    if args.mediapipe_python is not None and part is None:
+        with tempfile.TemporaryDirectory(prefix="walkswap-peer-") as tmp:
+            for spec in specs[:args.peer_shots]:
+                peers.append(run_peer(spec, args.mediapipe_python, bvh, Path(tmp)))
+                p = peers[-1]
+                print(f"peer shot {spec.index}: MediaPipe knees {_fmt(p['mediapipe']['knees'])} "
+                      f"elbows {_fmt(p['mediapipe']['elbows'])}; stepwise knees "
+                      f"{_fmt(p['stepwise']['knees'])} elbows {_fmt(p['stepwise']['elbows'])}",
+                      flush=True)
+        print("\n".join(peer_lines(peers)))
     if (args.quick and args.out is None) or part is not None:
         return 0
     sys.path.insert(0, str(HERE))
     from _machine import machine, write_results
 
     out = Path(args.out) if args.out else HERE / "population_results.md"
-    write_results(out, markdown(machine(), sys.argv[1:] if argv is None else argv, args,
-                                summary, rows, matchers, note))
+    text = markdown(machine(), sys.argv[1:] if argv is None else argv, args, summary, rows,
+                    matchers, note)
+    if peers:
+        text += "\n" + "\n".join(peer_lines(peers)) + "\n"
+    write_results(out, text)
     return 0
 
 

@@ -1,4 +1,8 @@
-"""Test support: synthetic walker shots with ground truth, and their motion sources."""
+"""Test support: synthetic walker shots with ground truth, and their motion sources.
+
+:mod:`walkswap.testing.population` draws a seeded population of walkers that
+are not the body model (docs/matching.md, "Accuracy over a population").
+"""
 
 from walkswap.testing.motion import (
     JOINT_NAMES,
@@ -11,6 +15,13 @@ from walkswap.testing.motion import (
     read_bvh,
     stance_from_params,
     walking_curves,
+)
+from walkswap.testing.population import (
+    PopulationShot,
+    ShotSpec,
+    draw_spec,
+    population_shot,
+    population_specs,
 )
 from walkswap.testing.synthetic import (
     DEFAULT_CLOTHING,
@@ -26,4 +37,5 @@ __all__ = [
     "walking_curves", "mocap_motion", "read_bvh", "forward_kinematics",
     "stance_from_params", "footholds_from_joints", "position_from_angles",
     "dominant_period", "PARAM_NAMES", "JOINT_NAMES",
+    "PopulationShot", "ShotSpec", "draw_spec", "population_shot", "population_specs",
 ]

@@ -182,7 +182,7 @@ class ShotSpec:
     trunk_lean_deg: float
     arm_abduction_deg: float
     arm_plane_deg: float        # arm swing plane turned inward about the vertical
-    mocap_start: float          # fraction of the take (mocap)
+    mocap_start: float          # start in the take's first half, 0-1 (mocap)
     width: int
     height: int
     fov_deg: float
