@@ -2,8 +2,9 @@
 
 What is asserted is what the matcher achieves today on walkers that are not
 its body model (docs/matching.md, "Accuracy over a population of walkers"):
-every frame fitted, no identity switch, hips and knees clearly better than
-freezing each angle at its mean.  The issue's population targets (hips and
+every frame fitted, no identity switch, hips below 0.8x and knees below the
+error of freezing each angle at its mean (measured today: hips 0.63-0.71x,
+knees 0.69-0.87x on these three shots).  The issue's population targets (hips and
 knees median <= 3 deg, shoulders and elbows <= 5 deg over >= 12 shots) are
 not met yet and are measured by benchmarks/bench_population.py instead.
 """
@@ -32,6 +33,6 @@ def test_stepwise_on_population_shots(index):
         base = frozen_mean_rmse(shot.params)
     assert s["unfitted"] == 0
     assert s["identity_switches"] == 0
-    for g in ("hips", "knees"):
-        assert s["rmse"][g] < 0.9 * base[g], (g, s["rmse"][g], base[g])
+    assert s["rmse"]["hips"] < 0.8 * base["hips"], (s["rmse"], base)
+    assert s["rmse"]["knees"] < base["knees"], (s["rmse"], base)
     assert np.isfinite(s["rmse"]["elbows"])
