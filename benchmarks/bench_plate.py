@@ -12,7 +12,13 @@ What is timed
   any timing and cycled from a pool; generation is never timed.
 * histogram-mode / median: both passes of ``build_plate`` on (H, W, 3)
   float32 linear frames (quantisation included), frames/s = frames of the
-  shot / total time (so a two-pass model is charged for both passes).
+  shot / total time (so a two-pass model is charged for both passes), with
+  the compiled (numba) kernels; ``histogram-mode (numpy)`` is the same
+  model on its numpy path (``WALKSWAP_NO_JIT=1``), whose plate must be
+  identical (checked here too).
+* JIT start-up: a fresh interpreter builds a small plate with an empty
+  numba cache (compiling) and then again with the cache filled (a rerun);
+  the time reported is the import of the kernels plus the first plate.
 * MOG2: ``cv2.createBackgroundSubtractorMOG2()`` (default parameters)
   ``apply`` on every frame plus one ``getBackgroundImage`` at the end, on
   uint8 BGR frames converted from the same float frames before timing
@@ -33,8 +39,11 @@ What is timed
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import resource
+import tempfile
 import subprocess
 import sys
 import time
@@ -43,12 +52,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+import walkswap.background.histogram as histogram
 from walkswap.background import HistogramModeBackground, MedianBackground, build_plate
 from walkswap.io.color import linear_to_srgb_codes
 from walkswap.matte import MatteOptions, iter_mattes
 
 HERE = Path(__file__).resolve().parent
 MODELS = {"histogram-mode": HistogramModeBackground, "median": MedianBackground}
+CONTENDERS = ("histogram-mode", "histogram-mode (numpy)", "median", "MOG2", "matte")
 
 
 class ShotGenerator:
@@ -96,6 +107,17 @@ def best_of(repeat, fn):
     return min(times)
 
 
+@contextlib.contextmanager
+def numpy_path():
+    """Models built inside run their numpy path (what WALKSWAP_NO_JIT=1 does)."""
+    saved = histogram._load_jit
+    histogram._load_jit = lambda: None
+    try:
+        yield
+    finally:
+        histogram._load_jit = saved
+
+
 def time_models(width, height, n_frames, pool, repeat, threads):
     gen = ShotGenerator(width, height, pool)
     frames = [f for _, f in gen.frames()]
@@ -114,11 +136,17 @@ def time_models(width, height, n_frames, pool, repeat, threads):
             sub.apply(bgr[i % pool])
         sub.getBackgroundImage()
 
+    def numpy_run():
+        with numpy_path():
+            plates["histogram-mode (numpy)"] = build_plate(
+                HistogramModeBackground(threads=threads), lambda: iter(shot))
+
     def matte():
         for _ in iter_mattes(iter(shot), plates["histogram-mode"], MatteOptions()):
             pass
 
     runs = {name: plate_run(name) for name in MODELS}
+    runs["histogram-mode (numpy)"] = numpy_run
     runs["MOG2"] = mog2
     runs["matte"] = matte
     best = dict.fromkeys(runs, float("inf"))
@@ -130,9 +158,35 @@ def time_models(width, height, n_frames, pool, repeat, threads):
         for name, fn in runs.items():
             best[name] = min(best[name], best_of(1, fn))
     results = {name: n_frames / t for name, t in best.items()}
+    results["identical"] = bool(np.array_equal(plates["histogram-mode"],
+                                               plates["histogram-mode (numpy)"]))
     err = plates["histogram-mode"] - gen.background
     results["plate_psnr_db"] = float(10 * np.log10(1.0 / np.mean(err.astype(np.float64) ** 2)))
     return results
+
+
+def child_startup(width, height):
+    """Run in a child process: seconds to import the kernels and build a small plate."""
+    t0 = time.perf_counter()
+    jit = histogram._load_jit()
+    gen = ShotGenerator(width, height, 4)
+    model = HistogramModeBackground()
+    build_plate(model, gen.frames)
+    print(json.dumps({"seconds": time.perf_counter() - t0, "jit": jit is not None
+                      and model._jit is not None}))
+
+
+def measure_startup():
+    """JIT start-up with an empty numba cache (first run) and with it filled (rerun)."""
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        for label in ("first run (compiles)", "rerun (cached)"):
+            cmd = [sys.executable, __file__, "--child-startup", "--width", "64",
+                   "--height", "48"]
+            done = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env)
+            out[label] = json.loads(done.stdout.strip().splitlines()[-1])
+    return out
 
 
 def peak_rss_mib():
@@ -186,7 +240,7 @@ def machine():
     return details()
 
 
-def markdown(info, timing, memory, args):
+def markdown(info, timing, memory, args, startup=None):
     h = timing
     lines = [
         "## Clean plate and matte (benchmarks/bench_plate.py)",
@@ -205,15 +259,23 @@ def markdown(info, timing, memory, args):
         "| stage | frames/s | vs MOG2 |",
         "|---|---:|---:|",
     ]
-    for name in ("histogram-mode", "median", "MOG2", "matte"):
+    for name in CONTENDERS:
         lines.append(f"| {name if name != 'matte' else 'matte (iter_mattes)'} | "
                      f"{h[name]:.1f} | {h[name] / h['MOG2']:.2f}x |")
+    same = "identical to" if h["identical"] else "DIFFERENT from"
     lines += [
         "",
         f"histogram-mode plate PSNR on the benchmark shot: {h['plate_psnr_db']:.1f} dB "
-        "(all pixels, against the noise-free background).",
+        "(all pixels, against the noise-free background); the compiled plate is "
+        f"{same} the numpy path's, bit for bit.  Compiled vs numpy: "
+        f"{h['histogram-mode'] / h['histogram-mode (numpy)']:.2f}x.",
         "",
     ]
+    if startup:
+        lines += ["JIT start-up (fresh interpreter, import of the kernels plus a 64x48 plate):",
+                  ""]
+        lines += [f"- {label}: {r['seconds']:.2f} s" for label, r in startup.items()]
+        lines.append("")
     if memory:
         lines += [
             f"Peak memory, {args.mem_frames} frames of 1920x1080 streamed through one model "
@@ -231,15 +293,16 @@ def markdown(info, timing, memory, args):
         f"Goal \"histogram-mode plate at least 3x faster than MOG2\": {verdict} "
         f"({ratio:.2f}x with {args.threads} thread(s)).",
         "",
-        "Where the time goes: per frame and pass the histogram model makes about ten "
-        "vectorised passes over the H*W*3 values (quantising: four cv2 passes; counting: "
-        "a compare and an add per hot bin, a miss test and a scatter of the samples "
-        "outside the hot bins; refining: one inRange and two masked adds), each bound "
-        "by memory bandwidth, while MOG2 makes one fused C++ pass.  Its cost also grows "
-        "with the share of samples outside the two hot bins (the walker's area and the "
-        "noise tails), which MOG2's does not.  Reaching 3x would take a compiled kernel "
-        "that quantises and counts in one pass; walkswap has no compiled extension and "
-        "no JIT dependency, so this was not done.",
+        "Where the time goes: the numpy path makes about ten vectorised passes over the "
+        "H*W*3 values per frame and pass (quantising: four cv2 passes; counting: a compare "
+        "and an add per hot bin, a miss test and a scatter of the samples outside the hot "
+        "bins; refining: one inRange and two masked adds), each bound by memory bandwidth. "
+        "The compiled kernels (walkswap/background/_histogram_jit.py, numba) make one "
+        "vectorised pass per stage: quantise each frame into the batch buffer, count the "
+        "batch stripe by stripe (the hot-bin test and counters for every value, then the "
+        "few per cent of misses into histogram rows that stay in cache), and in the "
+        "second pass quantise again and sum the samples of the chosen bin.  The misses "
+        "(walker, noise tails) are the largest single cost of counting.",
         "",
     ]
     return "\n".join(lines)
@@ -258,8 +321,13 @@ def main(argv=None):
     parser.add_argument("--mem-frames", type=int, default=300)
     parser.add_argument("--no-memory", action="store_true")
     parser.add_argument("--output", type=Path, default=HERE / "plate_results.md")
+    parser.add_argument("--no-startup", action="store_true")
     parser.add_argument("--child-memory", help=argparse.SUPPRESS)
+    parser.add_argument("--child-startup", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.child_startup:
+        child_startup(args.width, args.height)
+        return 0
     if args.child_memory:
         child_memory(args.child_memory, args.width, args.height, args.frames, args.threads)
         return 0
@@ -268,22 +336,27 @@ def main(argv=None):
     cv2.setNumThreads(args.threads)
     info = machine()
     memory = None if args.no_memory else measure_memory(1920, 1080, args.mem_frames, args.threads)
+    startup = None if args.no_startup else measure_startup()
     warm_memory()
     timing = time_models(args.width, args.height, args.frames, min(args.pool, args.frames),
                          args.repeat, args.threads)
     print(f"{info['cpu']}, {info['cores']} cores, {info['ram']}; cv2 threads {args.threads}")
     print(f"{args.width}x{args.height}, {args.frames} frames:")
-    for name in ("histogram-mode", "median", "MOG2", "matte"):
+    for name in CONTENDERS:
         ratio = timing[name] / timing["MOG2"]
-        print(f"  {name:15s} {timing[name]:7.1f} frames/s  ({ratio:.2f}x MOG2)")
-    print(f"  plate PSNR {timing['plate_psnr_db']:.1f} dB")
+        print(f"  {name:22s} {timing[name]:7.1f} frames/s  ({ratio:.2f}x MOG2)")
+    print(f"  plate PSNR {timing['plate_psnr_db']:.1f} dB; compiled plate identical to numpy: "
+          f"{timing['identical']}")
+    if startup:
+        for label, r in startup.items():
+            print(f"JIT start-up, {label}: {r['seconds']:.2f} s (jit used: {r['jit']})")
     if memory:
         print(f"peak RSS, {args.mem_frames} frames of 1920x1080:")
         for name, m in memory.items():
             print(f"  {name:15s} {m['peak_mib']:7.0f} MiB (baseline {m['baseline_mib']:.0f} MiB, "
                   f"{m['seconds']:.0f} s)")
     if not args.quick:
-        args.output.write_text(markdown(info, timing, memory, args))
+        args.output.write_text(markdown(info, timing, memory, args, startup))
         print(f"wrote {args.output}")
     return 0
 

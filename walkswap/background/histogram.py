@@ -47,10 +47,27 @@ whatever the hot bins are: hot bins only decide how fast a sample is
 counted.  Besides the histogram the model holds a few (H, W*3) arrays and
 at most 64 MB of quantised frames; 300 frames of 1080p peak at well under
 1 GB of RSS (benchmarks/bench_plate.py).
+
+Compiled kernels
+----------------
+Where numba is installed (a dependency of walkswap) the same algorithm runs
+as compiled loops (:mod:`walkswap.background._histogram_jit`): one pass per
+frame quantises into the batch, one pass per batch and stripe counts (the
+hot bins swap with a bin that outgrows them, so there is no re-heating),
+and one pass per frame of the second pass quantises again and sums.  numba
+is imported when the first plate is built, not with walkswap, and its
+machine code is cached on disk, so only the very first plate compiles.
+The plate is bit for bit the numpy path's: the model checks, once, that the
+compiled quantiser bins the values around every bin edge as cv2 does, and
+falls back to numpy otherwise (or where ``WALKSWAP_NO_JIT=1``).  NaN
+samples vote for bin 0 on the compiled path (cv2's vector loop does the
+same; its scalar loop, for the last few values of a frame, the top bin).
 """
 
 from __future__ import annotations
 
+import functools
+import os
 from typing import ClassVar
 
 import cv2
@@ -71,6 +88,27 @@ _STRIPE_BYTES = 2 << 20
 # Values re-heated or resolved per numpy call, to bound temporary memory.
 _CHUNK = 1 << 18
 _MAX_FRAMES = int(np.iinfo(np.uint16).max)
+# Histogram bytes per stripe of the compiled counter (about the L2 of a core).
+_JIT_STRIPE_BYTES = 256 << 10
+#: Environment variable that, set to 1, keeps the models on their numpy path.
+NO_JIT_ENV = "WALKSWAP_NO_JIT"
+
+
+@functools.lru_cache(maxsize=1)
+def _load_jit():
+    """The compiled kernels (:mod:`walkswap.background._histogram_jit`), or None.
+
+    Imported on the first plate, not with the package: numba takes a few
+    tenths of a second to import.  None where numba is missing, fails to
+    load, or ``WALKSWAP_NO_JIT=1``; the models then run their numpy path.
+    """
+    if os.environ.get(NO_JIT_ENV, "") not in ("", "0"):
+        return None
+    try:
+        from walkswap.background import _histogram_jit  # noqa: PLC0415
+    except Exception:  # noqa: BLE001 - any failure to import or cache means: no JIT
+        return None
+    return _histogram_jit
 
 
 def bin_edges(bins: int, range_max: float = 1.0) -> np.ndarray:
@@ -130,6 +168,7 @@ class _TemporalHistogramModel:
         self._alpha = self.bins / np.sqrt(self.range_max)
         self._centres = bin_centres(self.bins, self.range_max).astype(np.float32)
         self._pool = None
+        self._jit = None
         self._reset()
 
     # -- state -------------------------------------------------------------
@@ -151,8 +190,10 @@ class _TemporalHistogramModel:
         self._counts_flat = self._counts.reshape(-1)
         self._hot1 = np.empty((rows, cols), np.uint8)
         self._hot2 = np.empty((rows, cols), np.uint8)
-        self._pend1 = np.zeros((rows, cols), np.uint8)
-        self._pend2 = np.zeros((rows, cols), np.uint8)
+        self._jit = self._pick_jit()
+        if self._jit is None:
+            self._pend1 = np.zeros((rows, cols), np.uint8)
+            self._pend2 = np.zeros((rows, cols), np.uint8)
         self._held1 = np.zeros(n, np.uint16)
         self._held2 = np.zeros(n, np.uint16)
         batch = int(np.clip(_BATCH_BYTES // n, 1, _MAX_BATCH))
@@ -166,6 +207,33 @@ class _TemporalHistogramModel:
             from concurrent.futures import ThreadPoolExecutor  # noqa: PLC0415
 
             self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix=self.name)
+
+    def _pick_jit(self):
+        """The compiled kernels if they bin exactly as :meth:`_quantize` does, else None.
+
+        Checked once per model on the float32 values around every bin edge
+        (and negatives, zero, huge and infinite values), so that the two
+        paths cannot give different plates on any machine.
+        """
+        jit = _load_jit()
+        if jit is None:
+            return None
+        nominal = bin_edges(self.bins, self.range_max).astype(np.float32)[1:]
+        around = (nominal.view(np.int32)[:, None] + np.arange(-64, 65, dtype=np.int32))
+        special = np.array([0.0, -0.0, -1.0, -np.inf, np.inf, 3e38, 1e-30, self.range_max * 4],
+                           np.float32)
+        probe = np.concatenate([around.view(np.float32).ravel(), special])
+        # Padding keeps the probe off cv2's scalar tail loop, as in a frame.
+        padded = np.concatenate([probe, np.zeros(64, np.float32)])[None, :]
+        expected = self._quantize(padded, np.empty(padded.shape, np.uint8),
+                                  np.empty(padded.shape, np.float32))[0, :probe.size]
+        got = np.empty(probe.size, np.uint8)
+        jit.quantise(probe, got, np.float32(self._alpha), self.bins - 1)
+        return jit if np.array_equal(got, expected) else None
+
+    def _flat_stripes(self):
+        cols = self._shape[1] * 3
+        return [(r0 * cols, r1 * cols) for r0, r1 in self._stripes]
 
     def _map_stripes(self, fn, stripes) -> None:
         if self._pool is None:
@@ -218,15 +286,20 @@ class _TemporalHistogramModel:
             raise PluginError("begin_pass(1) needs a finished first pass", plugin=self.name)
         self._finish_counting()
         rows, cols = self._winner.shape
+        self._sums = np.zeros((rows, cols), np.float32)
+        self._pass = 1
+        if self._jit is not None:
+            # the chosen bins' counts, less the NaN samples as pass 1 meets them
+            self._taken = self._winner_count
+            del self._winner_count
+            return
         # The refining pass tests each value against its chosen bin's linear
         # interval with one inRange (cheaper than re-quantising); the end
         # bins are open so that negatives and highlights stay in them.
         lower, upper = self._bin_bounds()
         self._lower = lower[self._winner]
         self._upper = upper[self._winner]
-        self._sums = np.zeros((rows, cols), np.float32)
         self._taken = np.zeros((rows, cols), np.uint16)
-        self._pass = 1
 
     def update(self, frame: np.ndarray) -> None:
         """Count (pass 0) or average (pass 1) one (H, W, 3) float32 linear frame."""
@@ -235,6 +308,9 @@ class _TemporalHistogramModel:
         x = self._as_rows(frame)
         if self._pass == 0:
             self._count(x)
+        elif self._jit is not None:
+            self._map_stripes(lambda a, b: self._accumulate_jit(x.reshape(-1), a, b),
+                              self._flat_stripes())
         else:
             self._map_stripes(lambda r0, r1: self._accumulate(x, r0, r1), self._stripes)
         self._n[self._pass] += 1
@@ -259,7 +335,8 @@ class _TemporalHistogramModel:
                 plate = self._sums / self._taken
             fallback = ~np.isfinite(plate)
             plate[fallback] = self._centres[self._winner[fallback]]
-            del self._sums, self._taken, self._lower, self._upper
+            del self._sums, self._taken
+            self._lower = self._upper = None
         self._close_pool()
         self._plate = plate.reshape(self._shape).astype(np.float32, copy=False)
         return self._plate
@@ -269,8 +346,18 @@ class _TemporalHistogramModel:
         if self._n[0] >= _MAX_FRAMES:
             raise InputError(f"shots longer than {_MAX_FRAMES} frames are not supported",
                              plugin=self.name)
-        q = self._quantize(x, self._batch[self._nbatch], self._tmp)
-        if self._n[0] == 0:
+        if self._jit is not None:
+            q = self._batch[self._nbatch]
+            self._map_stripes(lambda a, b: self._jit.quantise(
+                x.reshape(-1)[a:b], q.reshape(-1)[a:b], np.float32(self._alpha), self.bins - 1),
+                self._flat_stripes())
+            if self._n[0] == 0:
+                self._jit.init_hot(x.reshape(-1), q.reshape(-1), self._hot1.reshape(-1),
+                                   self._hot2.reshape(-1), np.float32(self._alpha),
+                                   self.bins - 1)
+        else:
+            q = self._quantize(x, self._batch[self._nbatch], self._tmp)
+        if self._n[0] == 0 and self._jit is None:
             self._init_hot(x, q)
         self._nbatch += 1
         if self._nbatch == len(self._batch):
@@ -306,8 +393,20 @@ class _TemporalHistogramModel:
                 # so the indices are unique and plain fancy += is exact.
                 self._counts_flat[(miss + base) * self.bins + q.reshape(-1)[miss]] += 1
 
+    def _count_batch_jit(self, a: int, b: int) -> None:
+        batch = self._batch.reshape(len(self._batch), -1)
+        stripe = max(64, _JIT_STRIPE_BYTES // (2 * self.bins))
+        self._jit.count(batch, self._nbatch, a, b, self._hot1.reshape(-1),
+                        self._hot2.reshape(-1), self._held1, self._held2, self._counts, stripe)
+
     def _count_batch(self, *, check: bool) -> None:
         if self._nbatch == 0:
+            return
+        if self._jit is not None:
+            # The compiled counter keeps the hot bins on the two fullest bins
+            # as it goes (see _histogram_jit.count): nothing to re-heat.
+            self._map_stripes(self._count_batch_jit, self._flat_stripes())
+            self._nbatch = 0
             return
         self._map_stripes(self._count_stripe, self._stripes)
         pend1 = self._pend1.reshape(-1)
@@ -359,9 +458,17 @@ class _TemporalHistogramModel:
         if self._winner is not None:
             return
         self._count_batch(check=False)
-        self._winner = self._select_bins(self._n[0]).reshape(self._hot1.shape)
+        winner = self._select_bins(self._n[0])
+        self._winner = winner.reshape(self._hot1.shape)
+        if self._jit is not None and self.passes > 1:
+            taken = np.empty(winner.size, np.uint16)
+            self._jit.winner_counts(winner, self._hot1.reshape(-1), self._hot2.reshape(-1),
+                                    self._held1, self._held2, self._counts, taken)
+            self._winner_count = taken.reshape(self._hot1.shape)
         # The histogram is no longer needed: free ~all of the model's memory.
-        del self._counts, self._counts_flat, self._batch, self._pend1, self._pend2
+        del self._counts, self._counts_flat, self._batch
+        if self._jit is None:
+            del self._pend1, self._pend2
         del self._held1, self._held2, self._hot1, self._hot2
 
     def _select_bins(self, total: int) -> np.ndarray:
@@ -395,6 +502,10 @@ class _TemporalHistogramModel:
         upper[-1] = np.inf
         return lower, upper
 
+    def _accumulate_jit(self, x: np.ndarray, a: int, b: int) -> None:
+        self._jit.accumulate(x[a:b], self._winner.reshape(-1)[a:b], self._sums.reshape(-1)[a:b],
+                             self._taken.reshape(-1)[a:b], np.float32(self._alpha), self.bins - 1)
+
     def _accumulate(self, x: np.ndarray, r0: int, r1: int) -> None:
         xs = x[r0:r1]
         inbin = cv2.inRange(xs, self._lower[r0:r1], self._upper[r0:r1])
@@ -418,8 +529,8 @@ class HistogramModeBackground(_TemporalHistogramModel):
         ``"mean"``: a second pass replaces the peak bin by the mean of the
         samples in it.  ``"center"``: one pass, the bin centre.
     threads : int, default 1
-        Worker threads for the numpy counting and refining stripes (cv2's
-        own threading follows ``cv2.setNumThreads``).
+        Worker threads for the counting and refining stripes (compiled or
+        numpy; cv2's own threading follows ``cv2.setNumThreads``).
 
     Examples
     --------
