@@ -359,6 +359,7 @@ class _FailingOutput:
 @pytest.mark.parametrize("mode", ["raise", "fail"])
 @pytest.mark.parametrize("name", ["a.exr", "a.png"])
 def test_failed_write_leaves_no_target_and_no_temp(tmp_path, monkeypatch, mode, name):
+    monkeypatch.setattr(images_mod, "_openexr", lambda: None)  # EXR through OpenImageIO too
     monkeypatch.setattr(images_mod.oiio.ImageOutput, "create",
                         staticmethod(lambda _path: _FailingOutput(mode)))
     expected = RuntimeError if mode == "raise" else InputError
@@ -379,6 +380,41 @@ def test_failed_write_keeps_previous_target(tmp_path, monkeypatch):
         write_image(tmp_path / "a.png", np.ones((2, 2, 3), np.float32))
     assert (tmp_path / "a.png").read_bytes() == before
     assert not [n for n in _listing(tmp_path) if TMP_MARK in n]
+
+
+class _FailingOpenEXR:
+    """Stands in for the OpenEXR bindings: the write leaves a partial file and fails."""
+
+    scanlineimage = object()
+
+    class Compression:
+        ZIP_COMPRESSION = "zip"
+
+    class File:
+        def __init__(self, header, channels, threads):
+            self.header, self.channels = header, channels
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def write(self, name):
+            with open(name, "wb") as fh:
+                fh.write(b"\x76\x2f\x31\x01partial")
+            raise RuntimeError("Cannot write image file: No space left on device")
+
+
+def test_failed_openexr_write_is_an_input_error_and_leaves_no_temp(tmp_path, monkeypatch):
+    write_image(tmp_path / "a.exr", gradient())
+    before = (tmp_path / "a.exr").read_bytes()
+    monkeypatch.setattr(images_mod, "_openexr", lambda: _FailingOpenEXR)
+    with pytest.raises(InputError, match="No space left on device") as err:
+        write_image(tmp_path / "a.exr", np.ones((2, 2, 3), np.float32))
+    assert str(err.value).startswith(str(tmp_path / "a.exr"))
+    assert _listing(tmp_path) == ["a.exr"]
+    assert (tmp_path / "a.exr").read_bytes() == before
 
 
 def test_missing_directory(tmp_path):

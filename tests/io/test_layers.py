@@ -15,6 +15,12 @@ from walkswap.io import read_layers, write_layers
 from walkswap.io.layers import order_channels
 
 
+def images_mod_openexr():
+    from walkswap.io import images
+
+    return images._openexr()
+
+
 def _planes(rng, names, h=5, w=7):
     return {n: rng.random((h, w), dtype=np.float32) for n in names}
 
@@ -114,6 +120,7 @@ def test_write_layers_failure_is_atomic(tmp_path, monkeypatch):
         def geterror(self):
             return "simulated open failure"
 
+    monkeypatch.setattr(images_mod, "_openexr", lambda: None)  # through OpenImageIO
     monkeypatch.setattr(images_mod.oiio.ImageOutput, "create", staticmethod(lambda _p: Boom()))
     with pytest.raises(InputError, match="simulated open failure"):
         write_layers(tmp_path / "a.exr", {"R": np.ones((2, 2))})
@@ -139,3 +146,52 @@ def test_read_layers_multipart(tmp_path):
     assert sorted(back) == ["B", "G", "R", "cleanplate.B", "cleanplate.G", "cleanplate.R"]
     assert_allclose(back["G"], 0.5)
     assert_allclose(back["cleanplate.G"], 0.25)
+
+
+def _passes_like(rng, h=37, w=53):
+    """The passes' channel set, with values that test a half conversion."""
+    names = ["R", "G", "B", "A", "cleanplate.R", "cleanplate.G", "cleanplate.B", "matte.A",
+             "avatar.R", "avatar.G", "avatar.B", "avatar.A", "avatar.Z", "occlusion.A",
+             "shadow.A"]
+    layers = _planes(rng, names, h, w)
+    layers["R"][0, :6] = [np.nan, np.inf, -np.inf, 7e4, -0.0, 3e-8]  # beyond half, subnormal
+    layers["cleanplate.G"] *= 40.0                                    # HDR
+    layers["avatar.Z"] = layers["avatar.Z"] * 250.0 + 1000.0
+    layers["matte.A"] = layers["matte.A"] > 0.5
+    return layers
+
+
+@pytest.mark.skipif(images_mod_openexr() is None, reason="the OpenEXR bindings are not installed")
+@pytest.mark.parametrize("compression", ["none", "zips", "zip", "piz", "dwaa"])
+@pytest.mark.parametrize("depth_float", [True, False])
+def test_openexr_writer_stores_what_openimageio_stores(tmp_path, rng, monkeypatch, compression,
+                                                       depth_float):
+    from walkswap.io import images as images_mod
+
+    layers = _passes_like(rng)
+    fast, slow = tmp_path / "fast.exr", tmp_path / "slow.exr"
+    write_layers(fast, layers, compression=compression, depth_channels_float=depth_float)
+    with monkeypatch.context() as m:
+        m.setattr(images_mod, "_openexr", lambda: None)
+        write_layers(slow, layers, compression=compression, depth_channels_float=depth_float)
+    assert _header(fast) == _header(slow)
+    a, b = read_layers(fast), read_layers(slow)
+    assert set(a) == set(b) == set(layers)
+    for name in layers:
+        assert_array_equal(a[name], b[name], err_msg=name)  # NaN == NaN here
+    inp = oiio.ImageInput.open(str(fast))
+    assert inp.spec().get_string_attribute("compression") == compression
+    inp.close()
+
+
+@pytest.mark.skipif(images_mod_openexr() is None, reason="the OpenEXR bindings are not installed")
+def test_openexr_bytes_do_not_depend_on_threads(tmp_path, rng, monkeypatch):
+    from walkswap.io import images as images_mod
+
+    layers = _passes_like(rng, h=300, w=64)  # several zip blocks of 16 lines
+    written = []
+    for threads in (1, 3, 1):
+        monkeypatch.setattr(images_mod, "EXR_THREADS", threads)
+        write_layers(tmp_path / "a.exr", layers)
+        written.append((tmp_path / "a.exr").read_bytes())
+    assert written[0] == written[1] == written[2]

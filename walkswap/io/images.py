@@ -492,15 +492,114 @@ def _exr_spec(width: int, height: int, names: Sequence[str], *, compression: str
     return spec
 
 
+#: Threads OpenEXR compresses one file with (``None``: the cores this
+#: process may run on).  A caller that writes several files at once (a pool
+#: of frame workers) sets it lower; the bytes written do not depend on it.
+EXR_THREADS: int | None = None
+
+_OPENEXR_COMPRESSIONS = {
+    "none": "NO_COMPRESSION", "rle": "RLE_COMPRESSION", "zips": "ZIPS_COMPRESSION",
+    "zip": "ZIP_COMPRESSION", "piz": "PIZ_COMPRESSION", "pxr24": "PXR24_COMPRESSION",
+    "b44": "B44_COMPRESSION", "b44a": "B44A_COMPRESSION", "dwaa": "DWAA_COMPRESSION",
+    "dwab": "DWAB_COMPRESSION",
+}
+
+
+@functools.lru_cache(maxsize=1)
+def _openexr():
+    """The ``OpenEXR`` Python bindings (3.x), or None where they are not installed."""
+    try:
+        import OpenEXR  # noqa: PLC0415 - only EXR writing needs it
+    except ImportError:
+        return None
+    if not hasattr(OpenEXR, "File"):  # the 1.x/2.x bindings have another API
+        return None
+    return OpenEXR
+
+
+def _exr_threads() -> int:
+    if EXR_THREADS is not None:
+        return max(0, int(EXR_THREADS))
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _exr_writer(compression: str, colorspace: str) -> str:
+    """``"openexr"`` where the bindings can write this file as OpenImageIO would, else ``"oiio"``.
+
+    The bindings write the whole multichannel frame in one call, half and
+    float channels side by side, compressed in OpenEXR's threads: 2-4x
+    faster than OpenImageIO's writer for the passes (docs/compositing.md).
+    A compression level (``zip:4``) or a colour space other than scene-linear
+    goes through OpenImageIO, which knows how to store them.
+    """
+    if _openexr() is None or ":" in compression or colorspace != LINEAR_COLORSPACE:
+        return "oiio"
+    return "openexr"
+
+
+def _write_openexr(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
+                   compression: str, half: bool, float_channels: Sequence[bool],
+                   colorspace: str) -> None:
+    """Write (H, W) float32 planes as one scanline EXR with the OpenEXR bindings, atomically."""
+    exr = _openexr()
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        raise InputError(f"output directory {directory} does not exist", path=path)
+    channels = {}
+    with np.errstate(over="ignore"):  # beyond half's range is inf, as OpenImageIO stores it
+        for name, plane, as_float in zip(names, planes, float_channels):
+            dtype = np.float32 if as_float or not half else np.float16
+            channels[name] = np.ascontiguousarray(plane, dtype=dtype)
+    header = {"compression": getattr(exr.Compression, _OPENEXR_COMPRESSIONS[compression]),
+              "type": exr.scanlineimage,
+              # what OpenImageIO writes for oiio:ColorSpace (and reads back as it)
+              "colorInteropID": colorspace}
+    try:
+        with atomic_path(path) as tmp:
+            with exr.File(header, channels, _exr_threads()) as out:
+                out.write(tmp)
+            os.chmod(tmp, _file_mode())
+    except OSError as exc:
+        raise InputError(f"cannot write image: {exc.strerror or exc}", path=path) from exc
+    except (RuntimeError, ValueError, TypeError) as exc:
+        raise InputError(f"cannot write image: {' '.join(str(exc).split()) or exc}",
+                         path=path) from exc
+
+
+def write_exr_planes(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
+                     compression: str = "zip", half: bool = True, depth_float: bool = True,
+                     colorspace: str | None = None) -> None:
+    """Write (H, W) float32 planes, one per channel name, as one EXR, atomically.
+
+    Colour and alpha are stored as half (``half``), depth channels (``Z``,
+    ``*.Z``) as float where ``depth_float``; the whole frame goes to the
+    file in one call.  Used by :func:`write_image` and
+    :func:`walkswap.io.write_layers`.
+    """
+    comp = _check_compression(compression, os.fspath(path))
+    cs = colorspace or LINEAR_COLORSPACE
+    floats = [bool(depth_float) and _is_depth(n) for n in names]
+    if _exr_writer(comp, cs) == "openexr":
+        _write_openexr(path, planes, names, compression=comp, half=half, float_channels=floats,
+                       colorspace=cs)
+        return
+    h, w = planes[0].shape
+    pixels = np.stack(planes, axis=-1) if len(planes) > 1 else planes[0][:, :, None]
+    spec = _exr_spec(w, h, names, compression=comp, half=half, float_channels=floats,
+                     colorspace=cs)
+    _write_atomic(path, spec, np.ascontiguousarray(pixels, dtype=np.float32))
+
+
 def write_exr(path, pixels: np.ndarray, names: Sequence[str], *, compression: str = "zip",
               half: bool = True, depth_float: bool = True, colorspace: str | None = None) -> None:
-    """Write a (H, W, C) float32 array as one EXR (used by write_image and write_layers)."""
-    comp = _check_compression(compression, os.fspath(path))
-    h, w, _ = pixels.shape
-    floats = [depth_float and _is_depth(n) for n in names]
-    spec = _exr_spec(w, h, names, compression=comp, half=half, float_channels=floats,
-                     colorspace=colorspace or LINEAR_COLORSPACE)
-    _write_atomic(path, spec, pixels)
+    """Write a (H, W, C) float32 array as one EXR (see :func:`write_exr_planes`)."""
+    write_exr_planes(path, [pixels[:, :, i] for i in range(pixels.shape[2])], names,
+                     compression=compression, half=half, depth_float=depth_float,
+                     colorspace=colorspace)
 
 
 def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from walkswap.errors import SequenceError
-from walkswap.io.images import _as_hwc, _open, _read_pixels, write_exr
+from walkswap.io.images import _as_hwc, _open, _read_pixels, write_exr_planes
 
 __all__ = ["write_layers", "read_layers", "order_channels"]
 
@@ -96,9 +96,8 @@ def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "
                              "like the first channel")
         planes[name] = arr[:, :, 0]
     names = order_channels(planes)
-    pixels = np.stack([planes[n] for n in names], axis=-1)
-    write_exr(path, pixels, names, compression=compression, half=bool(half),
-              depth_float=bool(depth_channels_float))
+    write_exr_planes(path, [planes[n] for n in names], names, compression=compression,
+                     half=bool(half), depth_float=bool(depth_channels_float))
 
 
 def read_layers(path) -> dict[str, np.ndarray]:
