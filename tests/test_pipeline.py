@@ -243,6 +243,37 @@ def test_half_depth_passes_store_depth_as_half(shot, first_run):
     assert np.max(np.abs(z[seen] - render_z[seen]) / render_z[seen]) <= 2.0 ** -11
 
 
+def test_a_killed_runs_temporaries_are_removed_by_the_next_run(shot, first_run):
+    from walkswap.io.atomic import TMP_MARK
+
+    root, _ = shot
+    job = _copy_job(first_run, root / "job_stale")
+    out = job.parent / "out"
+    # what SIGKILL during the composite (and during a manifest save) leaves
+    stale = [out / "passes" / f".walkswap.1005.exr{TMP_MARK}k1ll3d_1.exr",
+             out / "passes" / f".walkswap.1006.exr{TMP_MARK}k1ll3d_2.exr",
+             out / "composite" / f".composite.1005.png{TMP_MARK}k1ll3d_3.png",
+             out / f".{MANIFEST_NAME}{TMP_MARK}k1ll3d_4.json"]
+    foreign = [out / "passes" / f".notes{TMP_MARK}k1ll3d_5.txt",   # not a stage's output
+               out / "passes" / ".walkswap.1005.exr.bak"]
+    for p in stale + foreign:
+        p.write_bytes(b"\x76\x2f\x31\x01 partial")
+    before = {p: p.read_bytes() for p in (out / "passes").iterdir() if not p.name.startswith(".")}
+    result = run_job(job, progress=False)
+    assert set(result["stages"].values()) == {"skipped"}
+    assert not any(p.exists() for p in stale)
+    assert all(p.exists() for p in foreign)
+    assert {p: p.read_bytes() for p in before} == before
+    # and where the stage reruns (an output missing), the same bytes again
+    for p in stale[:2]:
+        p.write_bytes(b"partial")
+    os.unlink(out / "passes" / "walkswap.1005.exr")
+    result = run_job(job, progress=False)
+    assert {s for s, v in result["stages"].items() if v == "ran"} == {"composite"}
+    assert not any(p.exists() for p in stale)
+    assert {p: p.read_bytes() for p in before} == before
+
+
 def test_force_reruns_everything(shot, first_run):
     root, _ = shot
     job = _copy_job(first_run, root / "job4")

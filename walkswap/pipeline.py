@@ -113,6 +113,12 @@ class _Run:
 
     def stage(self, name, key, outputs, fn) -> None:
         """Run ``fn()`` unless the recorded key matches and ``outputs`` (relative) exist."""
+        from walkswap.io.atomic import remove_stale_temporaries
+
+        # a killed run's hidden temporaries of these outputs (and the manifest's)
+        stale = remove_stale_temporaries([self.manifest_path, *map(self.path, outputs)])
+        if stale:
+            self.log(f"{name}: removed {len(stale)} temporary file(s) left by a killed run")
         h = _hash(key)
         self.keys[name] = h
         entry = self.manifest["stages"].get(name)

@@ -2,7 +2,8 @@
 
 After every kill no file in the output folder is a partial write (only
 hidden ``.tmp-`` files may be left), and after a final, uninterrupted rerun
-the outputs are byte for byte those of a run that was never interrupted.
+the outputs are byte for byte those of a run that was never interrupted, and
+no temporary is left.
 """
 
 import json
@@ -116,5 +117,6 @@ def test_killed_runs_leave_no_partial_files_and_resume_to_the_same_result(tmp_pa
     bad = [name for name, path in want.items() if not name.endswith("manifest.json")
            and visible[name].read_bytes() != path.read_bytes()]
     assert not bad, f"differ from the uninterrupted run: {bad[:5]}"
+    # every stage clears the temporaries its killed runs left
     leftovers = [k for k in got if Path(k).name.startswith(".")]
-    assert all(".tmp-" in k for k in leftovers), leftovers
+    assert not leftovers, leftovers

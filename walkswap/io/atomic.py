@@ -1,8 +1,9 @@
 """Atomic file writes: write to a temporary name beside the target, then rename.
 
 A reader (or a compositor watching the folder) never sees a half-written
-file, and a killed process leaves at most a ``.tmp-*`` file that the next
-run ignores and overwrites.
+file.  A killed process leaves at most a hidden ``.NAME.tmp-XXXXXXXX.EXT``
+beside its target; :func:`remove_stale_temporaries` is how the next run of
+the same stage clears the ones of its own outputs.
 """
 
 from __future__ import annotations
@@ -11,7 +12,8 @@ import contextlib
 import os
 import tempfile
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "TMP_MARK"]
+__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "TMP_MARK",
+           "remove_stale_temporaries"]
 
 TMP_MARK = ".tmp-"
 
@@ -56,3 +58,50 @@ def atomic_write_bytes(path, data: bytes) -> None:
 def atomic_write_text(path, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def remove_stale_temporaries(paths) -> list[str]:
+    """Remove the temporaries that a killed :func:`atomic_path` left beside ``paths``.
+
+    Only files named as :func:`atomic_path` names the temporaries of exactly
+    these targets (``.{name}.tmp-*``, in the target's own folder) are
+    removed; nothing else in the folders is touched.  Call it where no write
+    to these targets can be in progress (a stage about to write them).
+
+    Parameters
+    ----------
+    paths : iterable of str or os.PathLike
+        Target files (existing or not).
+
+    Returns
+    -------
+    list of str
+        The temporaries removed.
+    """
+    wanted: dict[str, set[str]] = {}
+    for p in paths:
+        directory, base = os.path.split(os.path.abspath(os.fspath(p)))
+        wanted.setdefault(directory, set()).add(base)
+    removed = []
+    for directory, bases in wanted.items():
+        try:
+            names = os.listdir(directory)
+        except OSError:
+            continue
+        for name in names:
+            if not name.startswith(".") or TMP_MARK not in name:
+                continue
+            # ".{base}.tmp-{random}{ext}": a base may itself hold ".tmp-",
+            # so try every split
+            start = 0
+            while (at := name.find(TMP_MARK, start)) >= 0:
+                if name[1:at] in bases:
+                    path = os.path.join(directory, name)
+                    with contextlib.suppress(FileNotFoundError, IsADirectoryError,
+                                             PermissionError):
+                        if os.path.isfile(path) and not os.path.islink(path):
+                            os.unlink(path)
+                            removed.append(path)
+                    break
+                start = at + 1
+    return sorted(removed)
