@@ -461,3 +461,21 @@ def test_srgb_codes_match_reference_exactly(rng):
         codes = linear_to_srgb_codes(x, bits)
         assert codes.dtype == (np.uint8 if bits == 8 else np.uint16)
         assert_array_equal(codes, np.rint(srgb_encode_reference(clean) * top))
+
+
+def test_half_conversion_has_numpys_bits(rng):
+    from walkswap.io.images import _to_half
+
+    special = np.array([-0.0, 0.0, 1e-45, -1e-45, 2.9e-8, 3e-8, 6e-8, 6.1e-5, 65504.0,
+                        65519.99, 65520.0, -65520.0, 1e30, np.inf, -np.inf, 0.1, 1 / 3],
+                       np.float32)
+    bits = rng.integers(0, 2 ** 32, 417 * 960 - 17, dtype=np.uint64).astype(np.uint32)
+    values = np.concatenate([special, bits.view(np.float32)]).reshape(-1, 417)
+    with np.errstate(over="ignore", invalid="ignore"):
+        want = values.astype(np.float16)
+    for plane in (values, np.asfortranarray(values), np.dstack([values, values])[:, :, 1]):
+        got = _to_half(plane)
+        assert got.dtype == np.float16 and got.flags.c_contiguous
+        nan = np.isnan(values)
+        assert np.array_equal(np.isnan(got), nan)
+        assert_array_equal(got.view(np.uint16)[~nan], want.view(np.uint16)[~nan])

@@ -48,6 +48,17 @@ def order_channels(names) -> list[str]:
     return main + [n for chans in layers.values() for n in chans]
 
 
+def _as_plane(plane, argname: str) -> np.ndarray:
+    """A (H, W) float32 plane; a float32 view is passed on as it is, not copied."""
+    arr = np.asarray(plane)
+    if arr.ndim == 2 and arr.dtype == np.float32 and arr.size:
+        return arr
+    hwc = _as_hwc(arr, argname)  # converts bool/uint8/float, or raises
+    if arr.ndim != 2:
+        raise ValueError(f"{argname} must be (H, W), got shape {arr.shape}")
+    return hwc[:, :, 0]
+
+
 def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "zip",
                  half: bool = True, depth_channels_float: bool = True) -> None:
     """Write several passes as one multichannel EXR, atomically.
@@ -86,15 +97,13 @@ def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "
         if not isinstance(name, str) or not name or name.startswith(".") or name.endswith(".") \
                 or ".." in name:
             raise ValueError(f"layers: invalid channel name {name!r}")
-        arr = _as_hwc(plane, f"layers[{name!r}]")
-        if np.ndim(plane) != 2:
-            raise ValueError(f"layers[{name!r}] must be (H, W), got shape {np.shape(plane)}")
+        arr = _as_plane(plane, f"layers[{name!r}]")
         if shape is None:
-            shape = arr.shape[:2]
-        elif arr.shape[:2] != shape:
-            raise ValueError(f"layers[{name!r}] has shape {arr.shape[:2]}, expected {shape} "
+            shape = arr.shape
+        elif arr.shape != shape:
+            raise ValueError(f"layers[{name!r}] has shape {arr.shape}, expected {shape} "
                              "like the first channel")
-        planes[name] = arr[:, :, 0]
+        planes[name] = arr
     names = order_channels(planes)
     write_exr_planes(path, [planes[n] for n in names], names, compression=compression,
                      half=bool(half), depth_float=bool(depth_channels_float))
