@@ -195,7 +195,7 @@ def test_missing_output_and_output_options_rerun_composite_only(shot, first_run)
     result = run_job(job, progress=False)
     assert {s for s, v in result["stages"].items() if v == "ran"} == {"composite"}
     assert (job.parent / "out" / "composite" / "composite.1010.png").is_file()
-    job.write_text(job.read_text() + "  compression: piz\n")
+    job.write_text(job.read_text() + "  compression: zip\n")
     result = run_job(job, progress=False)
     # the movie shows the same pixels: it is not encoded again
     assert {s for s, v in result["stages"].items() if v == "ran"} == {"composite"}
@@ -295,7 +295,7 @@ def test_defaults_and_relative_paths(shot):
     assert job.avatar.rig == default_avatar_path()
     assert job.output.dir == str(folder / "walkswap-out")
     assert job.output.passes == PASSES and job.output.formats == FORMATS
-    assert job.output.compression == "zip" and job.output.qc is False
+    assert job.output.compression == "piz" and job.output.qc is False
     assert job.output.depth == "float"
     assert job.output.preview is True
     assert job.shadow.enabled and job.shadow.strength == 0.6

@@ -119,14 +119,16 @@ class OutputSection:
 
     ``preview``: write ``preview.mp4`` (H.264 through ffmpeg) of the composite.
     ``depth``: storage of the passes' ``avatar.Z``, ``"float"`` or ``"half"``
-    (2-3x faster to write: one channel format in the file; half rounds
-    depth to within about 2 mm at 4-8 m).
+    (half rounds depth to within about 2 mm at 4-8 m; it saves 6 % of an
+    uncompressed file, no writing time).  ``compression``: the passes' EXR
+    compression, ``piz`` by default (lossless, the fastest to write of the
+    compressions; docs/compositing.md has the measured trade-off).
     """
 
     dir: str
     passes: tuple = PASSES
     formats: tuple = FORMATS
-    compression: str = "zip"
+    compression: str = "piz"
     depth: str = "float"
     qc: bool = False
     preview: bool = True
@@ -433,7 +435,7 @@ def _output(c: _Checker, raw) -> OutputSection:
 
     passes = subset("passes", PASSES, PASSES)
     formats = subset("formats", FORMATS, FORMATS)
-    compression = c.string(raw.get("compression", "zip"), "output.compression").lower()
+    compression = c.string(raw.get("compression", "piz"), "output.compression").lower()
     from walkswap.io import EXR_COMPRESSIONS
 
     base, _, level = compression.partition(":")
