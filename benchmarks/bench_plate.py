@@ -26,7 +26,9 @@ What is timed
 * matte: ``iter_mattes`` with default options against the histogram plate.
 * Each measurement is repeated (interleaved across contenders) and the
   fastest repeat is reported, because other processes on a shared machine
-  only ever make a run slower.
+  only ever make a run slower.  Timed by the process's CPU time by default
+  (``--clock cpu``: with one thread each it is the work done, and a busy
+  machine does not count), or wall-clock time (``--clock wall``).
   ``cv2.setNumThreads`` and the models' ``threads`` option are set to the
   same ``--threads`` value for everything.
 * Peak memory: one child process per model builds a plate from 300 frames
@@ -98,12 +100,15 @@ def warm_memory(nbytes=1 << 30):
     del block
 
 
+CLOCK = time.perf_counter
+
+
 def best_of(repeat, fn):
     times = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(CLOCK() - t0)
     return min(times)
 
 
@@ -167,13 +172,13 @@ def time_models(width, height, n_frames, pool, repeat, threads):
 
 def child_startup(width, height):
     """Run in a child process: seconds to import the kernels and build a small plate."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     jit = histogram._load_jit()
     gen = ShotGenerator(width, height, 4)
     model = HistogramModeBackground()
     build_plate(model, gen.frames)
-    print(json.dumps({"seconds": time.perf_counter() - t0, "jit": jit is not None
-                      and model._jit is not None}))
+    print(json.dumps({"seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
+                      "jit": jit is not None and model._jit is not None}))
 
 
 def measure_startup():
@@ -249,9 +254,15 @@ def markdown(info, timing, memory, args, startup=None):
         f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}. "
         f"`cv2.setNumThreads({args.threads})` and `threads={args.threads}` for the models. "
         "The machine is shared with other jobs; each figure is the fastest of "
-        f"{args.repeat} repeats.",
+        f"{args.repeat} repeats, timed by "
+        + ("the process's CPU time (one thread each, so CPU time is the work done; "
+           "wall-clock time on a loaded machine mostly measures the other jobs)."
+           if args.clock == "cpu" else "wall-clock time."),
         "",
-        f"Command: `.venv/bin/python benchmarks/bench_plate.py --threads {args.threads}`",
+        f"Command: `.venv/bin/python benchmarks/bench_plate.py --threads {args.threads}"
+        f"{'' if args.clock == 'cpu' else ' --clock wall'}"
+        f"{'' if args.repeat == 5 else f' --repeat {args.repeat}'}"
+        f"{'' if args.frames == 100 else f' --frames {args.frames}'}`",
         "",
         f"Throughput at {args.width}x{args.height}, {args.frames} frames "
         "(frames of the shot per second; the plate models run two passes):",
@@ -274,7 +285,8 @@ def markdown(info, timing, memory, args, startup=None):
     if startup:
         lines += ["JIT start-up (fresh interpreter, import of the kernels plus a 64x48 plate):",
                   ""]
-        lines += [f"- {label}: {r['seconds']:.2f} s" for label, r in startup.items()]
+        lines += [f"- {label}: {r['cpu_seconds']:.2f} s CPU ({r['seconds']:.2f} s wall)"
+                  for label, r in startup.items()]
         lines.append("")
     if memory:
         lines += [
@@ -322,6 +334,9 @@ def main(argv=None):
     parser.add_argument("--no-memory", action="store_true")
     parser.add_argument("--output", type=Path, default=HERE / "plate_results.md")
     parser.add_argument("--no-startup", action="store_true")
+    parser.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                        help="time by this process's CPU time (default; fair on a shared "
+                             "machine with one thread each) or wall-clock time")
     parser.add_argument("--child-memory", help=argparse.SUPPRESS)
     parser.add_argument("--child-startup", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -333,6 +348,10 @@ def main(argv=None):
         return 0
     if args.quick:
         args.frames, args.pool, args.repeat, args.mem_frames = 30, 15, 1, 60
+    if args.threads > 1 and args.clock == "cpu":
+        parser.error("--clock cpu times one thread; use --clock wall with --threads > 1")
+    global CLOCK
+    CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
     cv2.setNumThreads(args.threads)
     info = machine()
     memory = None if args.no_memory else measure_memory(1920, 1080, args.mem_frames, args.threads)
@@ -349,7 +368,8 @@ def main(argv=None):
           f"{timing['identical']}")
     if startup:
         for label, r in startup.items():
-            print(f"JIT start-up, {label}: {r['seconds']:.2f} s (jit used: {r['jit']})")
+            print(f"JIT start-up, {label}: {r['cpu_seconds']:.2f} s CPU, {r['seconds']:.2f} s "
+                  f"wall (jit used: {r['jit']})")
     if memory:
         print(f"peak RSS, {args.mem_frames} frames of 1920x1080:")
         for name, m in memory.items():
