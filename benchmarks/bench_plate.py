@@ -314,7 +314,10 @@ def markdown(info, timing, memory, args, startup=None):
         "batch stripe by stripe (the hot-bin test and counters for every value, then the "
         "few per cent of misses into histogram rows that stay in cache), and in the "
         "second pass quantise again and sum the samples of the chosen bin.  The misses "
-        "(walker, noise tails) are the largest single cost of counting.",
+        "(walker, noise tails) are the largest single cost of counting.  What keeps it "
+        "under 3x: each pass reads the float32 frame (11 MB at 720p; MOG2 reads its 2.7 MB "
+        "uint8 frame, converted before timing), the second pass also reads and writes the "
+        "per-value sums, and the ~180 MB histogram's pages are touched afresh on every plate.",
         "",
     ]
     return "\n".join(lines)
