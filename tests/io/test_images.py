@@ -359,6 +359,7 @@ class _FailingOutput:
 @pytest.mark.parametrize("mode", ["raise", "fail"])
 @pytest.mark.parametrize("name", ["a.exr", "a.png"])
 def test_failed_write_leaves_no_target_and_no_temp(tmp_path, monkeypatch, mode, name):
+    monkeypatch.setattr(images_mod, "_openexr", lambda: None)  # EXR through OpenImageIO too
     monkeypatch.setattr(images_mod.oiio.ImageOutput, "create",
                         staticmethod(lambda _path: _FailingOutput(mode)))
     expected = RuntimeError if mode == "raise" else InputError
@@ -379,6 +380,41 @@ def test_failed_write_keeps_previous_target(tmp_path, monkeypatch):
         write_image(tmp_path / "a.png", np.ones((2, 2, 3), np.float32))
     assert (tmp_path / "a.png").read_bytes() == before
     assert not [n for n in _listing(tmp_path) if TMP_MARK in n]
+
+
+class _FailingOpenEXR:
+    """Stands in for the OpenEXR bindings: the write leaves a partial file and fails."""
+
+    scanlineimage = object()
+
+    class Compression:
+        ZIP_COMPRESSION = "zip"
+
+    class File:
+        def __init__(self, header, channels, threads):
+            self.header, self.channels = header, channels
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def write(self, name):
+            with open(name, "wb") as fh:
+                fh.write(b"\x76\x2f\x31\x01partial")
+            raise RuntimeError("Cannot write image file: No space left on device")
+
+
+def test_failed_openexr_write_is_an_input_error_and_leaves_no_temp(tmp_path, monkeypatch):
+    write_image(tmp_path / "a.exr", gradient())
+    before = (tmp_path / "a.exr").read_bytes()
+    monkeypatch.setattr(images_mod, "_openexr", lambda: _FailingOpenEXR)
+    with pytest.raises(InputError, match="No space left on device") as err:
+        write_image(tmp_path / "a.exr", np.ones((2, 2, 3), np.float32))
+    assert str(err.value).startswith(str(tmp_path / "a.exr"))
+    assert _listing(tmp_path) == ["a.exr"]
+    assert (tmp_path / "a.exr").read_bytes() == before
 
 
 def test_missing_directory(tmp_path):
@@ -425,3 +461,21 @@ def test_srgb_codes_match_reference_exactly(rng):
         codes = linear_to_srgb_codes(x, bits)
         assert codes.dtype == (np.uint8 if bits == 8 else np.uint16)
         assert_array_equal(codes, np.rint(srgb_encode_reference(clean) * top))
+
+
+def test_half_conversion_has_numpys_bits(rng):
+    from walkswap.io.images import _to_half
+
+    special = np.array([-0.0, 0.0, 1e-45, -1e-45, 2.9e-8, 3e-8, 6e-8, 6.1e-5, 65504.0,
+                        65519.99, 65520.0, -65520.0, 1e30, np.inf, -np.inf, 0.1, 1 / 3],
+                       np.float32)
+    bits = rng.integers(0, 2 ** 32, 417 * 960 - 17, dtype=np.uint64).astype(np.uint32)
+    values = np.concatenate([special, bits.view(np.float32)]).reshape(-1, 417)
+    with np.errstate(over="ignore", invalid="ignore"):
+        want = values.astype(np.float16)
+    for plane in (values, np.asfortranarray(values), np.dstack([values, values])[:, :, 1]):
+        got = _to_half(plane)
+        assert got.dtype == np.float16 and got.flags.c_contiguous
+        nan = np.isnan(values)
+        assert np.array_equal(np.isnan(got), nan)
+        assert_array_equal(got.view(np.uint16)[~nan], want.view(np.uint16)[~nan])

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from walkswap.errors import SequenceError
-from walkswap.io.images import _as_hwc, _open, _read_pixels, write_exr
+from walkswap.io.images import _as_hwc, _open, _read_pixels, write_exr_planes
 
 __all__ = ["write_layers", "read_layers", "order_channels"]
 
@@ -46,6 +46,17 @@ def order_channels(names) -> list[str]:
         if "." in n:
             layers.setdefault(n.rsplit(".", 1)[0], []).append(n)
     return main + [n for chans in layers.values() for n in chans]
+
+
+def _as_plane(plane, argname: str) -> np.ndarray:
+    """A (H, W) float32 plane; a float32 view is passed on as it is, not copied."""
+    arr = np.asarray(plane)
+    if arr.ndim == 2 and arr.dtype == np.float32 and arr.size:
+        return arr
+    hwc = _as_hwc(arr, argname)  # converts bool/uint8/float, or raises
+    if arr.ndim != 2:
+        raise ValueError(f"{argname} must be (H, W), got shape {arr.shape}")
+    return hwc[:, :, 0]
 
 
 def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "zip",
@@ -86,19 +97,16 @@ def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "
         if not isinstance(name, str) or not name or name.startswith(".") or name.endswith(".") \
                 or ".." in name:
             raise ValueError(f"layers: invalid channel name {name!r}")
-        arr = _as_hwc(plane, f"layers[{name!r}]")
-        if np.ndim(plane) != 2:
-            raise ValueError(f"layers[{name!r}] must be (H, W), got shape {np.shape(plane)}")
+        arr = _as_plane(plane, f"layers[{name!r}]")
         if shape is None:
-            shape = arr.shape[:2]
-        elif arr.shape[:2] != shape:
-            raise ValueError(f"layers[{name!r}] has shape {arr.shape[:2]}, expected {shape} "
+            shape = arr.shape
+        elif arr.shape != shape:
+            raise ValueError(f"layers[{name!r}] has shape {arr.shape}, expected {shape} "
                              "like the first channel")
-        planes[name] = arr[:, :, 0]
+        planes[name] = arr
     names = order_channels(planes)
-    pixels = np.stack([planes[n] for n in names], axis=-1)
-    write_exr(path, pixels, names, compression=compression, half=bool(half),
-              depth_float=bool(depth_channels_float))
+    write_exr_planes(path, [planes[n] for n in names], names, compression=compression,
+                     half=bool(half), depth_float=bool(depth_channels_float))
 
 
 def read_layers(path) -> dict[str, np.ndarray]:
