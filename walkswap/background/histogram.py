@@ -31,6 +31,15 @@ narrow bin is biased towards its centre) and doubles the memory.
 Ties between bins (a pixel that shows two values equally often) go to the
 lower bin.
 
+Noise
+-----
+The refining pass also gathers, per value, the samples within 1.5 bin
+widths of the chosen bin's centre (sum, sum of squares, count); their
+spread, corrected for the truncation by a truncated-normal model, is the
+pixel's noise, :meth:`noise` (what the adaptive matte's threshold is
+measured in, see :mod:`walkswap.matte`).  It costs three more (H, W*3)
+accumulators during the second pass and the (H, W, 3) float32 result.
+
 Speed and memory
 ----------------
 The histogram is a ``(H*W*3, bins)`` uint16 array (~400 MB at 1080p with 32

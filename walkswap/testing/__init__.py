@@ -1,5 +1,6 @@
 """Test support: synthetic walker shots with ground truth, and their motion sources."""
 
+from walkswap.testing.conditions import ConditionShot, condition_shot
 from walkswap.testing.motion import (
     JOINT_NAMES,
     PARAM_NAMES,
@@ -22,7 +23,7 @@ from walkswap.testing.synthetic import (
 
 __all__ = [
     "SyntheticShot", "synthetic_walker", "default_camera", "default_mocap_path",
-    "DEFAULT_CLOTHING",
+    "DEFAULT_CLOTHING", "ConditionShot", "condition_shot",
     "walking_curves", "mocap_motion", "read_bvh", "forward_kinematics",
     "stance_from_params", "footholds_from_joints", "position_from_angles",
     "dominant_period", "PARAM_NAMES", "JOINT_NAMES",
