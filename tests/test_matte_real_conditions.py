@@ -249,3 +249,14 @@ def test_plate_writes_the_noise_and_matte_uses_it(tmp_path):
     assert scores["adaptive"][2] >= scores["difference"][2] + 0.2, scores
     assert main(["matte", str(tmp_path / "f.####.png"), "--plate", str(plate),
                  "--method", "magic", "-o", str(tmp_path / "x.####.png"), "-q"]) == 2
+
+
+def test_a_darker_shadow_under_a_reflection_in_noise_and_flicker():
+    # Shadows taking 65 % of the light, overlapping the reflection, noise
+    # 4/255 and +-3 % flicker: the floor there is dimmed *and* mirrors the leg.
+    shot = condition_shot(noise=4 / 255, flicker=0.03, shadow=True, reflection=True,
+                          shadow_strength=0.65, seed=6,
+                          clothing={"shirt": (0.5, 0.1, 0.1), "trousers": (0.1, 0.15, 0.3)})
+    plate, noise = _plate(shot)
+    p, r, _ = _score(shot, _adaptive(shot, plate, noise))
+    assert p >= 0.95 and r >= 0.95, (p, r)

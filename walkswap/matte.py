@@ -703,7 +703,7 @@ def _reflection_pixels(frame, plate, sigma_lin, mask, r, neutral=None, shadow_lo
         # the walker itself.
         margin = 2.0 * s[rows] / np.sqrt(smm)
         good = (m[src] & here & ok_det & (rho >= lo_rho) & (rho + margin <= hi_rho)
-                & (a_sh >= shadow_lo) & (a_sh + rho <= 1.1)
+                & (a_sh >= shadow_lo * (1.0 - rho)) & (a_sh + rho <= 1.1)
                 & (en <= 0.35 * dn[rows] + 2.5 * s[rows]))
         bad = here & ~good
         if neutral is not None:
