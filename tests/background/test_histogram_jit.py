@@ -109,3 +109,24 @@ def test_a_quantiser_that_disagrees_is_not_used(monkeypatch):
     plate = build_plate(model, lambda: enumerate(np.full((3, 4, 5, 3), 0.3, np.float32)))
     assert model._jit is None
     np.testing.assert_allclose(plate, 0.3, rtol=1e-6)
+
+
+@pytest.mark.parametrize("model_cls", [HistogramModeBackground, MedianBackground])
+@pytest.mark.parametrize("options", [{}, {"bins": 64}, {"threads": 2}])
+def test_compiled_noise_equals_the_numpy_noise(model_cls, options, monkeypatch):
+    """The adaptive matte's per-pixel noise, gathered in the same refining pass."""
+    samples = hard_samples(11, bins=options.get("bins", 32))
+    frames = lambda: enumerate(samples)  # noqa: E731
+    model = model_cls(**options)
+    build_plate(model, frames)
+    with monkeypatch.context() as m:
+        m.setattr(histogram, "_load_jit", lambda: None)
+        reference = model_cls(**options)
+        build_plate(reference, frames)
+    assert model._jit is not None and reference._jit is None
+    noise, expected = model.noise(), reference.noise()
+    assert expected is not None and expected.shape == samples.shape[1:]
+    np.testing.assert_allclose(noise, expected, rtol=1e-5, atol=1e-7)
+    # rows 2-8 hold only the background's own noise (0.01) and the walker:
+    # the window's spread is that noise
+    assert 0.005 < float(np.median(expected[2:9])) < 0.02
