@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["composite_frame", "pass_layers"]
+__all__ = ["composite_frame", "pass_layers", "merge_by_depth", "merge_shadows"]
 
 
 def composite_frame(clean_plate, avatar_rgba, occlusion=None, *, shadow=None) -> np.ndarray:
@@ -81,3 +81,49 @@ def pass_layers(*, composite, cleanplate=None, matte=None, avatar_rgba=None, ava
     if shadow is not None:
         ch["shadow.A"] = np.asarray(shadow, np.float32)
     return ch
+
+
+def merge_by_depth(layers):
+    """Several premultiplied avatar renders as one, the nearer over the farther per pixel.
+
+    Parameters
+    ----------
+    layers : sequence of ((H, W, 4) float32, (H, W) float32)
+        Each walker's premultiplied RGBA and depth (metres along the optical
+        axis, ``inf`` where that avatar is not).
+
+    Returns
+    -------
+    rgba : (H, W, 4) float32
+        Premultiplied; where two avatars cover a pixel the nearer one is
+        drawn over the other (``near + (1 - near_alpha) * far``).
+    depth : (H, W) float32
+        The nearest depth.
+    """
+    layers = list(layers)
+    if not layers:
+        raise ValueError("merge_by_depth needs at least one layer")
+    rgba = np.asarray(layers[0][0], np.float32)
+    depth = np.asarray(layers[0][1], np.float32)
+    for other_rgba, other_depth in layers[1:]:
+        b = np.asarray(other_rgba, np.float32)
+        zb = np.asarray(other_depth, np.float32)
+        if b.shape != rgba.shape or zb.shape != depth.shape:
+            raise ValueError(f"avatar layers differ in size: {rgba.shape} and {b.shape}")
+        a_near = zb < depth                      # the other one is nearer here
+        front = np.where(a_near[..., None], b, rgba)
+        back = np.where(a_near[..., None], rgba, b)
+        rgba = front + (1.0 - front[..., 3:4]) * back
+        depth = np.minimum(depth, zb)
+    return rgba.astype(np.float32, copy=False), depth.astype(np.float32, copy=False)
+
+
+def merge_shadows(shadows):
+    """Several contact shadows (``strength * density``, 0..1) as one: ``1 - prod(1 - s)``."""
+    shadows = [np.clip(np.asarray(s, np.float32), 0, 1) for s in shadows if s is not None]
+    if not shadows:
+        return None
+    light = np.ones_like(shadows[0])
+    for s in shadows:
+        light *= 1.0 - s
+    return 1.0 - light

@@ -182,6 +182,20 @@ class _Run:
         return self.cached("track", lambda: read_tracks(self.path("tracks.json")))
 
     @property
+    def tracks(self):
+        """Every walker's track: ``tracks.json`` first, then ``tracks.wN.json``."""
+        def load():
+            first = self.track
+            if first.walker is None or self.job.matcher.walker is not None:
+                return [first]
+            from walkswap.tracks import read_tracks
+
+            return [first] + [read_tracks(self.path(walker_file("tracks", k, ".json")))
+                              for k in range(2, int(first.walker["count"]) + 1)]
+
+        return self.cached("tracks", load)
+
+    @property
     def occlusion(self):
         from walkswap.io import read_image
 
@@ -190,6 +204,18 @@ class _Run:
             return img[..., 0] > 0.5
 
         return self.cached("occlusion", load)
+
+
+def walker_file(stem, walker, ext) -> str:
+    """The output of walker ``walker`` (2, 3, ...): ``tracks.w2.json``; walker 1's is ``tracks.json``."""
+    return f"{stem}{ext}" if walker == 1 else f"{stem}.w{int(walker)}{ext}"
+
+
+def walker_render_pattern(walker) -> str:
+    """Walker ``walker``'s avatar render: ``render/`` for the first, ``render/wN/`` for others."""
+    if walker == 1:
+        return RENDER_PATTERN
+    return os.path.join("render", f"w{int(walker)}", "avatar.####.exr")
 
 
 MATTE_PATTERN = os.path.join("matte", "matte.####.png")
@@ -405,24 +431,34 @@ def _track_settings(run) -> dict:
 
 
 def _track_run(run) -> None:
-    from walkswap.match.track import fit_shot
-    from walkswap.tracks import write_tracks
+    import glob
+
+    from walkswap.match.track import fit_walkers
+    from walkswap.tracks import read_tracks, write_tracks
     from walkswap.tracks.bvh import write_bvh
 
     job = run.job
     cam = job.camera
+    chosen = None if job.matcher.walker is None else [job.matcher.walker]
     with run.bar("track", None) as bar:
-        result = fit_shot(run.seq, mattes=run.mattes, camera=cam.file, height_m=cam.height_m,
-                          focal_px=cam.focal_px, fps=cam.fps, matcher=job.matcher.name,
-                          options=job.matcher.options, walker=job.matcher.walker,
-                          progress=bar)
-    write_tracks(run.path("tracks.json"), result)
-    for note in result.summary.get("warnings", []):
-        run.log(f"note: {note}")
-    # Later stages use the track as stored (rounded in the file), so that
-    # a resumed run renders exactly what an unbroken one does.
+        tracks = fit_walkers(run.seq, mattes=run.mattes, camera=cam.file, height_m=cam.height_m,
+                             focal_px=cam.focal_px, fps=cam.fps, matcher=job.matcher.name,
+                             options=job.matcher.options, walkers=chosen, progress=bar)
+    # another walker count than last time: no stale walker's files left over
+    for stale in glob.glob(run.path("tracks.w*.json")) + glob.glob(run.path("tracks.w*.bvh")):
+        os.remove(stale)
+    for n, track in enumerate(tracks):
+        k = 1 if n == 0 else int(track.walker["index"])
+        name = walker_file("tracks", k, ".json")
+        write_tracks(run.path(name), track)
+        who = f"walker {track.walker['index']}: " if len(tracks) > 1 else ""
+        for note in track.summary.get("warnings", []):
+            run.log(f"note: {who}{note}")
+        # Later stages use the track as stored (rounded in the file), so that
+        # a resumed run renders exactly what an unbroken one does.
+        write_bvh(run.path(walker_file("tracks", k, ".bvh")), read_tracks(run.path(name)))
     run._cache.pop("track", None)
-    write_bvh(run.path("tracks.bvh"), run.track)
+    run._cache.pop("tracks", None)
 
 
 # qc ---------------------------------------------------------------------------------
@@ -462,7 +498,9 @@ def _occlusion_run(run) -> None:
     if occ.mode == "none":
         mask = np.zeros((h, w), bool)
     elif occ.mode == "estimated":
-        mask = estimate_occlusion(run.plate, run.mattes, list(model_silhouettes(run.track)))
+        models = [list(model_silhouettes(t)) for t in run.tracks]
+        union = [np.logical_or.reduce(per_frame) for per_frame in zip(*models)]
+        mask = estimate_occlusion(run.plate, run.mattes, union)
     elif occ.mask is not None:
         img, _names = read_image(occ.mask)
         if img.shape[:2] != (h, w):
@@ -485,11 +523,15 @@ def _render_settings(run) -> dict:
 def _render_run(run) -> None:
     from walkswap.avatar import load_rig, render_sequence
 
-    os.makedirs(run.path("render"), exist_ok=True)
     rig = load_rig(run.job.avatar.rig)
-    with run.bar("render", len(run.frames)) as bar:
-        render_sequence(rig, run.track, run.path(RENDER_PATTERN), frames=run.frames,
-                        progress=bar)
+    tracks = run.tracks
+    n = len(run.frames)
+    with run.bar("render", n * len(tracks)) as bar:
+        for w, track in enumerate(tracks):
+            pattern = run.path(walker_render_pattern(1 if w == 0 else track.walker["index"]))
+            os.makedirs(os.path.dirname(pattern), exist_ok=True)
+            render_sequence(rig, track, pattern, frames=run.frames,
+                            progress=lambda done, _total, w=w: bar(w * n + done, n * len(tracks)))
 
 
 # composite --------------------------------------------------------------------------
@@ -513,7 +555,7 @@ def _composite_outputs(run) -> list:
 def _composite_run(run) -> None:
     import numpy as np
 
-    from walkswap.composite import composite_frame, pass_layers
+    from walkswap.composite import composite_frame, merge_by_depth, merge_shadows, pass_layers
     from walkswap.io import frame_path, read_layers, write_image, write_layers
 
     job, frames = run.job, run.frames
@@ -524,21 +566,28 @@ def _composite_run(run) -> None:
             os.makedirs(run.path(sub), exist_ok=True)
     plate, mattes = run.plate, run.mattes
     occ = run.occlusion if job.occlusion.mode != "none" else None
-    shadow = None
+    shadows = None
     if job.shadow.enabled:
         from walkswap.avatar import load_rig
         from walkswap.shadow import ContactShadow
 
-        shadow = ContactShadow(load_rig(job.avatar.rig), run.track,
-                               options=job.shadow.options())
+        rig = load_rig(job.avatar.rig)
+        shadows = [ContactShadow(rig, t, options=job.shadow.options()) for t in run.tracks]
+    renders = [walker_render_pattern(1 if w == 0 else t.walker["index"])
+               for w, t in enumerate(run.tracks)]
     index = {f: i for i, f in enumerate(run.track.frames)}
     movie = _PreviewStream(run, plate.shape[:2]) if o.preview else None
     try:
         with run.bar("composite", len(frames)) as bar:
             for i, frame in enumerate(frames):
-                layers = read_layers(run.path(frame_path(RENDER_PATTERN, frame)))
-                rgba = np.stack([layers[f"avatar.{c}"] for c in "RGBA"], axis=-1)
-                sh = shadow.render(index[frame]) if shadow is not None else None
+                avatars = []
+                for pattern in renders:
+                    layers = read_layers(run.path(frame_path(pattern, frame)))
+                    avatars.append((np.stack([layers[f"avatar.{c}"] for c in "RGBA"], axis=-1),
+                                    layers["avatar.Z"]))
+                rgba, depth = merge_by_depth(avatars) if len(avatars) > 1 else avatars[0]
+                sh = (merge_shadows([s.render(index[frame]) for s in shadows])
+                      if shadows is not None else None)
                 comp = composite_frame(plate, rgba, occ, shadow=sh)
                 if "exr" in o.formats:
                     ch = pass_layers(
@@ -546,7 +595,7 @@ def _composite_run(run) -> None:
                         cleanplate=plate if "cleanplate" in o.passes else None,
                         matte=mattes[i] if "matte" in o.passes else None,
                         avatar_rgba=rgba if "avatar" in o.passes else None,
-                        avatar_z=layers["avatar.Z"] if "avatar" in o.passes else None,
+                        avatar_z=depth if "avatar" in o.passes else None,
                         occlusion=(run.occlusion if "occlusion" in o.passes else None),
                         shadow=sh if "shadow" in o.passes else None)
                     if "composite" not in o.passes:

@@ -107,6 +107,19 @@ def _overlap(a0, a1, b0, b1) -> float:
     return inter / max(1.0, min(a1 - a0, b1 - b0))
 
 
+def _static(ch) -> bool:
+    """Whether a chain stays put: its centre moves less than half its width.
+
+    Quantiles, not the extremes: a walker passing by may join a ghost's blob
+    in a frame or two.
+    """
+    cols = np.array(ch["cols"], dtype=float)
+    centres = cols.mean(axis=1)
+    widths = cols[:, 1] - cols[:, 0]
+    return bool(np.percentile(centres, 90) - np.percentile(centres, 10)
+                < 0.5 * np.median(widths))
+
+
 def _velocity(ch) -> float:
     """Mean column speed of a chain (pixels per frame; 0 for a single frame)."""
     if len(ch["idx"]) < 2:
@@ -206,17 +219,21 @@ def find_walkers(mattes, frames, *, min_frames: int = 10, bridge: float = 0.02,
     for i in range(n):
         blobs = _blobs(mattes[i], min_count=min_count, bridge_px=bridge_px, min_area=min_px,
                        aspect=aspect)
-        # predict each active chain's columns one frame on (constant velocity)
+        # predict each active chain's columns (constant velocity over its last
+        # few observations: one pair of blobs jitters with the stride), with
+        # a margin that grows with the frames it has been unseen
         predicted = []
         for ch in active:
             x0, x1 = ch["cols"][-1]
-            if len(ch["cols"]) >= 2:
-                p0, p1 = ch["cols"][-2]
-                v = ((x0 + x1) - (p0 + p1)) / 2.0 / (ch["idx"][-1] - ch["idx"][-2])
+            recent = ch["idx"][-5:]
+            if len(recent) >= 2:
+                c = [sum(cc) / 2.0 for cc in ch["cols"][-5:]]
+                v = (c[-1] - c[0]) / (recent[-1] - recent[0])
             else:
                 v = 0.0
             gap = i - ch["idx"][-1]
-            predicted.append((x0 + v * gap, x1 + v * gap))
+            slack = min((abs(v) + 1.0) * (gap - 1), float(x1 - x0))
+            predicted.append((x0 + v * gap - slack, x1 + v * gap + slack))
         # greedy assignment by overlap, biggest overlaps first
         pairs = sorted(((_overlap(px0, px1, b[0], b[1]), a, j)
                         for a, (px0, px1) in enumerate(predicted)
@@ -240,6 +257,9 @@ def find_walkers(mattes, frames, *, min_frames: int = 10, bridge: float = 0.02,
             if j not in used_b:
                 active.append({"idx": [i], "cols": [b[:2]], "lost": 0})
     chains.extend(active)
+    # a static thing (a ghost in the plate, a flag) is not a walker, and no
+    # walker hides behind it: drop it before joining walkers across occluders
+    chains = [c for c in chains if not _static(c)]
     chains = _join_across_occluders(sorted(chains, key=lambda c: c["idx"][0]),
                                     max_gap=max_hidden, max_overlap=3)
 
@@ -247,12 +267,7 @@ def find_walkers(mattes, frames, *, min_frames: int = 10, bridge: float = 0.02,
     for ch in sorted(chains, key=lambda c: c["idx"][0]):
         if len(ch["idx"]) < min_frames:
             continue
-        cols = np.array(ch["cols"], dtype=float)
-        centres = cols.mean(axis=1)
-        widths = cols[:, 1] - cols[:, 0]
-        # a static thing (a ghost in the plate, a flag) is not a walker
-        # (quantiles: a walker passing by may join it in a frame or two)
-        if np.percentile(centres, 90) - np.percentile(centres, 10) < 0.5 * np.median(widths):
+        if _static(ch):
             continue
         first, last = ch["idx"][0], ch["idx"][-1]
         columns = np.zeros((last - first + 1, 2), dtype=int)
