@@ -16,7 +16,7 @@ from walkswap.pipeline import MANIFEST_NAME, run_job
 
 HAVE_FFMPEG = shutil.which("ffmpeg") is not None
 # the preview stage runs only where ffmpeg is installed
-STAGES_RUN = ["plate", "matte", "track", "qc", "occlusion", "render", "composite"] \
+STAGES_RUN = ["plate", "matte", "track", "refine", "qc", "occlusion", "render", "composite"] \
     + (["preview"] if HAVE_FFMPEG else [])
 PREVIEW = {"preview"} if HAVE_FFMPEG else set()
 N_FRAMES = 30
@@ -427,7 +427,7 @@ def test_stages_are_records_in_run_order():
     from walkswap.pipeline import PIPELINE, STAGES
 
     assert STAGES == tuple(s.name for s in PIPELINE) == (
-        "plate", "matte", "track", "qc", "occlusion", "render", "composite", "preview")
+        "plate", "matte", "track", "refine", "qc", "occlusion", "render", "composite", "preview")
     seen = set()
     for stage in PIPELINE:
         # a stage's inputs are declared stages that run before it
@@ -435,4 +435,4 @@ def test_stages_are_records_in_run_order():
         assert set(inputs) <= seen, (stage.name, inputs)
         seen.add(stage.name)
     per_frame = {s.name for s in PIPELINE if s.per_frame}
-    assert per_frame == {"matte", "qc", "render", "composite"}
+    assert per_frame == {"matte", "refine", "qc", "render", "composite"}

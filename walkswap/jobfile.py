@@ -71,6 +71,9 @@ class MatteSection:
 
     ``threshold``: a number in (0, 1), ``"auto"``, or None: the difference
     matte's ``T_d`` (default 0.08), the adaptive matte's seed floor (0.03).
+    ``refine``: after tracking, refine each frame's matte with the fitted
+    body as a prior (:func:`walkswap.matte_refine.refine_matte`); the passes'
+    ``matte.A`` is then the refined matte.
     """
 
     threshold: float | str | None = None
@@ -81,6 +84,7 @@ class MatteSection:
     shadows: bool = True
     reflections: bool = True
     temporal: bool = True
+    refine: bool = True
 
     def options(self):
         """The section as :class:`walkswap.matte.MatteOptions`."""
@@ -369,13 +373,13 @@ def _plugin_section(c: _Checker, raw, section, kind, name_key, default, extra=()
 
 def _matte(c: _Checker, raw) -> MatteSection:
     raw = c.mapping(raw, "matte", ("threshold", "method", "noise_k", "grow_k", "gain",
-                                   "shadows", "reflections", "temporal"))
+                                   "shadows", "reflections", "temporal", "refine"))
     t = parse_threshold(raw.get("threshold"), key="matte.threshold", path=c.label)
     d = MatteSection()
     kw = {k: c.number(raw[k], f"matte.{k}", positive=True) for k in ("noise_k", "grow_k")
           if k in raw}
     kw.update({k: c.boolean(raw[k], f"matte.{k}") for k in ("gain", "shadows", "reflections",
-                                                            "temporal") if k in raw})
+                                                            "temporal", "refine") if k in raw})
     method = c.string(raw.get("method", d.method), "matte.method",
                       choices=("adaptive", "difference"))
     return MatteSection(threshold=t, method=method, **kw)

@@ -176,6 +176,15 @@ class _Run:
         return self.cached("mattes", lambda: read_mattes(self.seq, self.path(MATTE_PATTERN)))
 
     @property
+    def final_mattes(self):
+        """The mattes the passes carry: refined after tracking, where the job refines."""
+        if not self.job.matte.refine:
+            return self.mattes
+        from walkswap.matte import read_mattes
+
+        return self.cached("refined", lambda: read_mattes(self.seq, self.path(REFINED_PATTERN)))
+
+    @property
     def track(self):
         from walkswap.tracks import read_tracks
 
@@ -219,6 +228,7 @@ def walker_render_pattern(walker) -> str:
 
 
 MATTE_PATTERN = os.path.join("matte", "matte.####.png")
+REFINED_PATTERN = os.path.join("matte", "refined.####.png")
 RENDER_PATTERN = os.path.join("render", "avatar.####.exr")
 PASSES_PATTERN = os.path.join("passes", "walkswap.####.exr")
 COMPOSITE_PATTERN = os.path.join("composite", "composite.####.png")
@@ -411,6 +421,11 @@ def _plate_run(run) -> None:
 
 
 # matte ------------------------------------------------------------------------------
+def _matte_settings(run) -> dict:
+    # refining comes after the track: its own stage, not this one's key
+    return {"matte": {k: v for k, v in _section(run.job.matte).items() if k != "refine"}}
+
+
 def _matte_run(run) -> None:
     from walkswap.matte import read_noise, write_mattes
 
@@ -459,6 +474,26 @@ def _track_run(run) -> None:
         write_bvh(run.path(walker_file("tracks", k, ".bvh")), read_tracks(run.path(name)))
     run._cache.pop("track", None)
     run._cache.pop("tracks", None)
+
+
+# refine (the matte again, with the fitted bodies as a prior) -----------------------
+def _refine_run(run) -> None:
+    import numpy as np
+
+    from walkswap.io import frame_path, write_image
+    from walkswap.match.track import model_silhouettes
+    from walkswap.matte_refine import refine_matte
+
+    os.makedirs(run.path("matte"), exist_ok=True)
+    mattes = run.mattes
+    models = [model_silhouettes(t) for t in run.tracks]
+    with run.bar("refine", len(run.frames)) as bar:
+        for i, ((frame, image), *bodies) in enumerate(zip(run.seq, *models)):
+            refined = refine_matte(image, mattes[i], np.logical_or.reduce(bodies))
+            write_image(run.path(frame_path(REFINED_PATTERN, frame)),
+                        refined.astype(np.float32), bit_depth=8)
+            bar(i + 1, len(run.frames))
+    run._cache.pop("refined", None)
 
 
 # qc ---------------------------------------------------------------------------------
@@ -535,6 +570,11 @@ def _render_run(run) -> None:
 
 
 # composite --------------------------------------------------------------------------
+def _composite_inputs(run) -> tuple:
+    refine = ("refine",) if run.job.matte.refine else ()
+    return ("plate", "matte") + refine + ("occlusion", "render")
+
+
 def _composite_settings(run) -> dict:
     o = run.job.output
     return {"shadow": _section(run.job.shadow),
@@ -564,7 +604,8 @@ def _composite_run(run) -> None:
         if (sub == "passes" and "exr" in o.formats) or (sub == "composite"
                                                        and "png" in o.formats):
             os.makedirs(run.path(sub), exist_ok=True)
-    plate, mattes = run.plate, run.mattes
+    plate = run.plate
+    final = run.final_mattes if "matte" in o.passes else None
     occ = run.occlusion if job.occlusion.mode != "none" else None
     shadows = None
     if job.shadow.enabled:
@@ -593,7 +634,7 @@ def _composite_run(run) -> None:
                     ch = pass_layers(
                         composite=comp,
                         cleanplate=plate if "cleanplate" in o.passes else None,
-                        matte=mattes[i] if "matte" in o.passes else None,
+                        matte=final[i] if "matte" in o.passes else None,
                         avatar_rgba=rgba if "avatar" in o.passes else None,
                         avatar_z=depth if "avatar" in o.passes else None,
                         occlusion=(run.occlusion if "occlusion" in o.passes else None),
@@ -651,17 +692,20 @@ OCCLUSION_NAME = "occlusion.png"
 #: The stages of ``walkswap run``, in run order.
 PIPELINE = (
     Stage("plate", (), _plate_settings, lambda run: [PLATE_NAME], False, _plate_run),
-    Stage("matte", ("plate",), lambda run: {"matte": _section(run.job.matte)},
+    Stage("matte", ("plate",), _matte_settings,
           lambda run: _frames_of(MATTE_PATTERN, run.frames), True, _matte_run),
     Stage("track", ("matte",), _track_settings, lambda run: ["tracks.json", "tracks.bvh"],
           False, _track_run),
+    Stage("refine", ("matte", "track"), lambda run: {},
+          lambda run: _frames_of(REFINED_PATTERN, run.frames), True, _refine_run,
+          when=lambda run: run.job.matte.refine),
     Stage("qc", ("track",), lambda run: {}, _qc_outputs, True, _qc_run,
           when=lambda run: run.job.output.qc),
     Stage("occlusion", _occlusion_inputs, _occlusion_settings, lambda run: [OCCLUSION_NAME],
           False, _occlusion_run),
     Stage("render", ("track",), _render_settings,
           lambda run: _frames_of(RENDER_PATTERN, run.frames), True, _render_run),
-    Stage("composite", ("plate", "matte", "occlusion", "render"), _composite_settings,
+    Stage("composite", _composite_inputs, _composite_settings,
           _composite_outputs, True, _composite_run),
     Stage("preview", ("plate", "occlusion", "render"), _preview_settings,
           lambda run: [PREVIEW_NAME], False, _preview_run, when=_preview_when),
@@ -715,6 +759,7 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
 
     o = job.output
     files = {"cleanplate": run.path(PLATE_NAME), "matte": run.path(MATTE_PATTERN),
+             **({"refined_matte": run.path(REFINED_PATTERN)} if job.matte.refine else {}),
              "tracks": run.path("tracks.json"), "bvh": run.path("tracks.bvh"),
              "occlusion": run.path(OCCLUSION_NAME), "render": run.path(RENDER_PATTERN)}
     if "exr" in o.formats:
