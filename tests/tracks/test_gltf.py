@@ -55,9 +55,9 @@ def quat_matrix(q):
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
-def node_world_positions(doc, data, k):
-    """World position of every node at animation key ``k``: the nodes' TRS with
-    the animated rotations and translations of that key."""
+def node_world_matrices(doc, data, k):
+    """World matrix (4x4) of every node index at animation key ``k``: the nodes'
+    TRS with the animated rotations and translations of that key."""
     (anim,) = doc["animations"]
     trs = {i: {"t": np.array(n.get("translation", [0, 0, 0]), float),
                "r": np.array(n.get("rotation", [0, 0, 0, 1]), float)}
@@ -77,7 +77,13 @@ def node_world_positions(doc, data, k):
             world[i] = m if i not in parent else resolve(parent[i]) @ m
         return world[i]
 
-    return {doc["nodes"][i]["name"]: resolve(i)[:3, 3] for i in range(len(doc["nodes"]))}
+    return {i: resolve(i) for i in range(len(doc["nodes"]))}
+
+
+def node_world_positions(doc, data, k):
+    """World position of every node (by name) at animation key ``k``."""
+    world = node_world_matrices(doc, data, k)
+    return {doc["nodes"][i]["name"]: m[:3, 3] for i, m in world.items()}
 
 
 @pytest.fixture(scope="module")
@@ -185,28 +191,10 @@ def test_mocap_names_and_bad_extension(tmp_path):
 
 def _skin_matrices(doc, data, k):
     """Joint world matrix at key ``k`` times its inverse bind matrix, per joint."""
-    (anim,) = doc["animations"]
-    trs = {i: {"t": np.array(n.get("translation", [0, 0, 0]), float),
-               "r": np.array(n.get("rotation", [0, 0, 0, 1]), float)}
-           for i, n in enumerate(doc["nodes"])}
-    for ch in anim["channels"]:
-        out = accessor(doc, data, anim["samplers"][ch["sampler"]]["output"])
-        trs[ch["target"]["node"]]["t" if ch["target"]["path"] == "translation" else "r"] = \
-            out[k].astype(float)
-    parent = {c: i for i, n in enumerate(doc["nodes"]) for c in n.get("children", [])}
-    world = {}
-
-    def resolve(i):
-        if i not in world:
-            m = np.eye(4)
-            m[:3, :3] = quat_matrix(trs[i]["r"])
-            m[:3, 3] = trs[i]["t"]
-            world[i] = m if i not in parent else resolve(parent[i]) @ m
-        return world[i]
-
+    world = node_world_matrices(doc, data, k)
     (skin,) = doc["skins"]
     ibm = accessor(doc, data, skin["inverseBindMatrices"]).reshape(-1, 4, 4).transpose(0, 2, 1)
-    return [resolve(j) @ ibm[n] for n, j in enumerate(skin["joints"])]
+    return [world[j] @ ibm[n] for n, j in enumerate(skin["joints"])]
 
 
 def test_skin_binds_the_bone_boxes_to_the_joints(glb):
