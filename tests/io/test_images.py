@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 import cv2
@@ -400,10 +401,9 @@ class _FailingOpenEXR:
         def __exit__(self, *exc):
             return False
 
-        def write(self, name):
-            with open(name, "wb") as fh:
-                fh.write(b"\x76\x2f\x31\x01partial")
-            raise RuntimeError("Cannot write image file: No space left on device")
+        def write(self, fh):
+            fh.write(b"\x76\x2f\x31\x01partial")
+            raise OSError(28, "No space left on device")
 
 
 def test_failed_openexr_write_is_an_input_error_and_leaves_no_temp(tmp_path, monkeypatch):
@@ -415,6 +415,26 @@ def test_failed_openexr_write_is_an_input_error_and_leaves_no_temp(tmp_path, mon
     assert str(err.value).startswith(str(tmp_path / "a.exr"))
     assert _listing(tmp_path) == ["a.exr"]
     assert (tmp_path / "a.exr").read_bytes() == before
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="no /dev/full here")
+def test_a_full_disk_is_reported_by_the_openexr_writer(tmp_path, monkeypatch):
+    # /dev/full fails every write with ENOSPC, as a full disk does; the
+    # bindings' own file writer would not notice
+    from walkswap.io import atomic as atomic_mod
+
+    if images_mod._openexr() is None:
+        pytest.skip("the OpenEXR bindings are not installed")
+
+    @contextlib.contextmanager
+    def to_dev_full(path, suffix=None):
+        yield "/dev/full"
+
+    monkeypatch.setattr(images_mod, "atomic_path", to_dev_full)
+    assert atomic_mod.atomic_path is not to_dev_full
+    with pytest.raises(InputError, match="No space left on device"):
+        write_image(tmp_path / "a.exr", gradient())
+    assert os.listdir(tmp_path) == []
 
 
 def test_missing_directory(tmp_path):

@@ -346,11 +346,44 @@ class _DiskFullOutput:
         return self._real.geterror()
 
 
+class _DiskFullOpenEXR:
+    """The real OpenEXR bindings, whose file write fails like a full disk after ``after`` images."""
+
+    def __init__(self, real, after):
+        self._real, self._after = real, after
+        outer = self
+
+        class File:
+            def __init__(self, *args):
+                self._file = real.File(*args)
+
+            def __enter__(self):
+                return self
+
+            def __exit__(self, *exc):
+                return self._file.__exit__(*exc)
+
+            def write(self, fh):
+                _DiskFullOutput.calls += 1
+                self._file.write(fh)  # bytes are on disk under the temporary name
+                if _DiskFullOutput.calls > outer._after:
+                    raise ENOSPC
+
+        self.File = File
+
+    def __getattr__(self, name):
+        return getattr(self._real, name)
+
+
 def _fill_disk_after(monkeypatch, after):
     real_create = oiio.ImageOutput.create
     _DiskFullOutput.calls = 0
     monkeypatch.setattr(images_mod.oiio.ImageOutput, "create",
                         staticmethod(lambda path: _DiskFullOutput(real_create(path), after)))
+    real_exr = images_mod._openexr()
+    if real_exr is not None:  # EXR files go through the OpenEXR bindings
+        fake = _DiskFullOpenEXR(real_exr, after)
+        monkeypatch.setattr(images_mod, "_openexr", lambda: fake)
 
 
 def test_disk_full_while_writing_an_image(tmp_path, monkeypatch):
@@ -457,6 +490,22 @@ def test_interrupt_while_writing_leaves_no_temp_file(tmp_path, capsys, monkeypat
 
     monkeypatch.setattr(images_mod.oiio.ImageOutput, "create",
                         staticmethod(lambda path: Interrupted(real_create(path), 0)))
+    real_exr = images_mod._openexr()
+    if real_exr is not None:  # EXR files go through the OpenEXR bindings
+        class InterruptedEXR(_DiskFullOpenEXR):
+            def __init__(self, real):
+                super().__init__(real, 0)
+                base = self.File
+
+                class File(base):
+                    def write(self, fh):
+                        self._file.write(fh)
+                        raise KeyboardInterrupt
+
+                self.File = File
+
+        fake = InterruptedEXR(real_exr)
+        monkeypatch.setattr(images_mod, "_openexr", lambda: fake)
     out = _out(tmp_path)
     assert main(["plate", pattern, "-o", str(out), "-q"]) == 130
     assert capsys.readouterr().err.strip() == "walkswap: interrupted"

@@ -577,8 +577,11 @@ def _write_openexr(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
               "colorInteropID": colorspace}
     try:
         with atomic_path(path) as tmp:
-            with exr.File(header, channels, _exr_threads()) as out:
-                out.write(tmp)
+            with exr.File(header, channels, _exr_threads()) as out, \
+                    open(tmp, "wb", buffering=1 << 20) as fh:
+                # Through a Python file: the bindings' own file writer does
+                # not report a failed write (a full disk), Python's does.
+                out.write(fh)
             os.chmod(tmp, _file_mode())
     except OSError as exc:
         raise InputError(f"cannot write image: {exc.strerror or exc}", path=path) from exc
