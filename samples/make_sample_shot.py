@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from walkswap.camera import load_camera_file
+from walkswap.camera_files import load_camera_file
 from walkswap.errors import WalkswapError
 from walkswap.testing import synthetic_walker
 

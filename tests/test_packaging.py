@@ -138,7 +138,7 @@ def test_the_installed_wheel_finds_its_data_outside_the_source_tree(installed):
 _SMALL_DEMO = """
 import sys
 from walkswap.demo import run_demo
-files = run_demo(sys.argv[1], quiet=True, shot=dict(n_frames=12, width=160, height=90,
+files = run_demo(sys.argv[1], quiet=True, shot=dict(n_frames=16, width=240, height=135,
                  first_frame=1001, direction_deg=0.0, occluder=True, seed=7))
 print(files["composite"])
 """
@@ -154,7 +154,7 @@ def test_the_installed_demo_runs(installed):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert (out / "contact_sheet.png").stat().st_size > 1000
     assert (out / "tracks.json").is_file()
-    assert len(list((out / "composite").glob("composite.*.png"))) >= 12
+    assert len(list((out / "composite").glob("composite.*.png"))) >= 16
     # the console script is installed and starts
     proc = _run(installed, [str(installed["bin"] / "walkswap"), "--version"])
     assert proc.returncode == 0 and proc.stdout.startswith("walkswap "), proc
