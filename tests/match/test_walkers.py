@@ -120,3 +120,12 @@ def test_bad_shapes_are_refused():
         find_walkers(np.zeros((5, H, W), dtype=bool), np.arange(4))
     with pytest.raises(ValueError, match="column ranges"):
         Walker(id=1, frames=[1, 2], columns=[[0, 1]])
+
+
+def test_walker_output_names():
+    from walkswap.match.walkers import walker_path
+
+    assert walker_path("out/shot.tracks.json", 1, 1) == "out/shot.tracks.json"
+    assert walker_path("out/shot.tracks.json", 2, 3) == "out/shot.tracks.w2.json"
+    assert walker_path("out/walker{walker}.json", 3, 3) == "out/walker3.json"
+    assert walker_path("out/walker{walker}.json", 1, 1) == "out/walker1.json"
