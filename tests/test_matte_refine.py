@@ -82,3 +82,16 @@ def test_shapes_must_agree():
     with pytest.raises(ValueError, match="same size"):
         refine_matte(np.zeros((10, 10, 3), np.float32), np.zeros((10, 9), bool),
                      np.zeros((10, 9), bool))
+
+
+def test_a_matte_piece_far_from_the_body_is_left_alone(shot):
+    """Another person entering the picture, not fitted yet, stays in the matte."""
+    frames, truth = shot
+    f, img = list(frames.items())[5]
+    t = truth[f]
+    other = np.zeros_like(t)
+    other[40:120, 600:630] = True                  # far right, nowhere near the walker
+    assert not (other & cv2.dilate(t.astype(np.uint8), np.ones((61, 61), np.uint8)).astype(bool)).any()
+    out = refine_matte(img, t | other, _imperfect_model(t))
+    assert np.array_equal(out & other, other)
+    assert _f(out & ~other, t)[2] >= 0.97

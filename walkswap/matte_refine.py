@@ -16,7 +16,9 @@ colour model (OpenCV's GrabCut, Rother et al. 2004) initialised from both:
 * **probably background**: a wider band around the model;
 * **sure background**: everything further away, the matte's pixels there
   included (a shadow or a dog beyond the band is cut away without asking
-  the colour model).
+  the colour model) where they are joined to the body's pieces; a piece of
+  the matte that nowhere comes near the body (another walker not fitted in
+  this frame) is left as it is.
 
 The result keeps only the components that touch the sure-walker core, so a
 blob GrabCut grew into the background cannot survive on its own.  Frames
@@ -143,4 +145,12 @@ def refine_matte(frame: np.ndarray, matte: np.ndarray, model: np.ndarray, *,
         keep[np.unique(labels[sure])] = True
         keep[0] = False
         out = keep[labels]
+    # the matte's pieces nowhere near this body are not its business (another
+    # walker not fitted in this frame, entering the picture): kept as they are
+    n, labels = cv2.connectedComponents(matte.astype(np.uint8), connectivity=8)
+    if n > 2:
+        apart = np.ones(n, dtype=bool)
+        apart[np.unique(labels[ring])] = False
+        apart[0] = False
+        out |= apart[labels]
     return out
