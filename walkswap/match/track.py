@@ -21,8 +21,8 @@ from walkswap.match.base import MatchProblem, MatchResult
 from walkswap.plugins import call_plugin, create_plugin, plugin_fault
 from walkswap.tracks import PoseTrack
 
-__all__ = ["fit_shot", "fit_walkers", "fit_track", "result_to_track", "check_result", "model_silhouettes",
-           "check_trackable", "require_fitted", "MIN_WALKER_FRAMES"]
+__all__ = ["fit_shot", "fit_walkers", "fit_track", "result_to_track", "check_result",
+           "model_silhouettes", "check_trackable", "require_fitted", "MIN_WALKER_FRAMES"]
 
 #: Fewest frames with a moving person in them that a shot must have to be
 #: tracked: the whole-sequence matchers need the walk's speed and at least
@@ -562,8 +562,7 @@ def fit_walkers(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=N
         base = load_camera_file(camera, width=w, height=h, pixel_aspect=aspect)
     check_trackable(mattes, frames, path=seq.pattern)
     found = find_walkers(mattes, frames, min_frames=MIN_WALKER_FRAMES)
-    whole = not found
-    count = max(1, len(found))
+    count = max(1, len(found))      # nobody moving along: the whole matte as one walker
     if walkers is None:
         chosen = list(range(1, count + 1))
     elif walkers == "first":
@@ -577,9 +576,9 @@ def fit_walkers(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=N
                                  path=seq.pattern)
     tracks = []
     for k in chosen:
-        if whole or count == 1:
-            # one walker (or nobody moving along): the whole matte, as it is
-            # (a pillar may split the walker's blob; nothing needs cutting)
+        if count == 1:
+            # one walker: the whole matte, as it is (a pillar may split the
+            # walker's blob; nothing needs cutting)
             sub = mattes
             span = (found[0].first, found[0].last) if found else (frames[0], frames[-1])
         else:
@@ -597,12 +596,10 @@ def fit_walkers(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=N
             if exc.path is None:
                 raise InputError(exc.message, path=seq.pattern) from None
             raise
-        notes = list(notes)
+        notes, info = list(notes), None
         if count > 1:
             notes.append(f"the shot holds {count} walkers; this track is walker {k} "
                          f"(frames {span[0]}-{span[1]})")
-        info = None
-        if count > 1:
             info = {"index": k, "count": count, "first_frame": int(span[0]),
                     "last_frame": int(span[1])}
         track = fit_track(sub, frames, setup, matcher=matcher, options=options,

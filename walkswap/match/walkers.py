@@ -120,13 +120,21 @@ def _static(ch) -> bool:
                 < 0.5 * np.median(widths))
 
 
-def _velocity(ch) -> float:
-    """Mean column speed of a chain (pixels per frame; 0 for a single frame)."""
-    if len(ch["idx"]) < 2:
+def _centre(cols) -> float:
+    x0, x1 = cols
+    return (x0 + x1) / 2.0
+
+
+def _velocity(ch, last: int | None = None) -> float:
+    """Mean column speed of a chain, over its ``last`` observations or all of them.
+
+    Pixels per frame; 0 for a single observation.
+    """
+    idx, cols = (ch["idx"], ch["cols"]) if last is None else (ch["idx"][-last:],
+                                                              ch["cols"][-last:])
+    if len(idx) < 2:
         return 0.0
-    c0 = sum(ch["cols"][0]) / 2.0
-    c1 = sum(ch["cols"][-1]) / 2.0
-    return (c1 - c0) / (ch["idx"][-1] - ch["idx"][0])
+    return (_centre(cols[-1]) - _centre(cols[0])) / (idx[-1] - idx[0])
 
 
 def _join_across_occluders(chains: list, *, max_gap: int, max_overlap: int) -> list:
@@ -146,7 +154,7 @@ def _join_across_occluders(chains: list, *, max_gap: int, max_overlap: int) -> l
         a = chains.pop(0)
         while True:
             va = _velocity(a)
-            end, ca = a["idx"][-1], sum(a["cols"][-1]) / 2.0
+            end, ca = a["idx"][-1], _centre(a["cols"][-1])
             pick = None
             for j, b in enumerate(chains):
                 start = b["idx"][0]
@@ -154,7 +162,7 @@ def _join_across_occluders(chains: list, *, max_gap: int, max_overlap: int) -> l
                     break
                 if start < end - max_overlap or va == 0.0:
                     continue
-                cb = sum(b["cols"][0]) / 2.0
+                cb = _centre(b["cols"][0])
                 vb = _velocity(b)
                 if np.sign(cb - ca) == np.sign(va) and (vb == 0.0 or np.sign(vb) == np.sign(va)):
                     pick = j
@@ -208,7 +216,8 @@ def find_walkers(mattes, frames, *, min_frames: int = 10, bridge: float = 0.02,
     mattes = np.asarray(mattes)
     frames = np.asarray(frames, dtype=int)
     if mattes.ndim != 3 or len(mattes) != len(frames):
-        raise ValueError(f"mattes must be (N, H, W) with N = {len(frames)} frames, got {mattes.shape}")
+        raise ValueError(f"mattes must be (N, H, W) with N = {len(frames)} frames, "
+                         f"got {mattes.shape}")
     n, h, w = mattes.shape
     min_count = max(2, int(round(0.004 * h)))
     bridge_px = max(2, int(round(bridge * w)))
@@ -225,12 +234,7 @@ def find_walkers(mattes, frames, *, min_frames: int = 10, bridge: float = 0.02,
         predicted = []
         for ch in active:
             x0, x1 = ch["cols"][-1]
-            recent = ch["idx"][-5:]
-            if len(recent) >= 2:
-                c = [sum(cc) / 2.0 for cc in ch["cols"][-5:]]
-                v = (c[-1] - c[0]) / (recent[-1] - recent[0])
-            else:
-                v = 0.0
+            v = _velocity(ch, last=5)
             gap = i - ch["idx"][-1]
             slack = min((abs(v) + 1.0) * (gap - 1), float(x1 - x0))
             predicted.append((x0 + v * gap - slack, x1 + v * gap + slack))
