@@ -119,11 +119,15 @@ def merge_by_depth(layers):
 
 
 def merge_shadows(shadows):
-    """Several contact shadows (``strength * density``, 0..1) as one: ``1 - prod(1 - s)``."""
-    shadows = [np.clip(np.asarray(s, np.float32), 0, 1) for s in shadows if s is not None]
+    """Several contact shadows (``strength * density``, 0..1) as one: ``1 - prod(1 - s)``.
+
+    One shadow comes back as it is; None entries are skipped, and None is
+    returned when there is no shadow at all.
+    """
+    shadows = [np.asarray(s, np.float32) for s in shadows if s is not None]
     if not shadows:
         return None
-    light = np.ones_like(shadows[0])
-    for s in shadows:
-        light *= 1.0 - s
-    return 1.0 - light
+    out = shadows[0]
+    for s in shadows[1:]:
+        out = out + s - out * s
+    return out

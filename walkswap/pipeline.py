@@ -216,12 +216,22 @@ class _Run:
 
 
 def walker_file(stem, walker, ext) -> str:
-    """The output of walker ``walker`` (2, 3, ...): ``tracks.w2.json``; walker 1's is ``tracks.json``."""
+    """The output of walker ``walker``: ``tracks.json`` for 1, ``tracks.w2.json`` for 2."""
     return f"{stem}{ext}" if walker == 1 else f"{stem}.w{int(walker)}{ext}"
 
 
+def _output_walker(n, track) -> int:
+    """The walker number of the ``n``-th track in the job's outputs.
+
+    The first track's files are the plain ones (``tracks.json``, ``render/``)
+    whichever walker it is (``matcher.walker`` may pick walker 2 alone); the
+    others are numbered by their walker.
+    """
+    return 1 if n == 0 else int(track.walker["index"])
+
+
 def walker_render_pattern(walker) -> str:
-    """Walker ``walker``'s avatar render: ``render/`` for the first, ``render/wN/`` for others."""
+    """Walker ``walker``'s avatar render: ``render/`` for 1, ``render/wN/`` for the others."""
     if walker == 1:
         return RENDER_PATTERN
     return os.path.join("render", f"w{int(walker)}", "avatar.####.exr")
@@ -463,7 +473,7 @@ def _track_run(run) -> None:
     for stale in glob.glob(run.path("tracks.w*.json")) + glob.glob(run.path("tracks.w*.bvh")):
         os.remove(stale)
     for n, track in enumerate(tracks):
-        k = 1 if n == 0 else int(track.walker["index"])
+        k = _output_walker(n, track)
         name = walker_file("tracks", k, ".json")
         write_tracks(run.path(name), track)
         who = f"walker {track.walker['index']}: " if len(tracks) > 1 else ""
@@ -563,7 +573,7 @@ def _render_run(run) -> None:
     n = len(run.frames)
     with run.bar("render", n * len(tracks)) as bar:
         for w, track in enumerate(tracks):
-            pattern = run.path(walker_render_pattern(1 if w == 0 else track.walker["index"]))
+            pattern = run.path(walker_render_pattern(_output_walker(w, track)))
             os.makedirs(os.path.dirname(pattern), exist_ok=True)
             render_sequence(rig, track, pattern, frames=run.frames,
                             progress=lambda done, _total, w=w: bar(w * n + done, n * len(tracks)))
@@ -614,8 +624,7 @@ def _composite_run(run) -> None:
 
         rig = load_rig(job.avatar.rig)
         shadows = [ContactShadow(rig, t, options=job.shadow.options()) for t in run.tracks]
-    renders = [walker_render_pattern(1 if w == 0 else t.walker["index"])
-               for w, t in enumerate(run.tracks)]
+    renders = [walker_render_pattern(_output_walker(w, t)) for w, t in enumerate(run.tracks)]
     index = {f: i for i, f in enumerate(run.track.frames)}
     movie = _PreviewStream(run, plate.shape[:2]) if o.preview else None
     try:
@@ -626,7 +635,7 @@ def _composite_run(run) -> None:
                     layers = read_layers(run.path(frame_path(pattern, frame)))
                     avatars.append((np.stack([layers[f"avatar.{c}"] for c in "RGBA"], axis=-1),
                                     layers["avatar.Z"]))
-                rgba, depth = merge_by_depth(avatars) if len(avatars) > 1 else avatars[0]
+                rgba, depth = merge_by_depth(avatars)
                 sh = (merge_shadows([s.render(index[frame]) for s in shadows])
                       if shadows is not None else None)
                 comp = composite_frame(plate, rgba, occ, shadow=sh)
