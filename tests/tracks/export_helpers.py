@@ -7,10 +7,15 @@ the shot is rendered once per test session (a few seconds).
 from __future__ import annotations
 
 import functools
+import json
 import math
+import shutil
+import subprocess
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 from walkswap.camera import WalkLine
 from walkswap.match.base import MatchResult
@@ -70,3 +75,30 @@ def standard_track(kind: str):
     if kind == "side":
         return build_track()
     return build_track(setup=diagonal_setup())
+
+
+#: The end of a Blender import script that has set ``arm`` (the imported
+#: armature) and ``out`` (a dict with a ``"frames"`` entry): every pose
+#: bone's head in world space at ``{frames}``, written as JSON to ``{out}``.
+BLENDER_DUMP_POSES = """
+for f in {frames!r}:
+    bpy.context.scene.frame_set(f)
+    out["frames"][str(f)] = {{b.name: list(arm.matrix_world @ b.head) for b in arm.pose.bones}}
+with open({out!r}, "w") as fh:
+    json.dump(out, fh)
+"""
+
+
+def run_blender(script, out):
+    """Run ``script`` in Debian's Blender, headless; the JSON it wrote to ``out``.
+
+    Skips the test where Blender is not installed.
+    """
+    blender = shutil.which("blender")
+    if blender is None:
+        pytest.skip("Blender is not installed (no 'blender' on PATH)")
+    proc = subprocess.run([blender, "-b", "--factory-startup", "--python-exit-code", "1",
+                           "--python-expr", script], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return json.loads(Path(out).read_text())

@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import math
-import shutil
-import subprocess
 from dataclasses import replace
 
 import numpy as np
 import pytest
-from export_helpers import DIAGONAL_DEG, FIRST, FPS, H, N_FRAMES, build_track, \
-    standard_track, walker_shot
+from export_helpers import (BLENDER_DUMP_POSES, DIAGONAL_DEG, FIRST, FPS, H, N_FRAMES,
+                            build_track, run_blender, standard_track, walker_shot)
 from numpy.testing import assert_allclose, assert_array_equal
 
 from walkswap.errors import InputError
@@ -329,29 +326,17 @@ bpy.ops.import_anim.bvh(filepath={bvh!r}, global_scale=0.01, frame_start={first}
                         axis_forward='-Z', axis_up='Y')
 arm = [o for o in bpy.data.objects if o.type == 'ARMATURE'][0]
 out = {{"frame_range": list(arm.animation_data.action.frame_range), "frames": {{}}}}
-for f in {frames!r}:
-    bpy.context.scene.frame_set(f)
-    out["frames"][str(f)] = {{b.name: list(arm.matrix_world @ b.head) for b in arm.pose.bones}}
-with open({out!r}, "w") as fh:
-    json.dump(out, fh)
-"""
+""" + BLENDER_DUMP_POSES
 
 
 @pytest.mark.slow
 def test_blender_imports_the_bvh(tmp_path):
-    blender = shutil.which("blender")
-    if blender is None:
-        pytest.skip("Blender is not installed (no 'blender' on PATH)")
     track = standard_track("diagonal")
     bvh, out = tmp_path / "walk.bvh", tmp_path / "blender.json"
     write_bvh(bvh, track)
     frames = [FIRST, FIRST + 7, FIRST + N_FRAMES - 1]
     script = _BLENDER_SCRIPT.format(bvh=str(bvh), first=FIRST, frames=frames, out=str(out))
-    proc = subprocess.run([blender, "-b", "--factory-startup", "--python-exit-code", "1",
-                           "--python-expr", script], capture_output=True, text=True,
-                          timeout=300)
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    got = json.loads(out.read_text())
+    got = run_blender(script, out)
     assert got["frame_range"] == [FIRST, FIRST + N_FRAMES - 1]
     walk = track.setup.walk
     for f in frames:

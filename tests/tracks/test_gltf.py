@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import base64
 import json
-import shutil
 import struct
-import subprocess
 
 import numpy as np
 import pytest
-from export_helpers import FIRST, FPS, N_FRAMES, build_track, standard_track
+from export_helpers import (BLENDER_DUMP_POSES, FIRST, FPS, N_FRAMES, build_track,
+                            run_blender, standard_track)
 from numpy.testing import assert_allclose, assert_array_equal
 
 from walkswap.tracks.bvh import SKELETON
@@ -249,29 +248,17 @@ for o in bpy.data.objects:
     if o.type == 'MESH':
         out["meshes"].append([o.name, o.parent.name if o.parent else None,
                               [m.type for m in o.modifiers]])
-for f in {frames!r}:
-    bpy.context.scene.frame_set(f)
-    out["frames"][str(f)] = {{b.name: list(arm.matrix_world @ b.head) for b in arm.pose.bones}}
-with open({out!r}, "w") as fh:
-    json.dump(out, fh)
-"""
+""" + BLENDER_DUMP_POSES
 
 
 @pytest.mark.slow
 def test_blender_imports_an_armature_at_the_plate_frames(tmp_path):
-    blender = shutil.which("blender")
-    if blender is None:
-        pytest.skip("Blender is not installed (no 'blender' on PATH)")
     track = standard_track("diagonal")
     path, out = tmp_path / "walk.glb", tmp_path / "blender.json"
     write_gltf(path, track)
     frames = [FIRST, FIRST + 7, FIRST + N_FRAMES - 1]
     script = _BLENDER_SCRIPT.format(path=str(path), fps=int(FPS), frames=frames, out=str(out))
-    proc = subprocess.run([blender, "-b", "--factory-startup", "--python-exit-code", "1",
-                           "--python-expr", script], capture_output=True, text=True,
-                          timeout=300)
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    got = json.loads(out.read_text())
+    got = run_blender(script, out)
     assert got["armatures"] == 1
     assert sorted(got["bones"]) == sorted(JOINTS)
     assert got["frame_range"] == [FIRST, FIRST + N_FRAMES - 1]
