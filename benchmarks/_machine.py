@@ -29,6 +29,13 @@ def machine() -> dict:
             "opencv": cv2.__version__, "os": f"{platform.system()} {platform.release()}"}
 
 
+def machine_line(info: dict) -> str:
+    """``Machine: CPU, N cores, RAM RAM, OS; Python x, numpy y, OpenCV z`` (no full stop),
+    the start of every results file's machine paragraph."""
+    return (f"Machine: {info['cpu']}, {info['cores']} cores, {info['ram']} RAM, {info['os']}; "
+            f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}")
+
+
 _REPO = Path(__file__).resolve().parent.parent
 
 

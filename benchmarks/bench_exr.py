@@ -125,11 +125,12 @@ def table(rows: list[dict], depth: str) -> list[str]:
 
 
 def markdown(info, results, args) -> str:
+    from _machine import machine_line  # benchmarks/ is on sys.path when run
+
     lines = [
         "## Passes EXR writer (benchmarks/bench_exr.py)",
         "",
-        f"Machine: {info['cpu']}, {info['cores']} cores, {info['ram']} RAM, {info['os']}; "
-        f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}, "
+        machine_line(info) + ", "
         f"OpenImageIO {info['oiio']}, OpenEXR bindings {info['openexr']}.  The machine is "
         f"shared with other jobs; each figure is the best of {args.repeat} repeats.",
         "",

@@ -311,13 +311,12 @@ def comments(models, matchers, n_frames):
 
 
 def markdown(info, args, argv, models, matchers, notes, total_s):
-    from _machine import shown_command  # benchmarks/ is on sys.path when run
+    from _machine import machine_line, shown_command  # benchmarks/ is on sys.path when run
 
     lines = [
         "## Background models and matchers, one run (benchmarks/bench_models.py)",
         "",
-        f"Machine: {info['cpu']}, {info['cores']} cores, {info['ram']} RAM, {info['os']}; "
-        f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}. "
+        machine_line(info) + ". "
         "One thread: OMP/OpenBLAS/MKL threads 1, `cv2.setNumThreads(1)`, the models' "
         "`threads` option at its default 1. The machine is shared with other jobs: "
         + (f"measurements shorter than {args.repeat_below:.0f} s are the fastest of "

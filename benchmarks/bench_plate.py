@@ -246,12 +246,13 @@ def machine():
 
 
 def markdown(info, timing, memory, args, startup=None):
+    from _machine import machine_line  # benchmarks/ is on sys.path when run
+
     h = timing
     lines = [
         "## Clean plate and matte (benchmarks/bench_plate.py)",
         "",
-        f"Machine: {info['cpu']}, {info['cores']} cores, {info['ram']} RAM, {info['os']}; "
-        f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}. "
+        machine_line(info) + ". "
         f"`cv2.setNumThreads({args.threads})` and `threads={args.threads}` for the models. "
         "The machine is shared with other jobs; each figure is the fastest of "
         f"{args.repeat} repeats, timed by "

@@ -368,13 +368,12 @@ def shot_lines(rows, matchers):
 
 
 def markdown(info, argv, args, summary, rows, matchers, note):
-    from _machine import shown_command  # benchmarks/ is on sys.path when run
+    from _machine import machine_line, shown_command  # benchmarks/ is on sys.path when run
 
     lines = [
         "## Population accuracy (benchmarks/bench_population.py)",
         "",
-        f"Machine: {info['cpu']}, {info['cores']} cores, {info['ram']} RAM, {info['os']}; "
-        f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}. "
+        machine_line(info) + ". "
         "Shared with other jobs: the frames/s are indicative only.",
         "",
         f"Command: `{shown_command('benchmarks/bench_population.py', argv)}`",

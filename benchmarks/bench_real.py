@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _machine import machine, shown_command, write_results  # noqa: E402
+from _machine import machine, machine_line, shown_command, write_results  # noqa: E402
 
 _HERE = Path(__file__).resolve().parent
 _REPO = _HERE.parent
@@ -185,10 +185,9 @@ def main(argv=None) -> int:
 
     m = machine()
     lines = ["## Real clips against MediaPipe Pose: `bench_real.py`", "",
-             f"`{shown_command('benchmarks/bench_real.py', argv or sys.argv[1:])}` on "
-             f"{m['cpu']}, {m['cores']} cores, {m['ram']}, Python {m['python']}, "
-             f"numpy {m['numpy']}, OpenCV {m['opencv']}; reference {MEDIAPIPE} "
-             "(full landmark model) in its own venv.", "",
+             f"Command: `{shown_command('benchmarks/bench_real.py', argv or sys.argv[1:])}`. "
+             + machine_line(m) + f"; reference {MEDIAPIPE} (full landmark model) in its own "
+             "venv.", "",
              "| clip | frames with a person (MediaPipe) | fitted by walkswap | "
              "joints within 0.05 H | within 0.1 H | within 0.1 H, unfitted as misses | "
              "median distance (H) | `walkswap track` wall |",

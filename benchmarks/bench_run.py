@@ -185,7 +185,7 @@ def io_floor(shot: Path, run_out: Path, floor_out: Path) -> dict:
 
 
 def markdown(args, run: dict, floor: dict) -> str:
-    from _machine import machine
+    from _machine import machine, machine_line
 
     m = machine()
     n = floor["frames"]
@@ -199,8 +199,7 @@ def markdown(args, run: dict, floor: dict) -> str:
     stage_sum = sum(run["stages"].values())
     lines = [
         f"## `walkswap run` on a {n / 25:.0f} s shot (benchmarks/bench_run.py)", "",
-        f"Machine: {m['cpu']}, {m['cores']} cores, {m['ram']} RAM, {m['os']}; Python "
-        f"{m['python']}, numpy {m['numpy']}, OpenCV {m['opencv']}, ffmpeg {ff}. pyrender on "
+        machine_line(m) + f", ffmpeg {ff}. pyrender on "
         "Mesa EGL (llvmpipe, software: no GPU). The machine is shared with other jobs; one "
         "run of each.", "",
         f"Command: `.venv/bin/python benchmarks/bench_run.py{' --quick' if args.quick else ''}`",

@@ -294,14 +294,13 @@ def print_table(name, results):
 
 
 def markdown(info, args, argv, shots, skipped):
-    from _machine import shown_command  # benchmarks/ is on sys.path when run
+    from _machine import machine_line, shown_command  # benchmarks/ is on sys.path when run
 
     threads = args.threads
     lines = [
         "## Tracking: stepwise vs global (benchmarks/bench_track.py)",
         "",
-        f"Machine: {info['cpu']}, {info['cores']} cores, {info['ram']} RAM, {info['os']}; "
-        f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}"
+        machine_line(info)
         + (f", OPENBLAS_CORETYPE={info['openblas_coretype']}" if info["openblas_coretype"]
            else "") + f". `cv2.setNumThreads({threads})`; the matchers are single-threaded. "
         "The machine is shared with other jobs: fits shorter than 20 s are the fastest of "
