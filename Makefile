@@ -15,8 +15,10 @@ STAMP    := $(VENV)/.walkswap-installed
 # EGL on Mesa for headless rendering; ffmpeg for the H.264 preview movie;
 # openimageio-tools (oiiotool) so the tests can check the passes with a real client;
 # blender (with python3-numpy for its glTF importer) so the tests import the BVH and
-# glTF exports in a real client.
-SYSPKGS  := libegl1 libegl-mesa0 libgl1-mesa-dri ffmpeg openimageio-tools blender python3-numpy
+# glTF exports in a real client; openexr (exrheader, exrinfo) so they check the EXRs
+# with OpenEXR's own tools too.
+SYSPKGS  := libegl1 libegl-mesa0 libgl1-mesa-dri ffmpeg openimageio-tools openexr blender \
+            python3-numpy
 PLUGINS  := $(wildcard plugins/*/pyproject.toml)
 export PYOPENGL_PLATFORM := egl
 
