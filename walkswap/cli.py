@@ -75,6 +75,11 @@ def _add_input(p: argparse.ArgumentParser) -> None:
                    help="frames to use: 1001-1120, 1001-1120x2 (every 2nd), 1001,1005,1010-1020")
     p.add_argument("--allow-gaps", action="store_true",
                    help="skip missing frames instead of failing")
+    p.add_argument("--input-colorspace", metavar="NAME",
+                   help="the input's OCIO colour space, e.g. ACEScg or 'ARRI LogC3 (EI800)' "
+                        "(config: $OCIO, else the built-in studio config; default: each "
+                        "file's own tag, else sRGB for 8/16-bit and scene-linear Rec.709 "
+                        "for float files)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -218,7 +223,13 @@ def _progress(args, label, total):
 def _open(args):
     from walkswap.io import open_sequence
 
-    return open_sequence(args.input, frames=args.frames, allow_gaps=args.allow_gaps)
+    colorspace = None
+    if args.input_colorspace is not None:
+        from walkswap.io.colour_management import resolve_colorspace
+
+        colorspace = resolve_colorspace(args.input_colorspace, what="--input-colorspace")
+    return open_sequence(args.input, frames=args.frames, allow_gaps=args.allow_gaps,
+                         colorspace=colorspace)
 
 
 def _warn_few_plate_frames(n) -> None:

@@ -19,7 +19,8 @@ from walkswap.validate import check_focal_px, check_height_m, check_output_folde
 
 __all__ = ["PASSES", "FORMATS", "DEPTH_FORMATS", "OCCLUSION_MODES", "Job", "InputSection",
            "CameraSection", "BackgroundSection", "MatteSection", "MatcherSection", "AvatarSection",
-           "OcclusionSection", "ShadowSection", "OutputSection", "load_job", "parse_job"]
+           "OcclusionSection", "ShadowSection", "OutputSection", "ColorSection", "load_job",
+           "parse_job"]
 
 #: Passes that can go into the multichannel EXR.
 PASSES = ("composite", "cleanplate", "matte", "avatar", "occlusion", "shadow")
@@ -30,7 +31,7 @@ DEPTH_FORMATS = ("float", "half")
 OCCLUSION_MODES = ("none", "given", "estimated")
 
 _SECTIONS = ("input", "camera", "background", "matte", "matcher", "avatar", "occlusion",
-             "shadow", "output")
+             "shadow", "output", "color")
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,9 @@ class InputSection:
     is_movie: bool = False
     frames: object = None          # fileseq range text, a list of ints, or None (all)
     allow_gaps: bool = False
+    #: The plate's OCIO colour space (config name); None: each file's tag,
+    #: else sRGB for 8/16-bit files and movies, scene-linear Rec.709 for float.
+    colorspace: str | None = None
 
 
 @dataclass(frozen=True)
@@ -160,6 +164,19 @@ class OutputSection:
     depth: str = "float"
     qc: bool = False
     preview: bool = True
+    #: The EXRs' OCIO colour space; None: the working space.
+    colorspace: str | None = None
+    #: The display and view the PNG composite and the preview are encoded
+    #: for; None (both): the plain sRGB encoding (no tone mapping).
+    display: str | None = None
+    view: str | None = None
+
+
+@dataclass(frozen=True)
+class ColorSection:
+    """Colour management (docs/compositing.md): the scene-linear working space."""
+
+    working: str = "lin_rec709_scene"
 
 
 @dataclass(frozen=True)
@@ -185,6 +202,16 @@ class Job:
     occlusion: OcclusionSection
     output: OutputSection
     shadow: ShadowSection = ShadowSection()
+    color: ColorSection = ColorSection()
+
+    @property
+    def colour(self):
+        """The job's colour settings as :class:`walkswap.io.colour_management.ColourSettings`."""
+        from walkswap.io.colour_management import ColourSettings
+
+        return ColourSettings(input=self.input.colorspace, working=self.color.working,
+                              output=self.output.colorspace, display=self.output.display,
+                              view=self.output.view)
 
 
 # -- checking helpers ---------------------------------------------------------------
@@ -273,7 +300,7 @@ def _input(c: _Checker, raw) -> InputSection:
         raw = {"pattern": raw}
     if raw is None:
         c.fail("input", "missing: give input.pattern (a frame pattern) or input.movie")
-    raw = c.mapping(raw, "input", ("pattern", "movie", "frames", "allow_gaps"))
+    raw = c.mapping(raw, "input", ("pattern", "movie", "frames", "allow_gaps", "colorspace"))
     given = [k for k in ("pattern", "movie") if k in raw]
     if len(given) != 1:
         c.fail("input", "give exactly one of 'pattern' (frame pattern) and 'movie'"
@@ -291,6 +318,9 @@ def _input(c: _Checker, raw) -> InputSection:
                                                 for f in frames):
             c.fail("input.frames", "expected a list of integer frame numbers")
     allow_gaps = c.boolean(raw.get("allow_gaps", False), "input.allow_gaps")
+    colorspace = None
+    if raw.get("colorspace") is not None:
+        colorspace = _colorspace(c, raw["colorspace"], "input.colorspace")
     from walkswap.io import open_sequence
     from walkswap.io.movie import is_movie_path
 
@@ -312,7 +342,25 @@ def _input(c: _Checker, raw) -> InputSection:
             c.fail("input.frames" if frames is not None else key, exc.message + note)
     return InputSection(spec=spec, is_movie=is_movie,
                         frames=tuple(frames) if isinstance(frames, list) else frames,
-                        allow_gaps=allow_gaps)
+                        allow_gaps=allow_gaps, colorspace=colorspace)
+
+
+def _colorspace(c: _Checker, value, key: str, *, working: bool = False) -> str:
+    """An OCIO colour-space name (or alias) as the config names it."""
+    from walkswap.io import colour_management as cm
+
+    c.string(value, key)
+    try:
+        return (cm.check_working if working else cm.resolve_colorspace)(value, what=key)
+    except InputError as exc:
+        c.fail("", exc.message)
+
+
+def _color(c: _Checker, raw) -> ColorSection:
+    raw = c.mapping(raw, "color", ("working",))
+    if raw.get("working") is None:
+        return ColorSection()
+    return ColorSection(working=_colorspace(c, raw["working"], "color.working", working=True))
 
 
 def _camera(c: _Checker, raw) -> CameraSection:
@@ -447,7 +495,7 @@ def _shadow(c: _Checker, raw) -> ShadowSection:
 
 def _output(c: _Checker, raw) -> OutputSection:
     raw = c.mapping(raw, "output", ("dir", "passes", "formats", "compression", "depth",
-                                    "qc", "preview"))
+                                    "qc", "preview", "colorspace", "display", "view"))
     directory = c.path(raw.get("dir", "walkswap-out"), "output.dir", must_exist=False)
     if os.path.exists(directory):       # made at run time where missing
         try:
@@ -484,8 +532,23 @@ def _output(c: _Checker, raw) -> OutputSection:
     if preview and not has_composite:
         c.fail("output.preview", "needs the composite frames: add png to output.formats or "
                                  "composite to output.passes (with exr), or set preview: false")
+    colorspace = display = view = None
+    if raw.get("colorspace") is not None:
+        colorspace = _colorspace(c, raw["colorspace"], "output.colorspace")
+    if raw.get("display") is not None or raw.get("view") is not None:
+        from walkswap.io import colour_management as cm
+
+        for key in ("display", "view"):
+            if raw.get(key) is not None:
+                c.string(raw[key], f"output.{key}")
+        try:
+            display, view = cm.check_display_view(raw.get("display"), raw.get("view"),
+                                                   what="output")
+        except InputError as exc:
+            c.fail("", exc.message)
     return OutputSection(dir=directory, passes=passes, formats=formats,
-                         compression=compression, depth=depth, qc=qc, preview=preview)
+                         compression=compression, depth=depth, qc=qc, preview=preview,
+                         colorspace=colorspace, display=display, view=view)
 
 
 # -- entry points ---------------------------------------------------------------------
@@ -531,7 +594,8 @@ def parse_job(data, *, path="job.yaml", root=None) -> Job:
                avatar=_avatar(c, data.get("avatar")),
                occlusion=_occlusion(c, data.get("occlusion")),
                shadow=_shadow(c, data.get("shadow")),
-               output=_output(c, data.get("output")))
+               output=_output(c, data.get("output")),
+               color=_color(c, data.get("color")))
 
 
 def load_job(path) -> Job:

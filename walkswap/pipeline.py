@@ -158,8 +158,17 @@ class _Run:
 
         inp = self.job.input
         frames = list(inp.frames) if isinstance(inp.frames, tuple) else inp.frames
-        return self.cached("seq", lambda: open_sequence(inp.spec, frames=frames,
-                                                        allow_gaps=inp.allow_gaps))
+        return self.cached("seq", lambda: open_sequence(
+            inp.spec, frames=frames, allow_gaps=inp.allow_gaps, colorspace=inp.colorspace,
+            working=self.working))
+
+    @property
+    def working(self):
+        """The working space, None for the default (scene-linear Rec.709)."""
+        from walkswap.io.colour_management import is_default
+
+        working = self.job.color.working
+        return None if is_default(working) else working
 
     @property
     def plate(self):
@@ -167,7 +176,8 @@ class _Run:
 
         # Always the plate as stored (half float), so a rerun of a later
         # stage sees the same plate as a first run.
-        return self.cached("plate", lambda: read_rgb(self.path("cleanplate.exr")))
+        return self.cached("plate", lambda: read_rgb(self.path("cleanplate.exr"),
+                                                     working=self.working))
 
     @property
     def mattes(self):
@@ -280,8 +290,16 @@ class _PreviewStream:
         if self.writer is None:
             return
         rgb = comp[..., :3]
+        colour = self.run.job.colour
         if self.half:
+            if not colour.is_default:
+                from walkswap.io.colour_management import convert
+
+                rgb = convert(rgb, colour.working, colour.exr_colorspace)
             rgb = rgb.astype(np.float16).astype(np.float32)
+        if not colour.is_default:
+            rgb = _display_codes(self.run, rgb, colour.exr_colorspace if self.half
+                                 else colour.working)
         try:
             self.writer.write(rgb)
         except InputError as exc:      # the writer has cleaned up after itself
@@ -303,6 +321,14 @@ class _PreviewStream:
         if self.writer is not None:
             self.writer.abort()
             self.writer = None
+
+
+def _display_codes(run, rgb, src):
+    """Colour-managed 8-bit codes of ``rgb`` (in ``src``) as the composite PNG holds them."""
+    from walkswap.io.colour_management import encode_codes
+
+    o = run.job.output
+    return encode_codes(rgb, src, display=o.display, view=o.view, bits=8)
 
 
 def _read_png_codes(path):
@@ -335,7 +361,10 @@ def _preview_from_files(run, frames, fps) -> None:
                     movie.write(_read_png_codes(run.path(frame_path(COMPOSITE_PATTERN, frame))))
                 else:
                     layers = read_layers(run.path(frame_path(PASSES_PATTERN, frame)))
-                    movie.write(np.stack([layers[c] for c in "RGB"], axis=-1))
+                    rgb = np.stack([layers[c] for c in "RGB"], axis=-1)
+                    if not run.job.colour.is_default:
+                        rgb = _display_codes(run, rgb, run.job.colour.exr_colorspace)
+                    movie.write(rgb)
                 bar(done, len(frames))
     except InputError as exc:
         raise InputError(f"{exc.message} (output.preview: false skips the movie)",
@@ -409,8 +438,26 @@ def _plate_settings(run) -> dict:
         source = [_fingerprint(seq.pattern)]
     else:
         source = [_fingerprint(seq.path(f))[1:] + [f] for f in run.frames]
-    return {"input": _section(job.input), "frames": run.frames, "source": source,
-            "background": _section(job.background)}
+    inp = _section(job.input)
+    if inp.get("colorspace") is None:     # keys of jobs without colour settings unchanged
+        inp.pop("colorspace", None)
+    return {"input": inp, "frames": run.frames, "source": source,
+            "background": _section(job.background), **_colour_key(run, "exr")}
+
+
+def _colour_key(run, *parts) -> dict:
+    """The colour settings a stage's pixels depend on; {} where they are the defaults."""
+    colour = run.job.colour
+    if colour.is_default:
+        return {}
+    from walkswap.io.colour_management import config_label, get_config
+
+    key = {"working": colour.working, "config": [config_label(), get_config().getCacheID()]}
+    if "exr" in parts:
+        key["exr"] = colour.exr_colorspace
+    if "display" in parts:
+        key["display"] = [colour.display, colour.view]
+    return {"color": key}
 
 
 def _plate_run(run) -> None:
@@ -421,7 +468,8 @@ def _plate_run(run) -> None:
     passes = plugin_passes(load_plugin("background", job.background.model))
     with run.bar("plate", passes * len(seq)) as bar:
         write_plate(seq, run.path(PLATE_NAME), model=job.background.model,
-                    options=job.background.options, progress=bar)
+                    options=job.background.options, progress=bar,
+                    colorspace=job.output.colorspace)
     run._cache.pop("plate", None)
     from walkswap.background.base import few_frames_warning
 
@@ -589,7 +637,7 @@ def _composite_settings(run) -> dict:
     o = run.job.output
     return {"shadow": _section(run.job.shadow),
             "output": {"passes": o.passes, "formats": o.formats, "compression": o.compression,
-                       "depth": o.depth}}
+                       "depth": o.depth}, **_colour_key(run, "exr", "display")}
 
 
 def _composite_outputs(run) -> list:
@@ -610,6 +658,10 @@ def _composite_run(run) -> None:
 
     job, frames = run.job, run.frames
     o = job.output
+    working = run.working
+    if working is not None:
+        from walkswap.io.color import LINEAR_COLORSPACE
+        from walkswap.io.colour_management import convert
     for sub in ("passes", "composite"):
         if (sub == "passes" and "exr" in o.formats) or (sub == "composite"
                                                        and "png" in o.formats):
@@ -636,6 +688,10 @@ def _composite_run(run) -> None:
                     avatars.append((np.stack([layers[f"avatar.{c}"] for c in "RGBA"], axis=-1),
                                     layers["avatar.Z"]))
                 rgba, depth = merge_by_depth(avatars)
+                if working is not None:
+                    # the avatar is rendered in scene-linear Rec.709 (its file's tag)
+                    rgba = rgba.copy()
+                    rgba[..., :3] = convert(rgba[..., :3], LINEAR_COLORSPACE, working)
                 sh = (merge_shadows([s.render(index[frame]) for s in shadows])
                       if shadows is not None else None)
                 comp = composite_frame(plate, rgba, occ, shadow=sh)
@@ -654,9 +710,11 @@ def _composite_run(run) -> None:
                     if ch:
                         write_layers(run.path(frame_path(PASSES_PATTERN, frame)), ch,
                                      compression=o.compression,
-                                     depth_channels_float=o.depth == "float")
+                                     depth_channels_float=o.depth == "float",
+                                     colorspace=o.colorspace, working=job.color.working)
                 if "png" in o.formats:
-                    write_image(run.path(frame_path(COMPOSITE_PATTERN, frame)), comp[..., :3])
+                    write_image(run.path(frame_path(COMPOSITE_PATTERN, frame)), comp[..., :3],
+                                working=working, display=o.display, view=o.view)
                 if movie is not None:
                     movie.write(comp)
                 bar(i + 1, len(frames))
@@ -686,7 +744,8 @@ def _preview_settings(run) -> dict:
     o = run.job.output
     return {"shadow": _section(run.job.shadow),
             "source": "png" if "png" in o.formats else "exr",
-            "fps": float(run.track.setup.fps), "encoder": _PREVIEW_SETTINGS}
+            "fps": float(run.track.setup.fps), "encoder": _PREVIEW_SETTINGS,
+            **_colour_key(run, "exr", "display")}
 
 
 def _preview_run(run) -> None:

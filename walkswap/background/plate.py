@@ -11,7 +11,8 @@ from walkswap.validate import check_output_file, plugin_passes
 __all__ = ["write_plate", "noise_path", "write_noise", "read_noise"]
 
 
-def write_plate(seq, output, *, model="histogram-mode", options=None, progress=None):
+def write_plate(seq, output, *, model="histogram-mode", options=None, progress=None,
+                colorspace=None):
     """Build the clean plate of ``seq`` with a background model and write it.
 
     Parameters
@@ -27,6 +28,9 @@ def write_plate(seq, output, *, model="histogram-mode", options=None, progress=N
         The model's options (validated by the plugin).
     progress : callable, optional
         ``progress(done, total)`` in frames of all the model's passes.
+    colorspace : str, optional
+        EXR only: the file's OCIO colour space (default the working space
+        ``seq.working``, in which the plate is computed).
 
     Returns
     -------
@@ -43,7 +47,8 @@ def write_plate(seq, output, *, model="histogram-mode", options=None, progress=N
     # a model's passes may depend on its options (the instance knows)
     report = chained(progress, 0, len(seq) * plugin_passes(instance))
     plate = build_plate(instance, lambda: iter(seq), progress=report)
-    write_image(output, plate)
+    write_image(output, plate, working=getattr(seq, "working", None) or "lin_rec709_scene",
+                colorspace=colorspace if str(output).lower().endswith(".exr") else None)
     from walkswap.background.base import plate_noise
 
     write_noise(output, plate_noise(instance, plate.shape))   # the adaptive matte's noise model

@@ -22,6 +22,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from walkswap.errors import InputError, SequenceError
+from walkswap.io import colour_management as cm
 from walkswap.io.atomic import atomic_path
 from walkswap.io.color import (
     LINEAR_COLORSPACE,
@@ -177,16 +178,28 @@ def read_header(path, *, frame: int | None = None) -> dict:
 
 
 def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *,
-                 subimage: int = 0) -> np.ndarray:
-    """Pixels of channels ``[chbegin, chend)`` as float32 (H, W, C) linear."""
+                 subimage: int = 0, transfer: tuple[str, float] | None = None,
+                 raw: bool = False) -> np.ndarray:
+    """Pixels of channels ``[chbegin, chend)`` as float32 (H, W, C) linear.
+
+    ``transfer`` overrides the decoding the file's tag implies (see
+    :func:`_transfer_of`); ``raw`` returns the values as stored instead:
+    uint8/uint16 codes for 8/16-bit files, float32 otherwise (other integer
+    types normalised to 0..1), for OCIO to decode.
+    """
     names = list(spec.channelnames)[chbegin:chend]
     fmt = str(spec.format)
     bits = {"uint8": 8, "uint16": 16}.get(fmt)
-    transfer = ("linear", 1.0)
-    if fmt not in _FLOAT_FORMATS:
-        transfer = _transfer_of(spec.get_string_attribute("oiio:ColorSpace", ""),
-                                spec.get_float_attribute("oiio:Gamma", 0.0))
-    native = bits is not None and transfer[0] != "linear"
+    if raw:
+        transfer = ("linear", 1.0)
+    elif transfer is None:
+        transfer = ("linear", 1.0)
+        if fmt not in _FLOAT_FORMATS:
+            transfer = _transfer_of(spec.get_string_attribute("oiio:ColorSpace", ""),
+                                    spec.get_float_attribute("oiio:Gamma", 0.0))
+    elif fmt in _FLOAT_FORMATS:
+        transfer = ("linear", 1.0)
+    native = bits is not None and (transfer[0] != "linear" or raw)
     req = {8: oiio.UINT8, 16: oiio.UINT16}[bits] if native else oiio.FLOAT
     data = inp.read_image(subimage, 0, chbegin, chend, req)
     if data is None or inp.has_error:
@@ -200,6 +213,9 @@ def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *,
         raise _fail(f"decoder returned shape {data.shape}, expected {expected}", path, frame)
 
     colour = [i for i, n in enumerate(names) if _is_colour(n)]
+    if raw:
+        return _to_display_window(data if native else np.ascontiguousarray(
+            data, dtype=np.float32), spec, path, frame)
     if native:
         top = float((1 << bits) - 1)
         if transfer[0] == "srgb":
@@ -231,7 +247,7 @@ def _to_display_window(pixels: np.ndarray, spec, path, frame) -> np.ndarray:
     fw, fh = spec.full_width, spec.full_height
     if fw <= 0 or fh <= 0:
         raise _fail(f"invalid display window {fw}x{fh}", path, frame)
-    out = np.zeros((fh, fw, pixels.shape[2]), np.float32)
+    out = np.zeros((fh, fw, pixels.shape[2]), pixels.dtype)
     x0, y0 = spec.x - spec.full_x, spec.y - spec.full_y
     sx0, sy0 = max(0, -x0), max(0, -y0)
     dx0, dy0 = max(0, x0), max(0, y0)
@@ -296,7 +312,39 @@ def _rgb_channels(names: Sequence[str]) -> list[int] | None:
     return None
 
 
-def read_rgb(path, *, frame: int | None = None) -> np.ndarray:
+def _tag_colorspace(tag: str) -> str | None:
+    """The OCIO colour space a file's tag names, where walkswap's own decoding
+    (:func:`_transfer_of`) would not decode it correctly; else None.
+
+    Untagged files, tags the OCIO config does not know and tags of
+    Rec.709-primaries sRGB, gamma and linear spaces keep the decoding
+    walkswap has always done, so their results do not change.
+    """
+    if not tag or tag in (LINEAR_COLORSPACE, SRGB_COLORSPACE):
+        return None
+    try:
+        name = cm.resolve_colorspace(tag)
+    except InputError:
+        return None
+    interop = cm.tag_of(name).removeprefix("ocio:")
+    if cm.chromaticities_of(name) == cm.chromaticities_of(LINEAR_COLORSPACE) \
+            and interop.split("_")[0] in ("lin", "srgb", "g18", "g22", "g24"):
+        return None
+    if cm.get_config().getColorSpace(name).isData():
+        return None
+    return name
+
+
+def _source_colorspace(colorspace, spec, fmt) -> str | None:
+    """The file's colour space for OCIO (explicit, else from its tag), or None:
+    walkswap's own decoding to scene-linear Rec.709."""
+    if colorspace is not None:
+        return cm.resolve_colorspace(colorspace, what="input colour space")
+    return _tag_colorspace(spec.get_string_attribute("oiio:ColorSpace", ""))
+
+
+def read_rgb(path, *, frame: int | None = None, colorspace: str | None = None,
+             working: str | None = None) -> np.ndarray:
     """Read an image as (H, W, 3) float32 scene-linear RGB.
 
     Grey images are replicated to three channels; RGBA drops alpha; in a
@@ -308,11 +356,19 @@ def read_rgb(path, *, frame: int | None = None) -> np.ndarray:
         Image file.
     frame : int, optional
         Frame number, used in error messages only.
+    colorspace : str, optional
+        The file's OCIO colour space (name or alias); default its own tag
+        where the OCIO config knows it, else sRGB for 8/16-bit files and
+        scene-linear Rec.709 for float ones.
+    working : str, optional
+        The working space the pixels are returned in (default
+        ``lin_rec709_scene``); see :mod:`walkswap.io.colour_management`.
 
     Returns
     -------
     (H, W, 3) float32 ndarray
-        Scene-linear RGB (see :func:`read_image` for the decoding rules).
+        Scene-linear RGB in the working space (see :func:`read_image` for
+        the default decoding rules).
 
     Raises
     ------
@@ -329,13 +385,30 @@ def read_rgb(path, *, frame: int | None = None) -> np.ndarray:
             raise _fail(f"expected 3 channels, got {len(names)} ({', '.join(names)})",
                         os.fspath(path), frame)
         lo, hi = min(idx), max(idx) + 1
-        pixels = _read_pixels(inp, spec, os.fspath(path), frame, lo, hi)
+        fmt = str(spec.format)
+        bits = {"uint8": 8, "uint16": 16}.get(fmt)
+        work = working or LINEAR_COLORSPACE
+        src = _source_colorspace(colorspace, spec, fmt)
+        transfer = None
+        if src is not None and cm.is_default(work):
+            # walkswap's exact curves and LUTs where they are the transform
+            if cm.is_default(src):
+                transfer = ("linear", 1.0)
+            elif bits is not None and cm.is_srgb(src):
+                transfer = ("srgb", 0.0)
+        managed = src is not None and transfer is None
+        pixels = _read_pixels(inp, spec, os.fspath(path), frame, lo, hi, transfer=transfer,
+                              raw=managed)
     finally:
         inp.close()
     sel = [i - lo for i in idx]
-    if sel == [0, 1, 2] and pixels.shape[2] == 3:
-        return pixels
-    return np.ascontiguousarray(pixels[:, :, sel])
+    if not (sel == [0, 1, 2] and pixels.shape[2] == 3):
+        pixels = np.ascontiguousarray(pixels[:, :, sel])
+    if managed:
+        return cm.decode_codes(pixels, bits if pixels.dtype != np.float32 else None, src, work)
+    if not cm.is_default(work):
+        return cm.convert(pixels, LINEAR_COLORSPACE, work)
+    return pixels
 
 
 def read_mask(path, *, frame: int | None = None, threshold: float = 0.5) -> np.ndarray:
@@ -476,7 +549,8 @@ def _write_atomic(path, spec: oiio.ImageSpec, pixels: np.ndarray) -> None:
 
 
 def _exr_spec(width: int, height: int, names: Sequence[str], *, compression: str, half: bool,
-              float_channels: Sequence[bool], colorspace: str) -> oiio.ImageSpec:
+              float_channels: Sequence[bool], colorspace: str,
+              chromaticities: tuple | None = None) -> oiio.ImageSpec:
     base = oiio.HALF if half and not all(float_channels) else oiio.FLOAT
     spec = oiio.ImageSpec(width, height, len(names), base)
     spec.channelnames = tuple(names)
@@ -486,6 +560,8 @@ def _exr_spec(width: int, height: int, names: Sequence[str], *, compression: str
     spec.z_channel = names.index("Z") if "Z" in names else -1
     spec.attribute("compression", compression)
     spec.attribute("oiio:ColorSpace", colorspace)
+    if chromaticities is not None:
+        spec.attribute("chromaticities", oiio.TypeDesc("float[8]"), tuple(chromaticities))
     # No write-time stamp: a rerun writes the same bytes (resumed runs are
     # checked against uninterrupted ones); the file's mtime says when.
     spec.attribute("DateTime", "")
@@ -532,10 +608,11 @@ def _exr_writer(compression: str, colorspace: str) -> str:
     The bindings write the whole multichannel frame in one call, half and
     float channels side by side, compressed in OpenEXR's threads: 2-4x
     faster than OpenImageIO's writer for the passes (docs/compositing.md).
-    A compression level (``zip:4``) or a colour space other than scene-linear
-    goes through OpenImageIO, which knows how to store them.
+    A compression level (``zip:4``) goes through OpenImageIO, which knows
+    how to store it.  The colour space is stored as ``colorInteropID`` by
+    both (what OpenImageIO reads back as ``oiio:ColorSpace``).
     """
-    if _openexr() is None or ":" in compression or colorspace != LINEAR_COLORSPACE:
+    if _openexr() is None or ":" in compression:
         return "oiio"
     return "openexr"
 
@@ -558,7 +635,7 @@ def _to_half(plane: np.ndarray) -> np.ndarray:
 
 def _write_openexr(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
                    compression: str, half: bool, float_channels: Sequence[bool],
-                   colorspace: str) -> None:
+                   colorspace: str, chromaticities: tuple | None = None) -> None:
     """Write (H, W) float32 planes as one scanline EXR with the OpenEXR bindings, atomically."""
     exr = _openexr()
     path = os.fspath(path)
@@ -575,6 +652,8 @@ def _write_openexr(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
               "type": exr.scanlineimage,
               # what OpenImageIO writes for oiio:ColorSpace (and reads back as it)
               "colorInteropID": colorspace}
+    if chromaticities is not None:
+        header["chromaticities"] = tuple(float(v) for v in chromaticities)
     try:
         with atomic_path(path) as tmp:
             with exr.File(header, channels, _exr_threads()) as out, \
@@ -590,45 +669,90 @@ def _write_openexr(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
                          path=path) from exc
 
 
+def _convert_planes(planes: Sequence[np.ndarray], names: Sequence[str], src: str,
+                    dst: str) -> list[np.ndarray]:
+    """Each layer's ``R, G, B`` planes converted from ``src`` to ``dst`` (OCIO)."""
+    planes = list(planes)
+    index = {n: i for i, n in enumerate(names)}
+    for name in names:
+        prefix, _, leaf = name.rpartition(".")
+        if leaf != "R":
+            continue
+        dot = f"{prefix}." if prefix else ""
+        rgb = [index.get(f"{dot}{c}") for c in "RGB"]
+        if None in rgb:
+            continue
+        out = cm.convert(np.stack([planes[i] for i in rgb], axis=-1), src, dst)
+        for k, i in enumerate(rgb):
+            planes[i] = np.ascontiguousarray(out[..., k])
+    return planes
+
+
 def write_exr_planes(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
                      compression: str = "zip", half: bool = True, depth_float: bool = True,
-                     colorspace: str | None = None) -> None:
+                     colorspace: str | None = None, working: str | None = None) -> None:
     """Write (H, W) float32 planes, one per channel name, as one EXR, atomically.
 
     Colour and alpha are stored as half (``half``), depth channels (``Z``,
     ``*.Z``) as float where ``depth_float``; the whole frame goes to the
     file in one call.  Used by :func:`write_image` and
     :func:`walkswap.io.write_layers`.
+
+    ``colorspace`` is the file's OCIO colour space (default: ``working``,
+    else ``lin_rec709_scene``); where ``working`` is given and differs, each
+    layer's ``R, G, B`` are converted from it (alpha and depth as they are).
+    The file is tagged with the colour space's interop id
+    (``colorInteropID``, read as ``oiio:ColorSpace``) and the
+    ``chromaticities`` of its primaries where they are known.
     """
     comp = _check_compression(compression, os.fspath(path))
-    cs = colorspace or LINEAR_COLORSPACE
+    cs = colorspace or working or LINEAR_COLORSPACE
+    if working is not None and not cm.same_colorspace(working, cs):
+        planes = _convert_planes(planes, names, working, cs)
+    chroma = cm.chromaticities_of(cs)
+    tag = cm.tag_of(cs)
     floats = [bool(depth_float) and _is_depth(n) for n in names]
-    if _exr_writer(comp, cs) == "openexr":
+    if _exr_writer(comp, tag) == "openexr":
         _write_openexr(path, planes, names, compression=comp, half=half, float_channels=floats,
-                       colorspace=cs)
+                       colorspace=tag, chromaticities=chroma)
         return
     h, w = planes[0].shape
     pixels = np.stack(planes, axis=-1) if len(planes) > 1 else planes[0][:, :, None]
     spec = _exr_spec(w, h, names, compression=comp, half=half, float_channels=floats,
-                     colorspace=cs)
+                     colorspace=tag, chromaticities=chroma)
     _write_atomic(path, spec, np.ascontiguousarray(pixels, dtype=np.float32))
 
 
 def write_exr(path, pixels: np.ndarray, names: Sequence[str], *, compression: str = "zip",
-              half: bool = True, depth_float: bool = True, colorspace: str | None = None) -> None:
+              half: bool = True, depth_float: bool = True, colorspace: str | None = None,
+              working: str | None = None) -> None:
     """Write a (H, W, C) float32 array as one EXR (see :func:`write_exr_planes`)."""
     write_exr_planes(path, [pixels[:, :, i] for i in range(pixels.shape[2])], names,
                      compression=compression, half=half, depth_float=depth_float,
-                     colorspace=colorspace)
+                     colorspace=colorspace, working=working)
 
 
 def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
-               colorspace: str | None) -> None:
+               colorspace: str | None, working: str | None = None, display: str | None = None,
+               view: str | None = None) -> None:
     if bit_depth not in (8, 16):
         raise InputError(f"PNG bit depth must be 8 or 16, got {bit_depth!r}", path=path)
     c = pixels.shape[2]
     if c > 4:
         raise ValueError(f"image: PNG holds at most 4 channels, got {c}")
+    rgb = _rgb_channels(names) if c >= 3 else None
+    managed = display is not None or view is not None or not cm.is_default(working)
+    if managed and rgb == [0, 1, 2]:
+        # through OCIO: the working space to the display/view or colour space
+        top = (1 << bit_depth) - 1
+        vals = np.nan_to_num(pixels, nan=0.0, posinf=1.0, neginf=0.0)
+        codes = np.rint(np.clip(vals, 0.0, 1.0) * np.float32(top)).astype(
+            np.uint8 if bit_depth == 8 else np.uint16)
+        codes[..., :3] = cm.encode_codes(pixels[..., :3], working or LINEAR_COLORSPACE,
+                                         colorspace=colorspace, display=display, view=view,
+                                         bits=bit_depth)
+        _write_png_codes(path, codes, names, tag=cm.display_tag(display, view, colorspace))
+        return
     if colorspace is None:
         # A single channel is a matte (data), not light: store it as is and
         # tag it linear, so reading it back does not sRGB-decode it.
@@ -647,8 +771,12 @@ def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
         codes = np.rint(np.clip(vals, 0.0, 1.0) * np.float32(top)).astype(dtype)
         for i in colour:
             codes[:, :, i] = linear_to_srgb_codes(pixels[:, :, i], bit_depth)
-    h, w, _ = pixels.shape
-    spec = oiio.ImageSpec(w, h, c, oiio.UINT8 if bit_depth == 8 else oiio.UINT16)
+    _write_png_codes(path, codes, names, tag=tag)
+
+
+def _write_png_codes(path, codes: np.ndarray, names: list[str], *, tag: str) -> None:
+    h, w, c = codes.shape
+    spec = oiio.ImageSpec(w, h, c, oiio.UINT8 if codes.dtype == np.uint8 else oiio.UINT16)
     spec.channelnames = tuple(names)
     spec.alpha_channel = next((i for i, n in enumerate(names) if _is_alpha(n)), -1)
     spec.attribute("oiio:ColorSpace", tag)
@@ -661,7 +789,8 @@ def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
 
 def write_image(path, image: np.ndarray, *, channels: Sequence[str] | None = None,
                 bit_depth: int = 8, compression: str = "zip", half: bool = True,
-                colorspace: str | None = None) -> None:
+                colorspace: str | None = None, working: str | None = None,
+                display: str | None = None, view: str | None = None) -> None:
     """Write one image atomically as EXR or PNG.
 
     Parameters
@@ -687,7 +816,17 @@ def write_image(path, image: np.ndarray, *, channels: Sequence[str] | None = Non
         for EXR and single-channel PNG (mattes are data, stored unencoded),
         ``srgb_rec709_scene`` for colour PNG, whose colour channels (not alpha)
         are sRGB-encoded.  A PNG tagged with a non-sRGB space is written with
-        the values as given.
+        the values as given, unless ``working``, ``display`` or ``view`` is
+        given.
+    working : str, optional
+        The OCIO working space the pixels are in (default
+        ``lin_rec709_scene``).  EXR: converted into ``colorspace`` (default
+        the working space).  PNG: encoded into ``colorspace`` (default
+        sRGB-encoded Rec.709) or through ``display``/``view``.
+    display, view : str, optional
+        PNG only: an OCIO display and view to encode the colour for (either
+        may be left out: the config's default); the file is tagged with the
+        display's colour space.
 
     Raises
     ------
@@ -702,9 +841,10 @@ def write_image(path, image: np.ndarray, *, channels: Sequence[str] | None = Non
     ext = os.path.splitext(path)[1].lower()
     if ext == ".exr":
         write_exr(path, pixels, names, compression=compression, half=bool(half),
-                  colorspace=colorspace)
+                  colorspace=colorspace, working=working)
     elif ext == ".png":
-        _write_png(path, pixels, names, bit_depth=bit_depth, colorspace=colorspace)
+        _write_png(path, pixels, names, bit_depth=bit_depth, colorspace=colorspace,
+                   working=working, display=display, view=view)
     else:
         raise InputError(f"unsupported output format {ext or '(none)'!r}; use .exr or .png",
                          path=path)

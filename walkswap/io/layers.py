@@ -60,7 +60,8 @@ def _as_plane(plane, argname: str) -> np.ndarray:
 
 
 def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "zip",
-                 half: bool = True, depth_channels_float: bool = True) -> None:
+                 half: bool = True, depth_channels_float: bool = True,
+                 colorspace: str | None = None, working: str | None = None) -> None:
     """Write several passes as one multichannel EXR, atomically.
 
     Parameters
@@ -79,6 +80,10 @@ def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "
     depth_channels_float : bool
         Store ``Z`` channels (``Z``, ``*.Z``) as float32 even when ``half``;
         depth in metres does not fit half precision.
+    colorspace, working : str, optional
+        The file's OCIO colour space and the working space the planes are in
+        (see :func:`walkswap.io.images.write_exr_planes`: each layer's
+        ``R, G, B`` are converted; default scene-linear Rec.709).
 
     Raises
     ------
@@ -106,7 +111,8 @@ def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "
         planes[name] = arr
     names = order_channels(planes)
     write_exr_planes(path, [planes[n] for n in names], names, compression=compression,
-                     half=bool(half), depth_float=bool(depth_channels_float))
+                     half=bool(half), depth_float=bool(depth_channels_float),
+                     colorspace=colorspace, working=working)
 
 
 def read_layers(path) -> dict[str, np.ndarray]:

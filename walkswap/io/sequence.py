@@ -200,6 +200,11 @@ class FrameSequence:
         Frame numbers, strictly ascending (movies: from 1).
     is_movie : bool
         Frames come from a movie through OpenCV.
+    colorspace : str or None
+        The frames' OCIO colour space; None: each file's own tag, else sRGB
+        for 8/16-bit files and movies, scene-linear Rec.709 for float files.
+    working : str or None
+        The working space :meth:`read` returns (None: ``lin_rec709_scene``).
 
     Notes
     -----
@@ -209,6 +214,8 @@ class FrameSequence:
     pattern: str
     frames: tuple[int, ...]
     is_movie: bool = False
+    colorspace: str | None = None
+    working: str | None = None
     _cache: _Cache = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -307,10 +314,25 @@ class FrameSequence:
         if self.is_movie:
             if self._cache.cursor is None:
                 self._cache.cursor = MovieCursor(self.pattern)
-            return self._check_size(self._cache.cursor.read(frame), self.pattern, frame)
+            return self._movie_colour(self._check_size(self._cache.cursor.read(frame),
+                                                       self.pattern, frame))
         path = self.path(frame)
-        return self._check_finite(self._check_size(read_rgb(path, frame=frame), path, frame),
-                                  path, frame)
+        image = read_rgb(path, frame=frame, colorspace=self.colorspace, working=self.working)
+        return self._check_finite(self._check_size(image, path, frame), path, frame)
+
+    def _movie_colour(self, image: np.ndarray) -> np.ndarray:
+        """A movie frame (decoded as sRGB) in the sequence's colour settings."""
+        from walkswap.io import colour_management as cm
+
+        if self.colorspace is None or cm.is_srgb(self.colorspace):
+            if cm.is_default(self.working):
+                return image
+            return cm.convert(image, cm.DEFAULT_WORKING, self.working)
+        from walkswap.io.color import linear_to_srgb_codes
+
+        # the decoder's 8-bit codes again (exact: the decoding was a lookup table)
+        return cm.decode_codes(linear_to_srgb_codes(image, 8), 8, self.colorspace,
+                               self.working or cm.DEFAULT_WORKING)
 
     def read_mask(self, frame: int, *, threshold: float = 0.5) -> np.ndarray:
         """Read one frame of a matte sequence as an (H, W) bool mask.
@@ -343,7 +365,7 @@ class FrameSequence:
             return
         with MovieCursor(self.pattern) as cursor:
             for f in self.frames:
-                yield f, self._check_size(cursor.read(f), self.pattern, f)
+                yield f, self._movie_colour(self._check_size(cursor.read(f), self.pattern, f))
 
 
 def _requested_frames(frames, spec: str) -> list[int] | None:
@@ -402,7 +424,8 @@ def _discover(spec: str, seq: fileseq.FileSequence) -> list[int]:
 
 
 def open_sequence(spec, *, frames: str | Sequence[int] | None = None,
-                  allow_gaps: bool = False) -> FrameSequence:
+                  allow_gaps: bool = False, colorspace: str | None = None,
+                  working: str | None = None) -> FrameSequence:
     """Find the frames of a plate on disk.
 
     Parameters
@@ -417,6 +440,11 @@ def open_sequence(spec, *, frames: str | Sequence[int] | None = None,
         frames found.
     allow_gaps : bool
         Skip missing frames instead of failing.
+    colorspace, working : str, optional
+        The frames' OCIO colour space (default: each file's tag, else sRGB
+        for 8/16-bit and scene-linear Rec.709 for float) and the working
+        space :meth:`FrameSequence.read` returns; see
+        :mod:`walkswap.io.colour_management`.
 
     Returns
     -------
@@ -425,7 +453,8 @@ def open_sequence(spec, *, frames: str | Sequence[int] | None = None,
     Raises
     ------
     InputError
-        No file matches; the movie cannot be opened; bad range text.
+        No file matches; the movie cannot be opened; bad range text; an
+        unknown colour space, or a working space that is not scene-linear.
     SequenceError
         Missing frames (``missing frames 1005-1007, 1010``) unless
         ``allow_gaps``; requested frames outside the frames on disk.
@@ -434,11 +463,18 @@ def open_sequence(spec, *, frames: str | Sequence[int] | None = None,
     if not isinstance(spec, str) or not spec:
         raise TypeError(f"spec must be a non-empty path or pattern, got {spec!r}")
     requested = _requested_frames(frames, spec)
+    from walkswap.io import colour_management as cm
+
+    colour = {}
+    if colorspace is not None:
+        colour["colorspace"] = cm.resolve_colorspace(colorspace, what="input colour space")
+    if working is not None and not cm.is_default(working):
+        colour["working"] = cm.check_working(working)
 
     if is_movie_path(spec) and not has_frame_placeholder(spec):
         n, w, h, fps = probe_movie_info(spec)
         chosen = _select(spec, list(range(1, n + 1)), requested, allow_gaps, "in the movie")
-        seq = FrameSequence(pattern=spec, frames=chosen, is_movie=True)
+        seq = FrameSequence(pattern=spec, frames=chosen, is_movie=True, **colour)
         seq._cache.resolution = (w, h)
         seq._cache.fps, seq._cache.fps_known = fps, True
         return seq
@@ -452,7 +488,8 @@ def open_sequence(spec, *, frames: str | Sequence[int] | None = None,
                                  "not both", path=spec)
             requested = parse_frame_range(str(embedded))
         have = _discover(spec, fs)
-        return FrameSequence(pattern=spec, frames=_select(spec, have, requested, allow_gaps))
+        return FrameSequence(pattern=spec, frames=_select(spec, have, requested, allow_gaps),
+                             **colour)
 
     if not os.path.isfile(spec):
         raise InputError("no such file (and no frame placeholder such as #### or %04d "
@@ -460,4 +497,4 @@ def open_sequence(spec, *, frames: str | Sequence[int] | None = None,
     number = _fileseq(spec).frameSet()
     frame = int(number[0]) if number is not None and len(number) == 1 else 1
     chosen = _select(spec, [frame], requested, allow_gaps, "in the file name")
-    return FrameSequence(pattern=spec, frames=chosen)
+    return FrameSequence(pattern=spec, frames=chosen, **colour)
