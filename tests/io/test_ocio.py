@@ -328,3 +328,26 @@ def test_acescg_plate_through_walkswap_run(tmp_path):
     inp.close()
     want = linear_to_srgb_codes(_apply(_processor("ACEScg", "lin_rec709_scene"), comp), 8)
     assert np.abs(png.astype(int) - want.astype(int)).max() <= 1
+
+
+def test_movie_frames_decoded_from_their_codes(tmp_path):
+    """A LogC3 movie: OCIO on the decoder's 8-bit codes, in the working space."""
+    import cv2
+
+    from walkswap.io.color import linear_to_srgb_codes
+
+    path = tmp_path / "walk.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 24, (64, 48))
+    for level in (60, 140, 220):
+        writer.write(np.full((48, 64, 3), level, np.uint8))
+    writer.release()
+    plain = open_sequence(path)
+    logc = open_sequence(path, colorspace=LOGC3, working="ACEScg")
+    proc = _processor(LOGC3, "ACEScg")
+    for (f, srgb), (g, image) in zip(plain, logc):
+        assert f == g
+        # the decoder's codes, from walkswap's exact sRGB decoding of them
+        codes = linear_to_srgb_codes(srgb, 8)
+        assert_allclose(image, _apply(proc, codes / 255.0), rtol=1e-5, atol=1e-6)
+        assert_allclose(logc.read(f), image)
+    assert np.abs(image - srgb).max() > 0.1

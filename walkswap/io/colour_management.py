@@ -180,7 +180,8 @@ def check_display_view(display: str | None, view: str | None, *, what: str = "ou
     displays = list(config.getDisplays())
     display = display or config.getDefaultDisplay()
     if display not in displays:
-        close = difflib.get_close_matches(display, displays, n=2, cutoff=0.5)
+        close = [d for d in displays if display.lower() in d.lower()][:2] \
+            or difflib.get_close_matches(display, displays, n=2, cutoff=0.5)
         hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
         raise InputError(f"{what}.display: unknown display {display!r} in {config_label()}"
                          f"{hint}", path=path)
@@ -201,9 +202,15 @@ def _resolved(name: str | None) -> str | None:
     return cs.getName() if cs is not None else None
 
 
-@functools.lru_cache(maxsize=256)
 def _canonical(name: str) -> str:
     """The config's name for ``name``, or ``name`` itself where the config lacks it."""
+    return _canonical_in(_config_source(), name)
+
+
+# The caches below are keyed by the config's source too: a process that
+# changes $OCIO gets the new config's answers.
+@functools.lru_cache(maxsize=256)
+def _canonical_in(_source: str, name: str) -> str:
     return _resolved(name) or name
 
 
@@ -224,11 +231,15 @@ def is_srgb(name: str | None) -> bool:
     return name is not None and (name == _SRGB or same_colorspace(name, _SRGB))
 
 
-@functools.lru_cache(maxsize=256)
 def tag_of(name: str) -> str:
     """What files are tagged with: the colour space's interop id, else its OCIO name."""
     if name in (DEFAULT_WORKING, _SRGB):
         return name
+    return _tag_in(_config_source(), name)
+
+
+@functools.lru_cache(maxsize=256)
+def _tag_in(_source: str, name: str) -> str:
     cs = get_config().getColorSpace(name)
     if cs is None:
         return name
@@ -264,10 +275,14 @@ def chromaticities_of(name: str | None) -> tuple[float, ...] | None:
 
 # -- processors --------------------------------------------------------------------------
 
-@functools.lru_cache(maxsize=64)
 def _cpu(src: str, dst: str):
     """OCIO's CPU processor from ``src`` to ``dst`` (a colour space, or ``display|view``),
     or None where it changes nothing."""
+    return _cpu_in(_config_source(), src, dst)
+
+
+@functools.lru_cache(maxsize=64)
+def _cpu_in(_source: str, src: str, dst: str):
     import PyOpenColorIO as ocio  # noqa: PLC0415
 
     config = get_config()
@@ -300,10 +315,14 @@ def convert(rgb: np.ndarray, src: str, dst: str) -> np.ndarray:
     return out.reshape(arr.shape)
 
 
-@functools.lru_cache(maxsize=16)
 def _decode_lut(src: str, dst: str, bits: int) -> np.ndarray | None:
     """Per-channel lookup table ``(2**bits, 3)`` for integer codes in ``src``, or None
     where the transform mixes channels (a change of primaries)."""
+    return _decode_lut_in(_config_source(), src, dst, bits)
+
+
+@functools.lru_cache(maxsize=16)
+def _decode_lut_in(_source: str, src: str, dst: str, bits: int) -> np.ndarray | None:
     top = (1 << bits) - 1
     ramp = np.arange(top + 1, dtype=np.float32) / np.float32(top)
     lut = convert(np.repeat(ramp[:, None], 3, axis=1), src, dst)

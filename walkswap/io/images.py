@@ -322,15 +322,13 @@ def _tag_colorspace(tag: str) -> str | None:
     """
     if not tag or tag in (LINEAR_COLORSPACE, SRGB_COLORSPACE):
         return None
-    try:
-        name = cm.resolve_colorspace(tag)
-    except InputError:
+    cs = cm.get_config().getColorSpace(tag)
+    if cs is None or cs.isData():
         return None
+    name = cs.getName()
     interop = cm.tag_of(name).removeprefix("ocio:")
     if cm.chromaticities_of(name) == cm.chromaticities_of(LINEAR_COLORSPACE) \
             and interop.split("_")[0] in ("lin", "srgb", "g18", "g22", "g24"):
-        return None
-    if cm.get_config().getColorSpace(name).isData():
         return None
     return name
 
