@@ -1,7 +1,9 @@
 """sRGB transfer functions and the lookup tables used to decode integer images.
 
-walkswap works in scene-linear Rec.709 throughout; 8/16-bit files (PNG,
-TIFF, JPEG, movies) hold sRGB-encoded code values.  The functions here are
+walkswap works in scene-linear Rec.709 by default; 8/16-bit files (PNG,
+TIFF, JPEG, movies) hold sRGB-encoded code values.  Other colour spaces go
+through OpenColorIO (:mod:`walkswap.io.colour_management`); these exact
+curves stay the path for the default case.  The functions here are
 the exact piecewise sRGB curves of IEC 61966-2-1 (not the 2.2 power
 approximation).
 """

@@ -4,7 +4,9 @@ Everything walkswap holds in memory is scene-linear float32.  On the way in,
 8/16-bit files (PNG, TIFF, JPEG) are decoded from sRGB through a lookup
 table; float files (EXR half/float, float TIFF) are kept as stored.  On the
 way out, EXR is written linear (half by default), PNG sRGB-encoded.  Alpha is
-never encoded: it is coverage, not light.
+never encoded: it is coverage, not light.  Other colour spaces (a file's
+OCIO tag, an input colour space, a working space other than Rec.709, an
+output display/view) go through :mod:`walkswap.io.colour_management`.
 
 OpenImageIO reports failures through return values and ``geterror()``, not
 exceptions, so every call below checks both and turns a failure into a
@@ -373,6 +375,8 @@ def read_rgb(path, *, frame: int | None = None, colorspace: str | None = None,
     SequenceError
         Unreadable file, or a channel layout that is not grey, grey+alpha,
         RGB or RGBA (``expected 3 channels, got N``).
+    InputError
+        ``colorspace`` is not a colour space of the OCIO config.
     """
     inp = _open(path, frame)
     try:
