@@ -324,6 +324,10 @@ def _tag_colorspace(tag: str) -> str | None:
     """
     if not tag or tag in (LINEAR_COLORSPACE, SRGB_COLORSPACE):
         return None
+    try:
+        tag.encode("utf-8")
+    except UnicodeEncodeError:      # a corrupt header's bytes: no colour space
+        return None
     cs = cm.get_config().getColorSpace(tag)
     if cs is None or cs.isData():
         return None
