@@ -142,7 +142,7 @@ def markdown(info, results, args) -> str:
     ]
     for (w, h), rows in results.items():
         for depth in ("float", "half"):
-            lines += [f"{w}x{h}, depth (`avatar.Z`) as {depth}"
+            lines += [f"{w}x{h}, depth (`depth.Z`) as {depth}"
                       + (" (the default, `output.depth: float`):" if depth == "float" else ":"),
                       "", *table(rows, depth), ""]
     return "\n".join(lines)

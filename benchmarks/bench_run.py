@@ -237,7 +237,7 @@ def markdown(args, run: dict, floor: dict) -> str:
                      f"the render EXRs, leaving {st['render'] - r_io:.1f} s for drawing")
     if notes:
         lines += ["Where the time goes: " + "; ".join(notes) + ". The passes EXR (15 "
-                  "channels: 14 half, `avatar.Z` float) dominates both the run and the floor: "
+                  "channels: 14 half, `depth.Z` float) dominates both the run and the floor: "
                   "OpenImageIO converts a file of mixed channel formats channel by channel, "
                   "which at 1280x720 costs more than the zip compression itself.", ""]
     goal_time = "met" if wall < 60 else "not met"

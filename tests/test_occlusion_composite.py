@@ -174,7 +174,7 @@ def test_composite_layering_by_hand():
     layers = pass_layers(composite=out, cleanplate=plate, matte=occ, avatar_rgba=avatar,
                          avatar_z=np.full((4, 4), np.inf, np.float32), occlusion=occ)
     assert list(layers)[:4] == ["R", "G", "B", "A"]
-    assert {"cleanplate.R", "matte.A", "avatar.A", "avatar.Z", "occlusion.A"} <= set(layers)
+    assert {"cleanplate.R", "matte.A", "avatar.A", "depth.Z", "occlusion.A"} <= set(layers)
 
 
 def test_polygon_mask():
@@ -202,7 +202,7 @@ def test_passes_exr_layers_read_back(tmp_path):
     path, layers = _write_passes(tmp_path)
     back = read_layers(str(path))
     assert set(back) == set(layers)
-    assert np.all(np.isinf(back["avatar.Z"]))
+    assert np.all(np.isinf(back["depth.Z"]))
 
 
 def test_passes_exr_layers_in_oiiotool(tmp_path):
@@ -215,5 +215,5 @@ def test_passes_exr_layers_in_oiiotool(tmp_path):
         pytest.skip("oiiotool is not installed (Debian package openimageio-tools)")
     info = subprocess.run([tool, "--info", "-v", str(path)], capture_output=True, text=True,
                           check=True).stdout
-    for name in ("cleanplate.R", "matte.A", "avatar.Z", "occlusion.A"):
+    for name in ("cleanplate.R", "matte.A", "depth.Z", "occlusion.A"):
         assert name in info

@@ -94,7 +94,7 @@ def test_run_writes_every_output(shot, first_run):
     layers = read_layers(out / "passes" / "walkswap.1015.exr")
     assert set(layers) == {"R", "G", "B", "A", "cleanplate.R", "cleanplate.G", "cleanplate.B",
                            "matte.A", "avatar.R", "avatar.G", "avatar.B", "avatar.A",
-                           "avatar.Z", "occlusion.A", "shadow.A"}
+                           "depth.Z", "occlusion.A", "shadow.A"}
     # the clean plate is the shot's true background (8-bit sRGB frames, half EXR)
     truth = read_rgb(paths["background"])
     plate = read_rgb(out / "cleanplate.exr")
@@ -119,8 +119,8 @@ def test_run_writes_every_output(shot, first_run):
     assert_allclose(comp[bare], cp[bare] * (1 - shadow[bare, None]), atol=2e-3)
     assert_allclose(comp[o], cp[o], atol=2e-3)
     assert_allclose(comp[(alpha == 1) & ~o], av[(alpha == 1) & ~o], atol=2e-3)
-    assert np.all(np.isinf(layers["avatar.Z"][alpha == 0]))
-    assert np.all(layers["avatar.Z"][alpha == 1] > 0)
+    assert np.all(np.isinf(layers["depth.Z"][alpha == 0]))
+    assert np.all(layers["depth.Z"][alpha == 1] > 0)
     # the shadow lies on the floor under the avatar: below the middle of the
     # frame, and never above the avatar's lowest pixel by more than its height
     rows = np.flatnonzero((shadow > 0.01).any(axis=1))
@@ -233,10 +233,10 @@ def test_half_depth_passes_store_depth_as_half(shot, first_run):
     formats = channel_formats(out / "passes" / "walkswap.1015.exr")
     assert set(formats.values()) == {"half"}, formats
     float_formats = channel_formats(first_run[0].parent / "out" / "passes" / "walkswap.1015.exr")
-    assert float_formats["avatar.Z"] == "float"
+    assert float_formats["depth.Z"] == "float"
     # the stored depth is the render's float depth rounded to half
-    render_z = read_layers(out / "render" / "avatar.1015.exr")["avatar.Z"]
-    z = read_layers(out / "passes" / "walkswap.1015.exr")["avatar.Z"]
+    render_z = read_layers(out / "render" / "avatar.1015.exr")["depth.Z"]
+    z = read_layers(out / "passes" / "walkswap.1015.exr")["depth.Z"]
     seen = np.isfinite(render_z)
     assert seen.sum() > 50
     assert np.array_equal(np.isinf(z), np.isinf(render_z))

@@ -165,8 +165,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("render", help="render the avatar along a track (RGBA + depth)",
                        description="Pose the avatar of a rig file along a tracks file and "
-                                   "render it through the tracked camera: EXR with avatar.R/G/"
-                                   "B/A (premultiplied) and avatar.Z (metres), or PNG RGBA "
+                                   "render it through the tracked camera: EXR with R/G/B/A "
+                                   "(premultiplied) and depth.Z (metres), or PNG RGBA "
                                    "(straight alpha); see docs/avatar.md.")
     p.add_argument("tracks", metavar="TRACKS", help="tracks file (.json) from 'walkswap track'")
     p.add_argument("--avatar", required=True, metavar="RIG",

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["composite_frame", "pass_layers", "merge_by_depth", "merge_shadows"]
+__all__ = ["composite_frame", "pass_layers", "merge_by_depth", "merge_shadows", "to_window"]
 
 
 def composite_frame(clean_plate, avatar_rgba, occlusion=None, *, shadow=None) -> np.ndarray:
@@ -59,10 +59,12 @@ def pass_layers(*, composite, cleanplate=None, matte=None, avatar_rgba=None, ava
     """The channels of one multichannel EXR of passes, named for Nuke/Natron.
 
     The composite is the unprefixed ``R, G, B, A``; the other passes are the
-    layers ``cleanplate``, ``matte``, ``avatar`` (premultiplied RGBA and Z,
-    metres along the camera axis), ``occlusion`` and ``shadow`` (``shadow.A``,
-    the amount the plate is darkened: composite = plate x (1 - shadow.A)
-    under the avatar).  Each is (H, W[, C]) and optional except the composite.
+    layers ``cleanplate``, ``matte``, ``avatar`` (premultiplied RGBA),
+    ``depth`` (``depth.Z``: the avatar's depth, metres along the camera
+    axis), ``occlusion`` and ``shadow`` (``shadow.A``, the amount the plate
+    is darkened: composite = plate x (1 - shadow.A) under the avatar); no
+    layer has more than four channels.  Each is (H, W[, C]) and optional
+    except the composite.
     """
     ch = {"R": composite[..., 0], "G": composite[..., 1], "B": composite[..., 2],
           "A": composite[..., 3]}
@@ -75,7 +77,7 @@ def pass_layers(*, composite, cleanplate=None, matte=None, avatar_rgba=None, ava
         for i, c in enumerate("RGBA"):
             ch[f"avatar.{c}"] = avatar_rgba[..., i]
     if avatar_z is not None:
-        ch["avatar.Z"] = np.asarray(avatar_z, np.float32)
+        ch["depth.Z"] = np.asarray(avatar_z, np.float32)
     if occlusion is not None:
         ch["occlusion.A"] = np.asarray(occlusion, np.float32)
     if shadow is not None:
@@ -130,4 +132,42 @@ def merge_shadows(shadows):
     out = shadows[0]
     for s in shadows[1:]:
         out = out + s - out * s
+    return out
+
+
+def to_window(plane, window, display, *, fill=0.0, outside=None) -> np.ndarray:
+    """A display-window plane placed in a larger window (a plate's overscan).
+
+    Parameters
+    ----------
+    plane : (H, W[, C]) ndarray
+        Covers the display window.
+    window, display : (x, y, width, height)
+        The target window (containing the display window) and the display
+        window, in pixel coordinates.
+    fill : float
+        The value outside the display window (0; ``inf`` for depth).
+    outside : (h, w[, C]) ndarray, optional
+        The values over the whole ``window`` to take outside the display
+        window instead of ``fill`` (the clean plate's overscan).
+
+    Returns
+    -------
+    ndarray
+        ``plane`` itself where the windows are the same.
+    """
+    plane = np.asarray(plane, np.float32)
+    if tuple(window) == tuple(display):
+        return plane
+    wx, wy, ww, wh = window
+    dx, dy, dw, dh = display
+    if not (wx <= dx and wy <= dy and dx + dw <= wx + ww and dy + dh <= wy + wh):
+        raise ValueError(f"window {window} does not contain the display window {display}")
+    if outside is not None:
+        out = np.array(outside, np.float32, copy=True)
+        if out.shape != (wh, ww) + plane.shape[2:]:
+            raise ValueError(f"outside is {out.shape}, the window is {ww}x{wh}")
+    else:
+        out = np.full((wh, ww) + plane.shape[2:], fill, np.float32)
+    out[dy - wy:dy - wy + dh, dx - wx:dx - wx + dw] = plane
     return out

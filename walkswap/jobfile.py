@@ -146,7 +146,7 @@ class OutputSection:
     """Output folder and what goes into it.
 
     ``preview``: write ``preview.mp4`` (H.264 through ffmpeg) of the composite.
-    ``depth``: storage of the passes' ``avatar.Z``, ``"float"`` or ``"half"``
+    ``depth``: storage of the passes' ``depth.Z``, ``"float"`` or ``"half"``
     (half rounds depth to within about 2 mm at 4-8 m; it saves 6 % of an
     uncompressed file, no writing time).  ``compression``: the passes' EXR
     compression, ``piz`` by default (lossless, the fastest to write of the

@@ -170,6 +170,35 @@ class _Run:
         return self.cached("plate", lambda: read_rgb(self.path("cleanplate.exr")))
 
     @property
+    def plate_full(self):
+        """The plate over the shot's full window (its overscan, where it has one)."""
+        from walkswap.io import read_rgb
+
+        if self.seq.full_window == self.seq.windows[1]:
+            return self.plate
+        return self.cached("plate_full", lambda: read_rgb(self.path("cleanplate.exr"),
+                                                          window=self.seq.full_window))
+
+    def frame_attributes(self, frame, tracks=None) -> dict:
+        """The EXR header attributes of one output frame (docs/compositing.md)."""
+        import numpy as np
+
+        from walkswap.io.exrmeta import frame_attributes, read_timecode
+
+        tracks = self.tracks if tracks is None else tracks
+        first = tracks[0]
+        seq = self.seq
+        timecode = None
+        # the input's own time code (EXR, DPX), where its first frame has one
+        if not seq.is_movie and self.cached("input_timecode",
+                                            lambda: read_timecode(seq.path(seq.frames[0]))):
+            timecode = read_timecode(seq.path(frame))
+        return frame_attributes(frame, fps=first.setup.fps, camera=first.setup.camera,
+                                display=seq.windows[1][2:], timecode=timecode,
+                                walkers=[(t, int(np.searchsorted(t.frames, int(frame))))
+                                         for t in tracks])
+
+    @property
     def mattes(self):
         from walkswap.matte import read_mattes
 
@@ -421,8 +450,9 @@ def _plate_run(run) -> None:
     passes = plugin_passes(load_plugin("background", job.background.model))
     with run.bar("plate", passes * len(seq)) as bar:
         write_plate(seq, run.path(PLATE_NAME), model=job.background.model,
-                    options=job.background.options, progress=bar)
+                    options=job.background.options, progress=bar, overscan=True)
     run._cache.pop("plate", None)
+    run._cache.pop("plate_full", None)
     from walkswap.background.base import few_frames_warning
 
     warning = few_frames_warning(len(seq))
@@ -576,7 +606,9 @@ def _render_run(run) -> None:
             pattern = run.path(walker_render_pattern(_output_walker(w, track)))
             os.makedirs(os.path.dirname(pattern), exist_ok=True)
             render_sequence(rig, track, pattern, frames=run.frames,
-                            progress=lambda done, _total, w=w: bar(w * n + done, n * len(tracks)))
+                            progress=lambda done, _total, w=w: bar(w * n + done, n * len(tracks)),
+                            attributes=lambda f, t=track: run.frame_attributes(f, [t]),
+                            display_origin=run.seq.windows[1][:2])
 
 
 # composite --------------------------------------------------------------------------
@@ -605,7 +637,13 @@ def _composite_outputs(run) -> list:
 def _composite_run(run) -> None:
     import numpy as np
 
-    from walkswap.composite import composite_frame, merge_by_depth, merge_shadows, pass_layers
+    from walkswap.composite import (
+        composite_frame,
+        merge_by_depth,
+        merge_shadows,
+        pass_layers,
+        to_window,
+    )
     from walkswap.io import frame_path, read_layers, write_image, write_layers
 
     job, frames = run.job, run.frames
@@ -627,14 +665,17 @@ def _composite_run(run) -> None:
     renders = [walker_render_pattern(_output_walker(w, t)) for w, t in enumerate(run.tracks)]
     index = {f: i for i, f in enumerate(run.track.frames)}
     movie = _PreviewStream(run, plate.shape[:2]) if o.preview else None
+    # the passes keep the input's windows: its overscan is the clean plate's
+    window, display = run.seq.full_window, run.seq.windows[1]
+    full = run.plate_full if "exr" in o.formats else None
     try:
         with run.bar("composite", len(frames)) as bar:
             for i, frame in enumerate(frames):
                 avatars = []
                 for pattern in renders:
                     layers = read_layers(run.path(frame_path(pattern, frame)))
-                    avatars.append((np.stack([layers[f"avatar.{c}"] for c in "RGBA"], axis=-1),
-                                    layers["avatar.Z"]))
+                    avatars.append((np.stack([layers[c] for c in "RGBA"], axis=-1),
+                                    layers["depth.Z"]))
                 rgba, depth = merge_by_depth(avatars)
                 sh = (merge_shadows([s.render(index[frame]) for s in shadows])
                       if shadows is not None else None)
@@ -651,10 +692,19 @@ def _composite_run(run) -> None:
                     if "composite" not in o.passes:
                         for c in "RGBA":
                             del ch[c]
+                    for name in ch if window != display else ():
+                        outside = None
+                        if name in ("R", "G", "B") or name.startswith("cleanplate."):
+                            outside = full[..., "RGB".index(name[-1])]
+                        fill = {"A": 1.0, "depth.Z": np.inf}.get(name, 0.0)
+                        ch[name] = to_window(ch[name], window, display, outside=outside,
+                                             fill=fill)
                     if ch:
                         write_layers(run.path(frame_path(PASSES_PATTERN, frame)), ch,
                                      compression=o.compression,
-                                     depth_channels_float=o.depth == "float")
+                                     depth_channels_float=o.depth == "float",
+                                     origin=window[:2], display_window=display,
+                                     attributes=run.frame_attributes(frame))
                 if "png" in o.formats:
                     write_image(run.path(frame_path(COMPOSITE_PATTERN, frame)), comp[..., :3])
                 if movie is not None:

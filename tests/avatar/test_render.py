@@ -157,10 +157,10 @@ def test_render_sequence_writes_exr_layers_and_png(rig_path, tmp_path):
     exr = render_sequence(rig, track, tmp_path / "avatar.####.exr", frames=frames, width=160)
     assert [Path(p).name for p in exr] == [f"avatar.{f}.exr" for f in frames]
     layers = read_layers(exr[1])
-    assert set(layers) == {"avatar.R", "avatar.G", "avatar.B", "avatar.A", "avatar.Z"}
+    assert set(layers) == {"R", "G", "B", "A", "depth.Z"}
     rgba, depth = render_avatar(rig, track, 5, width=160)
-    assert_allclose(layers["avatar.A"], rgba[..., 3], atol=1e-3)
-    assert_allclose(layers["avatar.Z"][rgba[..., 3] > 0], depth[rgba[..., 3] > 0], rtol=1e-6)
+    assert_allclose(layers["A"], rgba[..., 3], atol=1e-3)
+    assert_allclose(layers["depth.Z"][rgba[..., 3] > 0], depth[rgba[..., 3] > 0], rtol=1e-6)
     png = render_sequence(rig, track, tmp_path / "avatar.%04d.png", frames=frames[:1],
                           width=160)
     pixels, names = read_image(png[0])

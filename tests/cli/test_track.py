@@ -117,7 +117,7 @@ def test_render_default_avatar(small_shot, tmp_path, capsys):
     assert main(["render", str(tracks), "--avatar", str(rig), "-o", str(out),
                  "--frames", "1010-1012", "-q"]) == 0
     layers = read_layers(str(tmp_path / "avatar.1011.exr"))
-    alpha = layers["avatar.A"]
+    alpha = layers["A"]
     assert alpha.shape == (180, 320) and alpha.max() > 0.99
     # the avatar stands where the walker's matte is
     from walkswap.io import read_rgb

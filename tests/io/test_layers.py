@@ -37,9 +37,9 @@ def _header(path):
 
 def test_layers_roundtrip_by_name(tmp_path, rng):
     names = ["cleanplate.R", "cleanplate.G", "cleanplate.B", "R", "G", "B", "A",
-             "matte.A", "avatar.R", "avatar.G", "avatar.B", "avatar.A", "avatar.Z", "occlusion.A"]
+             "matte.A", "avatar.R", "avatar.G", "avatar.B", "avatar.A", "depth.Z", "occlusion.A"]
     layers = _planes(rng, names)
-    layers["avatar.Z"] = layers["avatar.Z"] * 250.0 + 1000.0  # metres: beyond half precision
+    layers["depth.Z"] = layers["depth.Z"] * 250.0 + 1000.0  # metres: beyond half precision
     layers["matte.A"] = layers["matte.A"] > 0.5  # bool matte
     path = tmp_path / "passes.exr"
     write_layers(path, layers)
@@ -47,25 +47,25 @@ def test_layers_roundtrip_by_name(tmp_path, rng):
     assert set(back) == set(names)
     for n in names:
         assert back[n].shape == (5, 7) and back[n].dtype == np.float32
-        if n == "avatar.Z":
+        if n == "depth.Z":
             assert_array_equal(back[n], layers[n])  # stored as float32
         else:
             assert_allclose(back[n], np.asarray(layers[n], np.float32), rtol=2.0 ** -11, atol=0)
     stored, formats, cs = _header(path)
     assert cs == "lin_rec709_scene"
-    assert dict(zip(stored, formats))["avatar.Z"] == "float"
+    assert dict(zip(stored, formats))["depth.Z"] == "float"
     assert dict(zip(stored, formats))["R"] == "half"
     assert stored[:4] == ["R", "G", "B", "A"]
 
 
 def test_channel_order():
-    given = ["cleanplate.R", "A", "matte.A", "cleanplate.G", "R", "G", "B", "Y", "avatar.Z"]
+    given = ["cleanplate.R", "A", "matte.A", "cleanplate.G", "R", "G", "B", "Y", "depth.Z"]
     assert order_channels(given) == ["R", "G", "B", "A", "Y", "cleanplate.R", "cleanplate.G",
-                                     "matte.A", "avatar.Z"]
+                                     "matte.A", "depth.Z"]
 
 
 def test_depth_half_when_asked(tmp_path, rng):
-    layers = _planes(rng, ["R", "G", "B", "avatar.Z"])
+    layers = _planes(rng, ["R", "G", "B", "depth.Z"])
     write_layers(tmp_path / "a.exr", layers, depth_channels_float=False)
     _, formats, _ = _header(tmp_path / "a.exr")
     assert formats == ["half"] * 4
@@ -78,11 +78,11 @@ def test_depth_half_when_asked(tmp_path, rng):
 def test_read_layers_of_foreign_file(tmp_path):
     # Written by OIIO directly in an odd order: read back by name.
     planes = np.stack([np.full((2, 3), v, np.float32) for v in (0.5, 0.25, 2.0)], axis=-1)
-    write_exr_oiio(tmp_path / "x.exr", planes, ["matte.A", "B", "avatar.Z"], fmt=oiio.FLOAT)
+    write_exr_oiio(tmp_path / "x.exr", planes, ["matte.A", "B", "depth.Z"], fmt=oiio.FLOAT)
     back = read_layers(tmp_path / "x.exr")
     assert_allclose(back["matte.A"], 0.5)
     assert_allclose(back["B"], 0.25)
-    assert_allclose(back["avatar.Z"], 2.0)
+    assert_allclose(back["depth.Z"], 2.0)
 
 
 def test_write_layers_checks(tmp_path, rng):
@@ -151,12 +151,12 @@ def test_read_layers_multipart(tmp_path):
 def _passes_like(rng, h=37, w=53):
     """The passes' channel set, with values that test a half conversion."""
     names = ["R", "G", "B", "A", "cleanplate.R", "cleanplate.G", "cleanplate.B", "matte.A",
-             "avatar.R", "avatar.G", "avatar.B", "avatar.A", "avatar.Z", "occlusion.A",
+             "avatar.R", "avatar.G", "avatar.B", "avatar.A", "depth.Z", "occlusion.A",
              "shadow.A"]
     layers = _planes(rng, names, h, w)
     layers["R"][0, :6] = [np.nan, np.inf, -np.inf, 7e4, -0.0, 3e-8]  # beyond half, subnormal
     layers["cleanplate.G"] *= 40.0                                    # HDR
-    layers["avatar.Z"] = layers["avatar.Z"] * 250.0 + 1000.0
+    layers["depth.Z"] = layers["depth.Z"] * 250.0 + 1000.0
     layers["matte.A"] = layers["matte.A"] > 0.5
     return layers
 

@@ -545,7 +545,8 @@ def render_avatar(rig, track, frame_index: int, *, width=None, height=None, ligh
 
 
 def render_sequence(rig, track, pattern, *, frames=None, width=None, height=None,
-                    lights=None, antialias: int = 2, progress=None) -> list[str]:
+                    lights=None, antialias: int = 2, progress=None, attributes=None,
+                    display_origin=(0, 0)) -> list[str]:
     """Render the avatar for a range of plate frames into an image sequence.
 
     Parameters
@@ -554,9 +555,11 @@ def render_sequence(rig, track, pattern, *, frames=None, width=None, height=None
     track : PoseTrack
     pattern : str or os.PathLike
         Output pattern with a frame placeholder (``avatar.####.exr``).
-        ``.exr``: one multichannel file per frame with ``avatar.R``,
-        ``avatar.G``, ``avatar.B``, ``avatar.A`` (premultiplied, half) and
-        ``avatar.Z`` (float, metres, ``inf`` where empty).  ``.png``: 8-bit
+        ``.exr``: one multichannel file per frame with the avatar as the
+        unprefixed ``R``, ``G``, ``B``, ``A`` (premultiplied, half) and
+        ``depth.Z`` (float, metres, ``inf`` where empty), and the standard
+        attributes (:func:`walkswap.io.exrmeta.frame_attributes`: fps,
+        time code, the track's camera, score and stance).  ``.png``: 8-bit
         sRGB ``R, G, B, A`` with straight alpha (no depth), encoded from
         the float render.
     frames : iterable of int, optional
@@ -566,6 +569,12 @@ def render_sequence(rig, track, pattern, *, frames=None, width=None, height=None
         As for :class:`AvatarRenderer`.
     progress : callable, optional
         ``progress(done, total)`` in frames, after each frame is written.
+    attributes : callable, optional
+        ``attributes(frame) -> dict``: EXR header attributes that replace or
+        add to the ones made from the track (the input's time code...).
+    display_origin : (int, int)
+        The display window's corner (a plate's display window need not
+        start at 0, 0); the render covers the display window.
 
     Returns
     -------
@@ -581,6 +590,7 @@ def render_sequence(rig, track, pattern, *, frames=None, width=None, height=None
         No offscreen OpenGL context.
     """
     from walkswap.io import frame_path, write_image, write_layers
+    from walkswap.io.exrmeta import frame_attributes
 
     pattern = os.fspath(pattern)
     ext = os.path.splitext(pattern)[1].lower()
@@ -600,9 +610,15 @@ def render_sequence(rig, track, pattern, *, frames=None, width=None, height=None
     for done, (f, path) in enumerate(zip(wanted, paths), 1):
         rgba, depth = renderer.render(rows[f])
         if ext == ".exr":
-            write_layers(path, {"avatar.R": rgba[..., 0], "avatar.G": rgba[..., 1],
-                                "avatar.B": rgba[..., 2], "avatar.A": rgba[..., 3],
-                                "avatar.Z": depth})
+            h, w = depth.shape
+            attrs = frame_attributes(f, fps=track.setup.fps, camera=track.setup.camera,
+                                     display=(w, h), walkers=[(track, rows[f])])
+            if attributes is not None:
+                attrs.update(attributes(f))
+            write_layers(path, {"R": rgba[..., 0], "G": rgba[..., 1], "B": rgba[..., 2],
+                                "A": rgba[..., 3], "depth.Z": depth},
+                         origin=display_origin, display_window=(*display_origin, w, h),
+                         attributes=attrs)
         else:
             a = rgba[..., 3:4]
             straight = np.where(a > 0, rgba[..., :3] / np.maximum(a, 1e-12), 0.0)

@@ -11,7 +11,8 @@ from walkswap.validate import check_output_file, plugin_passes
 __all__ = ["write_plate", "noise_path", "write_noise", "read_noise"]
 
 
-def write_plate(seq, output, *, model="histogram-mode", options=None, progress=None):
+def write_plate(seq, output, *, model="histogram-mode", options=None, progress=None,
+                overscan=False):
     """Build the clean plate of ``seq`` with a background model and write it.
 
     Parameters
@@ -27,6 +28,11 @@ def write_plate(seq, output, *, model="histogram-mode", options=None, progress=N
         The model's options (validated by the plugin).
     progress : callable, optional
         ``progress(done, total)`` in frames of all the model's passes.
+    overscan : bool
+        Build the plate over the shot's :attr:`~walkswap.io.FrameSequence.full_window`
+        (an EXR plate's overscan, data window larger than display window)
+        and write it with the shot's data and display windows.  Default:
+        the display window only.
 
     Returns
     -------
@@ -42,11 +48,20 @@ def write_plate(seq, output, *, model="histogram-mode", options=None, progress=N
     check_output_file(output)
     # a model's passes may depend on its options (the instance knows)
     report = chained(progress, 0, len(seq) * plugin_passes(instance))
-    plate = build_plate(instance, lambda: iter(seq), progress=report)
-    write_image(output, plate)
+    full = overscan and not seq.is_movie and seq.full_window != seq.windows[1]
+    windows = {"origin": seq.full_window[:2], "display_window": seq.windows[1]} if full else {}
+
+    def frames():
+        if not full:
+            return iter(seq)
+        return ((f, seq.read_full(f)) for f in seq.frames)
+
+    plate = build_plate(instance, frames, progress=report)
+    write_image(output, plate, **windows)
     from walkswap.background.base import plate_noise
 
-    write_noise(output, plate_noise(instance, plate.shape))   # the adaptive matte's noise model
+    # the adaptive matte's noise model
+    write_noise(output, plate_noise(instance, plate.shape), **windows)
     return plate
 
 
@@ -60,12 +75,13 @@ def noise_path(plate_path) -> str:
     return root + ".noise.exr"
 
 
-def write_noise(plate_path, noise) -> str | None:
+def write_noise(plate_path, noise, **windows) -> str | None:
     """Write the background model's noise beside the plate (or remove a stale one).
 
     ``noise`` None (a model without a noise model) removes an existing noise
     file, so that a later matte does not use another plate's noise.
-    Returns the path written, or None.
+    Returns the path written, or None.  ``windows``: ``origin`` and
+    ``display_window`` as for the plate (:func:`walkswap.io.write_image`).
     """
     import os
 
@@ -76,7 +92,8 @@ def write_noise(plate_path, noise) -> str | None:
         if os.path.exists(path):
             os.remove(path)
         return None
-    write_image(path, np.asarray(noise, np.float32), channels=["R", "G", "B"], half=False)
+    write_image(path, np.asarray(noise, np.float32), channels=["R", "G", "B"], half=False,
+                **windows)
     return path
 
 

@@ -14,6 +14,7 @@ exceptions, so every call below checks both and turns a failure into a
 
 from __future__ import annotations
 
+import fractions
 import functools
 import os
 from collections.abc import Sequence
@@ -155,8 +156,10 @@ def read_header(path, *, frame: int | None = None) -> dict:
     -------
     dict
         ``width``, ``height`` (display window, pixels), ``channels``
-        (list of names) and ``format`` (OpenImageIO type name, e.g.
-        ``"half"``, ``"uint8"``).
+        (list of names), ``format`` (OpenImageIO type name, e.g.
+        ``"half"``, ``"uint8"``), ``data_window`` and ``display_window``
+        (``(x, y, width, height)`` in pixel coordinates; they differ in an
+        EXR with overscan or a bounding box).
 
     Raises
     ------
@@ -171,13 +174,16 @@ def read_header(path, *, frame: int | None = None) -> dict:
             "height": int(spec.full_height),
             "channels": list(spec.channelnames),
             "format": str(spec.format),
+            "data_window": (int(spec.x), int(spec.y), int(spec.width), int(spec.height)),
+            "display_window": (int(spec.full_x), int(spec.full_y), int(spec.full_width),
+                               int(spec.full_height)),
         }
     finally:
         inp.close()
 
 
 def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *,
-                 subimage: int = 0) -> np.ndarray:
+                 subimage: int = 0, window: str = "display") -> np.ndarray:
     """Pixels of channels ``[chbegin, chend)`` as float32 (H, W, C) linear."""
     names = list(spec.channelnames)[chbegin:chend]
     fmt = str(spec.format)
@@ -220,19 +226,46 @@ def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *,
                 out[:, :, colour] = srgb_to_linear(out[:, :, colour])
             else:
                 out[:, :, colour] = np.power(np.maximum(out[:, :, colour], 0), transfer[1])
-    return _to_display_window(out, spec, path, frame)
+    return _to_display_window(out, spec, path, frame, window=window)
 
 
-def _to_display_window(pixels: np.ndarray, spec, path, frame) -> np.ndarray:
-    """Place a data window (EXR bounding box) inside the full display window."""
-    if (spec.x, spec.y, spec.width, spec.height) == (
-            spec.full_x, spec.full_y, spec.full_width, spec.full_height):
+#: What a reader returns of an EXR whose data window differs from its display
+#: window: ``"display"`` (the display window, zeros where there is no data)
+#: or ``"full"`` (the union of both windows: overscan kept).  A reader also
+#: takes an ``(x, y, width, height)`` box of its own (a sequence read into
+#: its first frame's window).
+READ_WINDOWS = ("display", "full")
+
+
+def full_window(data_window, display_window) -> tuple[int, int, int, int]:
+    """The union ``(x, y, width, height)`` of a data and a display window."""
+    dx, dy, dw, dh = data_window
+    fx, fy, fw, fh = display_window
+    x0, y0 = min(dx, fx), min(dy, fy)
+    return (x0, y0, max(dx + dw, fx + fw) - x0, max(dy + dh, fy + fh) - y0)
+
+
+def _to_display_window(pixels: np.ndarray, spec, path, frame, *,
+                       window: str = "display") -> np.ndarray:
+    """Place a data window (EXR bounding box) inside the display window (or the union)."""
+    box = (spec.full_x, spec.full_y, spec.full_width, spec.full_height)
+    if window == "full":
+        box = full_window((spec.x, spec.y, spec.width, spec.height), box)
+    elif window != "display":
+        try:
+            box = tuple(int(v) for v in window)
+        except (TypeError, ValueError):
+            box = ()
+        if len(box) != 4:
+            raise ValueError(f"window must be one of {READ_WINDOWS} or (x, y, width, "
+                             f"height), got {window!r}")
+    if (spec.x, spec.y, spec.width, spec.height) == box:
         return pixels
-    fw, fh = spec.full_width, spec.full_height
+    bx, by, fw, fh = box
     if fw <= 0 or fh <= 0:
         raise _fail(f"invalid display window {fw}x{fh}", path, frame)
     out = np.zeros((fh, fw, pixels.shape[2]), np.float32)
-    x0, y0 = spec.x - spec.full_x, spec.y - spec.full_y
+    x0, y0 = spec.x - bx, spec.y - by
     sx0, sy0 = max(0, -x0), max(0, -y0)
     dx0, dy0 = max(0, x0), max(0, y0)
     w = min(spec.width - sx0, fw - dx0)
@@ -242,7 +275,8 @@ def _to_display_window(pixels: np.ndarray, spec, path, frame) -> np.ndarray:
     return out
 
 
-def read_image(path, *, frame: int | None = None) -> tuple[np.ndarray, list[str]]:
+def read_image(path, *, frame: int | None = None,
+               window: str = "display") -> tuple[np.ndarray, list[str]]:
     """Read all channels of an image (first subimage) as linear float32.
 
     Parameters
@@ -251,6 +285,8 @@ def read_image(path, *, frame: int | None = None) -> tuple[np.ndarray, list[str]
         Image file in any format OpenImageIO reads (EXR, PNG, TIFF, JPEG...).
     frame : int, optional
         Frame number, used in error messages only.
+    window : {"display", "full"}
+        Which window of an EXR to return (see :data:`READ_WINDOWS`).
 
     Returns
     -------
@@ -259,7 +295,8 @@ def read_image(path, *, frame: int | None = None) -> tuple[np.ndarray, list[str]
         (or from the linear/gamma encoding the file is tagged with); alpha
         and depth channels are only normalised to [0, 1]; float files are
         returned as stored.  An EXR data window is placed inside its display
-        window (zeros outside).
+        window (zeros outside); with ``window="full"`` inside the union of
+        both windows, so that overscan is kept (see :data:`READ_WINDOWS`).
     channels : list of str
         Channel names in the order of the last axis, as the file names them
         (OpenImageIO puts R, G, B, A first; do not rely on the file's order).
@@ -272,7 +309,8 @@ def read_image(path, *, frame: int | None = None) -> tuple[np.ndarray, list[str]
     inp = _open(path, frame)
     try:
         spec = inp.spec()
-        pixels = _read_pixels(inp, spec, os.fspath(path), frame, 0, spec.nchannels)
+        pixels = _read_pixels(inp, spec, os.fspath(path), frame, 0, spec.nchannels,
+                              window=window)
         return pixels, list(spec.channelnames)
     finally:
         inp.close()
@@ -296,7 +334,7 @@ def _rgb_channels(names: Sequence[str]) -> list[int] | None:
     return None
 
 
-def read_rgb(path, *, frame: int | None = None) -> np.ndarray:
+def read_rgb(path, *, frame: int | None = None, window: str = "display") -> np.ndarray:
     """Read an image as (H, W, 3) float32 scene-linear RGB.
 
     Grey images are replicated to three channels; RGBA drops alpha; in a
@@ -308,6 +346,9 @@ def read_rgb(path, *, frame: int | None = None) -> np.ndarray:
         Image file.
     frame : int, optional
         Frame number, used in error messages only.
+    window : {"display", "full"}
+        The display window, or the union of the data and display windows
+        (overscan kept), as for :func:`read_image`.
 
     Returns
     -------
@@ -329,7 +370,7 @@ def read_rgb(path, *, frame: int | None = None) -> np.ndarray:
             raise _fail(f"expected 3 channels, got {len(names)} ({', '.join(names)})",
                         os.fspath(path), frame)
         lo, hi = min(idx), max(idx) + 1
-        pixels = _read_pixels(inp, spec, os.fspath(path), frame, lo, hi)
+        pixels = _read_pixels(inp, spec, os.fspath(path), frame, lo, hi, window=window)
     finally:
         inp.close()
     sel = [i - lo for i in idx]
@@ -475,10 +516,124 @@ def _write_atomic(path, spec: oiio.ImageSpec, pixels: np.ndarray) -> None:
         raise InputError(f"cannot write image: {exc.strerror or exc}", path=path) from exc
 
 
+#: Standard EXR attributes with a type of their own, and the value each takes
+#: in ``attributes=`` (:func:`write_exr_planes`).  Any other name takes a
+#: str, int or float (a walkswap attribute: ``walkswap/score``).
+EXR_TYPED_ATTRIBUTES = {
+    "worldToCamera": "m44f: (4, 4) array, Imath layout (a point is a row vector: p @ M)",
+    "worldToNDC": "m44f: (4, 4) array, Imath layout",
+    "framesPerSecond": "rational: (numerator, denominator) ints",
+    "timeCode": "timecode: 'HH:MM:SS:FF'",
+    "chromaticities": "chromaticities: 8 floats (red, green, blue, white x, y)",
+}
+
+
+def _exr_attributes(attributes, path) -> list[tuple[str, str, object]]:
+    """``attributes=`` checked: ``(name, kind, value)`` with the value in a plain form."""
+    out = []
+    for name, value in (attributes or {}).items():
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"attributes: invalid name {name!r}")
+        try:
+            if name in ("worldToCamera", "worldToNDC"):
+                m = np.asarray(value, dtype=np.float64)
+                if m.shape != (4, 4) or not np.all(np.isfinite(m)):
+                    raise ValueError("a finite (4, 4) matrix")
+                out.append((name, "m44f", tuple(float(v) for v in m.ravel())))
+            elif name == "framesPerSecond":
+                num, den = (int(v) for v in value)
+                if num <= 0 or den <= 0:
+                    raise ValueError("positive ints")
+                out.append((name, "rational", (num, den)))
+            elif name == "timeCode":
+                out.append((name, "timecode", _timecode_fields(value)))
+            elif name == "chromaticities":
+                c = tuple(float(v) for v in value)
+                if len(c) != 8:
+                    raise ValueError("8 floats")
+                out.append((name, "chromaticities", c))
+            elif isinstance(value, str):
+                out.append((name, "string", value))
+            elif isinstance(value, (bool, np.bool_, int, np.integer)):
+                out.append((name, "int", int(value)))
+            elif isinstance(value, (float, np.floating)):
+                out.append((name, "float", float(value)))
+            else:
+                raise TypeError("a str, int or float")
+        except (TypeError, ValueError) as exc:
+            want = EXR_TYPED_ATTRIBUTES.get(name, "a str, int or float")
+            raise InputError(f"EXR attribute {name}: expected {want}, got {value!r} ({exc})",
+                             path=path) from None
+    return out
+
+
+def _timecode_fields(value) -> tuple[int, int, int, int]:
+    hh, mm, ss, ff = (int(v) for v in str(value).replace(";", ":").split(":"))
+    if not (0 <= hh < 24 and 0 <= mm < 60 and 0 <= ss < 60 and 0 <= ff < 100):
+        raise ValueError("hours < 24, minutes and seconds < 60, frames < 100")
+    return hh, mm, ss, ff
+
+
+def _bcd(v: int) -> int:
+    return ((v // 10) << 4) | (v % 10)
+
+
+def _oiio_attributes(spec: oiio.ImageSpec, attributes) -> None:
+    for name, kind, value in attributes:
+        if kind == "m44f":
+            spec.attribute(name, oiio.TypeMatrix, value)
+        elif kind == "rational":
+            spec.attribute(name, oiio.TypeRational, value)
+        elif kind == "timecode":
+            hh, mm, ss, ff = value
+            packed = (_bcd(hh) << 24) | (_bcd(mm) << 16) | (_bcd(ss) << 8) | _bcd(ff)
+            spec.attribute("smpte:TimeCode", oiio.TypeTimeCode, (packed, 0))
+        elif kind == "chromaticities":
+            spec.attribute(name, oiio.TypeDesc("float[8]"), value)
+        else:
+            spec.attribute(name, value)
+
+
+def _openexr_attributes(exr, header: dict, attributes) -> None:
+    for name, kind, value in attributes:
+        if kind == "m44f":
+            header[name] = np.asarray(value, np.float32).reshape(4, 4)
+        elif kind == "timecode":
+            tc = exr.TimeCode()
+            tc.hours, tc.minutes, tc.seconds, tc.frame = value
+            header[name] = tc
+        elif kind == "rational":
+            # a Fraction is stored as a rational (a tuple of ints would be a V2i)
+            header[name] = fractions.Fraction(*value)
+        else:       # chromaticities as 8 floats, str, int, float
+            header[name] = value
+
+
+def _windows(shape, origin, display_window, path) -> tuple[tuple, tuple]:
+    """``((x, y, w, h) data window, (x, y, w, h) display window)`` of planes of ``shape``."""
+    h, w = shape
+    try:
+        ox, oy = (int(v) for v in origin)
+        display = (ox, oy, w, h) if display_window is None \
+            else tuple(int(v) for v in display_window)
+    except (TypeError, ValueError):
+        raise InputError(f"EXR windows: origin must be (x, y) and display_window "
+                         f"(x, y, width, height), got {origin!r}, {display_window!r}",
+                         path=path) from None
+    if len(display) != 4 or display[2] < 1 or display[3] < 1:
+        raise InputError(f"EXR display window must be (x, y, width, height) with a positive "
+                         f"size, got {display_window!r}", path=path)
+    return (ox, oy, w, h), display
+
+
 def _exr_spec(width: int, height: int, names: Sequence[str], *, compression: str, half: bool,
-              float_channels: Sequence[bool], colorspace: str) -> oiio.ImageSpec:
+              float_channels: Sequence[bool], colorspace: str, windows=None,
+              attributes=()) -> oiio.ImageSpec:
     base = oiio.HALF if half and not all(float_channels) else oiio.FLOAT
     spec = oiio.ImageSpec(width, height, len(names), base)
+    if windows is not None:
+        (spec.x, spec.y, _w, _h), display = windows
+        spec.full_x, spec.full_y, spec.full_width, spec.full_height = display
     spec.channelnames = tuple(names)
     if base == oiio.HALF and any(float_channels):
         spec.channelformats = tuple(oiio.FLOAT if f else oiio.HALF for f in float_channels)
@@ -489,6 +644,7 @@ def _exr_spec(width: int, height: int, names: Sequence[str], *, compression: str
     # No write-time stamp: a rerun writes the same bytes (resumed runs are
     # checked against uninterrupted ones); the file's mtime says when.
     spec.attribute("DateTime", "")
+    _oiio_attributes(spec, attributes)
     return spec
 
 
@@ -558,7 +714,7 @@ def _to_half(plane: np.ndarray) -> np.ndarray:
 
 def _write_openexr(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
                    compression: str, half: bool, float_channels: Sequence[bool],
-                   colorspace: str) -> None:
+                   colorspace: str, windows=None, attributes=()) -> None:
     """Write (H, W) float32 planes as one scanline EXR with the OpenEXR bindings, atomically."""
     exr = _openexr()
     path = os.fspath(path)
@@ -575,6 +731,11 @@ def _write_openexr(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
               "type": exr.scanlineimage,
               # what OpenImageIO writes for oiio:ColorSpace (and reads back as it)
               "colorInteropID": colorspace}
+    if windows is not None:
+        (dx, dy, dw, dh), (fx, fy, fw, fh) = windows
+        header["dataWindow"] = ((dx, dy), (dx + dw - 1, dy + dh - 1))
+        header["displayWindow"] = ((fx, fy), (fx + fw - 1, fy + fh - 1))
+    _openexr_attributes(exr, header, attributes)
     try:
         with atomic_path(path) as tmp:
             with exr.File(header, channels, _exr_threads()) as out, \
@@ -592,34 +753,50 @@ def _write_openexr(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
 
 def write_exr_planes(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
                      compression: str = "zip", half: bool = True, depth_float: bool = True,
-                     colorspace: str | None = None) -> None:
+                     colorspace: str | None = None, origin=(0, 0), display_window=None,
+                     attributes=None) -> None:
     """Write (H, W) float32 planes, one per channel name, as one EXR, atomically.
 
     Colour and alpha are stored as half (``half``), depth channels (``Z``,
     ``*.Z``) as float where ``depth_float``; the whole frame goes to the
     file in one call.  Used by :func:`write_image` and
     :func:`walkswap.io.write_layers`.
+
+    ``origin`` is the pixel position ``(x, y)`` of the planes' first pixel
+    (the data window's corner) and ``display_window`` ``(x, y, width,
+    height)`` the display window (default: the data window), so that a
+    plate's overscan is written as it came.  ``attributes`` maps header
+    attribute names to values (:data:`EXR_TYPED_ATTRIBUTES` for the
+    standard ones with types of their own); both writers store the same
+    header types.
     """
-    comp = _check_compression(compression, os.fspath(path))
+    path_s = os.fspath(path)
+    comp = _check_compression(compression, path_s)
     cs = colorspace or LINEAR_COLORSPACE
     floats = [bool(depth_float) and _is_depth(n) for n in names]
+    windows = None
+    if tuple(origin) != (0, 0) or display_window is not None:
+        windows = _windows(planes[0].shape, origin, display_window, path_s)
+    attrs = _exr_attributes(attributes, path_s)
     if _exr_writer(comp, cs) == "openexr":
         _write_openexr(path, planes, names, compression=comp, half=half, float_channels=floats,
-                       colorspace=cs)
+                       colorspace=cs, windows=windows, attributes=attrs)
         return
     h, w = planes[0].shape
     pixels = np.stack(planes, axis=-1) if len(planes) > 1 else planes[0][:, :, None]
     spec = _exr_spec(w, h, names, compression=comp, half=half, float_channels=floats,
-                     colorspace=cs)
+                     colorspace=cs, windows=windows, attributes=attrs)
     _write_atomic(path, spec, np.ascontiguousarray(pixels, dtype=np.float32))
 
 
 def write_exr(path, pixels: np.ndarray, names: Sequence[str], *, compression: str = "zip",
-              half: bool = True, depth_float: bool = True, colorspace: str | None = None) -> None:
+              half: bool = True, depth_float: bool = True, colorspace: str | None = None,
+              origin=(0, 0), display_window=None, attributes=None) -> None:
     """Write a (H, W, C) float32 array as one EXR (see :func:`write_exr_planes`)."""
     write_exr_planes(path, [pixels[:, :, i] for i in range(pixels.shape[2])], names,
                      compression=compression, half=half, depth_float=depth_float,
-                     colorspace=colorspace)
+                     colorspace=colorspace, origin=origin, display_window=display_window,
+                     attributes=attributes)
 
 
 def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
@@ -661,7 +838,8 @@ def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
 
 def write_image(path, image: np.ndarray, *, channels: Sequence[str] | None = None,
                 bit_depth: int = 8, compression: str = "zip", half: bool = True,
-                colorspace: str | None = None) -> None:
+                colorspace: str | None = None, origin=(0, 0), display_window=None,
+                attributes=None) -> None:
     """Write one image atomically as EXR or PNG.
 
     Parameters
@@ -688,6 +866,9 @@ def write_image(path, image: np.ndarray, *, channels: Sequence[str] | None = Non
         ``srgb_rec709_scene`` for colour PNG, whose colour channels (not alpha)
         are sRGB-encoded.  A PNG tagged with a non-sRGB space is written with
         the values as given.
+    origin, display_window, attributes
+        EXR only: the data window's corner, the display window and header
+        attributes (see :func:`write_exr_planes`).
 
     Raises
     ------
@@ -702,7 +883,8 @@ def write_image(path, image: np.ndarray, *, channels: Sequence[str] | None = Non
     ext = os.path.splitext(path)[1].lower()
     if ext == ".exr":
         write_exr(path, pixels, names, compression=compression, half=bool(half),
-                  colorspace=colorspace)
+                  colorspace=colorspace, origin=origin, display_window=display_window,
+                  attributes=attributes)
     elif ext == ".png":
         _write_png(path, pixels, names, bit_depth=bit_depth, colorspace=colorspace)
     else:

@@ -1,10 +1,11 @@
 """Multichannel (layered) EXR files: the composite plus named passes.
 
 Channels are named ``layer.channel`` (``cleanplate.R``, ``matte.A``,
-``avatar.Z``) so Nuke, Natron and Blender show them as layers; the
-unprefixed ``R, G, B, A`` are the main image.  OpenImageIO does not keep the
-channel order of an EXR (the format stores channels sorted by name), so
-reading goes by name, never by position.
+``depth.Z``) so Nuke, Natron and Blender show them as layers; the
+unprefixed ``R, G, B, A`` are the main image.  A layer holds at most four
+channels (:data:`MAX_LAYER_CHANNELS`, Nuke's limit).  OpenImageIO does not
+keep the channel order of an EXR (the format stores channels sorted by
+name), so reading goes by name, never by position.
 """
 
 from __future__ import annotations
@@ -17,9 +18,23 @@ import numpy as np
 from walkswap.errors import SequenceError
 from walkswap.io.images import _as_hwc, _open, _read_pixels, write_exr_planes
 
-__all__ = ["write_layers", "read_layers", "order_channels"]
+__all__ = ["write_layers", "read_layers", "order_channels", "layer_of", "MAX_LAYER_CHANNELS"]
 
 _MAIN_ORDER = ("R", "G", "B", "A")
+
+#: Channels one layer may hold: a Nuke layer has at most four.
+MAX_LAYER_CHANNELS = 4
+
+
+def layer_of(name: str) -> str:
+    """The layer a channel belongs to as Nuke names it.
+
+    ``"cleanplate.R"`` -> ``"cleanplate"``; unprefixed channels are the main
+    layer ``"rgba"``, except ``Z``, which Nuke reads into ``depth``.
+    """
+    if "." in name:
+        return name.rsplit(".", 1)[0]
+    return "depth" if name == "Z" else "rgba"
 
 
 def order_channels(names) -> list[str]:
@@ -60,7 +75,8 @@ def _as_plane(plane, argname: str) -> np.ndarray:
 
 
 def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "zip",
-                 half: bool = True, depth_channels_float: bool = True) -> None:
+                 half: bool = True, depth_channels_float: bool = True, origin=(0, 0),
+                 display_window=None, attributes=None) -> None:
     """Write several passes as one multichannel EXR, atomically.
 
     Parameters
@@ -69,9 +85,11 @@ def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "
         Target ``.exr`` file.
     layers : mapping of str to (H, W) ndarray
         Full channel name -> plane, e.g. ``{"R": .., "G": .., "B": .., "A": ..,
-        "cleanplate.R": .., "matte.A": .., "avatar.Z": ..}``.  Float (linear),
-        bool or uint8 (0-255) planes, all the same shape.  Alpha is written as
-        given (EXR alpha is premultiplied: premultiply before calling).
+        "cleanplate.R": .., "matte.A": .., "depth.Z": ..}``.  Float (linear),
+        bool or uint8 (0-255) planes, all the same shape: the data window.
+        Alpha is written as given (EXR alpha is premultiplied: premultiply
+        before calling).  At most four channels per layer
+        (:func:`layer_of`).
     compression : str
         One of :data:`walkswap.io.images.EXR_COMPRESSIONS`.
     half : bool
@@ -79,14 +97,21 @@ def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "
     depth_channels_float : bool
         Store ``Z`` channels (``Z``, ``*.Z``) as float32 even when ``half``;
         depth in metres does not fit half precision.
+    origin : (int, int)
+        Pixel position of the planes' first pixel (the data window's corner).
+    display_window : (int, int, int, int), optional
+        ``(x, y, width, height)``; default the data window.  A plate with
+        overscan has a data window larger than its display window.
+    attributes : mapping, optional
+        Header attributes (see :func:`walkswap.io.images.write_exr_planes`).
 
     Raises
     ------
     InputError
         Unknown compression, missing/unwritable directory, failed write.
     ValueError, TypeError
-        Empty mapping, bad channel names, planes that are not 2-D or differ
-        in shape.
+        Empty mapping, bad channel names, more than four channels in a
+        layer, planes that are not 2-D or differ in shape.
     """
     path = os.fspath(path)
     if not isinstance(layers, Mapping) or not layers:
@@ -104,18 +129,30 @@ def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "
             raise ValueError(f"layers[{name!r}] has shape {arr.shape}, expected {shape} "
                              "like the first channel")
         planes[name] = arr
+    per_layer: dict[str, list[str]] = {}
+    for name in planes:
+        per_layer.setdefault(layer_of(name), []).append(name)
+    for layer, chans in per_layer.items():
+        if len(chans) > MAX_LAYER_CHANNELS:
+            raise ValueError(f"layers: layer {layer!r} has {len(chans)} channels "
+                             f"({', '.join(chans)}); a layer holds at most "
+                             f"{MAX_LAYER_CHANNELS} (put depth in depth.Z)")
     names = order_channels(planes)
     write_exr_planes(path, [planes[n] for n in names], names, compression=compression,
-                     half=bool(half), depth_float=bool(depth_channels_float))
+                     half=bool(half), depth_float=bool(depth_channels_float), origin=origin,
+                     display_window=display_window, attributes=attributes)
 
 
-def read_layers(path) -> dict[str, np.ndarray]:
+def read_layers(path, *, window: str = "display") -> dict[str, np.ndarray]:
     """Read every channel of an image by name.
 
     Parameters
     ----------
     path : str or os.PathLike
         A (multichannel, possibly multi-part) EXR, or any image.
+    window : {"display", "full"}
+        The display window (default) or the union of the data and display
+        windows, overscan kept (:data:`walkswap.io.images.READ_WINDOWS`).
 
     Returns
     -------
@@ -137,7 +174,8 @@ def read_layers(path) -> dict[str, np.ndarray]:
         size = None
         while True:
             spec = inp.spec()
-            pixels = _read_pixels(inp, spec, path, None, 0, spec.nchannels, subimage=subimage)
+            pixels = _read_pixels(inp, spec, path, None, 0, spec.nchannels, subimage=subimage,
+                                  window=window)
             if size is None:
                 size = pixels.shape[:2]
             elif pixels.shape[:2] != size:

@@ -21,7 +21,7 @@ import fileseq
 import numpy as np
 
 from walkswap.errors import InputError, SequenceError
-from walkswap.io.images import read_header, read_mask, read_rgb
+from walkswap.io.images import full_window, read_header, read_mask, read_rgb
 from walkswap.io.movie import MovieCursor, is_movie_path, probe_movie, probe_movie_info
 
 __all__ = [
@@ -174,13 +174,16 @@ class _Cache:
         self.placeholder: bool | None = None
         self.fps: float | None = None
         self.fps_known = False
+        self.windows: tuple | None = None
 
     def __getstate__(self):
-        return {"resolution": self.resolution, "fps": self.fps, "fps_known": self.fps_known}
+        return {"resolution": self.resolution, "fps": self.fps, "fps_known": self.fps_known,
+                "windows": self.windows}
 
     def __setstate__(self, state):
         self.__init__()
         self.resolution = state.get("resolution")
+        self.windows = state.get("windows")
         self.fps = state.get("fps")
         self.fps_known = bool(state.get("fps_known", False))
 
@@ -272,6 +275,42 @@ class FrameSequence:
                 w, h = header["width"], header["height"]
             self._cache.resolution = (w, h)
         return self._cache.resolution
+
+    @property
+    def windows(self) -> tuple[tuple[int, int, int, int], tuple[int, int, int, int]]:
+        """``(data_window, display_window)`` of the first frame, each ``(x, y, w, h)``.
+
+        They differ in an EXR with overscan (data larger than display) or a
+        bounding box; a movie's are both its frame.
+        """
+        if self._cache.windows is None:
+            if self.is_movie:
+                w, h = self.resolution
+                self._cache.windows = ((0, 0, w, h), (0, 0, w, h))
+            else:
+                first = self.frames[0]
+                header = read_header(self.path(first), frame=first)
+                self._cache.windows = (tuple(header["data_window"]),
+                                       tuple(header["display_window"]))
+        return self._cache.windows
+
+    @property
+    def full_window(self) -> tuple[int, int, int, int]:
+        """The union of the first frame's data and display windows: the overscan kept."""
+        return full_window(*self.windows)
+
+    def read_full(self, frame: int) -> np.ndarray:
+        """One frame as :meth:`read`, over :attr:`full_window` instead of the display window.
+
+        Every frame is read into the first frame's window (zeros where a
+        frame has no data), so that the frames have one size.
+        """
+        box = self.full_window
+        if box == self.windows[1]:
+            return self.read(frame)
+        frame = self._check_member(frame)
+        path = self.path(frame)
+        return self._check_finite(read_rgb(path, frame=frame, window=box), path, frame)
 
     @property
     def fps(self) -> float | None:
