@@ -344,3 +344,30 @@ def test_exrcheck_accepts_the_files(overscan_run):
                  out / "render" / "avatar.1003.exr"):
         done = subprocess.run([EXRCHECK, str(path)], capture_output=True, text=True)
         assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_camera_recipe_in_the_docs_rebuilds_the_camera(tmp_path):
+    """The numpy recipe of docs/compositing.md, run on the matrices as stored in a file."""
+    from pathlib import Path
+
+    from walkswap.io import write_layers
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "compositing.md").read_text()
+    code = re.search(r"```python\n(import numpy as np\n\ndef camera_from_exr.*?)```", doc,
+                     re.S).group(1)
+    namespace: dict = {}
+    exec(compile(code, "docs/compositing.md", "exec"), namespace)   # noqa: S102
+    path = tmp_path / "a.exr"
+    write_layers(path, {"R": np.zeros((H, W), np.float32)}, attributes=ATTRS)
+    position, right, up, forward, focal_px, principal, nuke = namespace["camera_from_exr"](
+        stored_matrix(path, "worldToCamera"), stored_matrix(path, "worldToNDC"), W, H)
+    assert_allclose(position, CAM.position, atol=1e-5)
+    assert_allclose(forward, (CAM.look_at - CAM.position) / np.linalg.norm(
+        CAM.look_at - CAM.position), atol=1e-6)
+    assert_allclose(right, CAM.R[0], atol=1e-6)
+    assert_allclose(up, -CAM.R[1], atol=1e-6)
+    assert focal_px == pytest.approx(CAM.focal_px, rel=1e-6)
+    assert_allclose(principal, CAM.principal, atol=1e-4)
+    # Nuke's camera looks down its -z: the look-at point is in front of it
+    dist = np.linalg.norm(CAM.look_at - CAM.position)
+    assert_allclose((nuke @ [0, 0, -dist, 1])[:3], CAM.look_at, atol=1e-5)
