@@ -371,3 +371,48 @@ def test_camera_recipe_in_the_docs_rebuilds_the_camera(tmp_path):
     # Nuke's camera looks down its -z: the look-at point is in front of it
     dist = np.linalg.norm(CAM.look_at - CAM.position)
     assert_allclose((nuke @ [0, 0, -dist, 1])[:3], CAM.look_at, atol=1e-5)
+
+
+@pytest.mark.slow
+@need_exrheader
+def test_render_without_an_input_makes_the_time_code_from_the_frame(overscan_run, tmp_path):
+    from walkswap.avatar import default_rig_path, load_rig, render_sequence
+    from walkswap.tracks import read_tracks
+
+    out, _bg, cam = overscan_run
+    track = read_tracks(out / "tracks.json")
+    # walkswap render: no input file, a render at half the plate's size
+    path, = render_sequence(load_rig(default_rig_path()), track, tmp_path / "a.####.exr",
+                            frames=[1003], width=W // 2)
+    hdr = exr_header(path)
+    assert "time 00:00:41:19" in hdr["timeCode"][1]     # 1003 frames at 24 fps
+    assert hdr["framesPerSecond"][1] == "24/1 (24)"
+    assert hdr["displayWindow"][1] == f"(0 0) - ({W // 2 - 1} {H // 2 - 1})"
+    # NDC is relative to the display window: the same matrix for any size
+    assert_allclose(stored_matrix(path, "worldToNDC"), exrmeta.world_to_ndc(cam),
+                    rtol=1e-6, atol=1e-6)
+
+
+def test_read_windows(tmp_path):
+    from walkswap.io import read_header, read_image, write_image
+
+    img = np.arange(6 * 10 * 3, dtype=np.float32).reshape(6, 10, 3)
+    # overscan: the data window (-2, -1, 10, 6) around a 6x4 display window
+    write_image(tmp_path / "o.exr", img, origin=(-2, -1), display_window=(0, 0, 6, 4),
+                half=False)
+    assert read_header(tmp_path / "o.exr")["data_window"] == (-2, -1, 10, 6)
+    assert read_header(tmp_path / "o.exr")["display_window"] == (0, 0, 6, 4)
+    shown, _ = read_image(tmp_path / "o.exr")
+    assert_allclose(shown, img[1:5, 2:8])
+    full, _ = read_image(tmp_path / "o.exr", window="full")
+    assert_allclose(full, img)
+    box, _ = read_image(tmp_path / "o.exr", window=(-3, -1, 12, 6))
+    assert_allclose(box[:, 1:11], img)
+    assert np.all(box[:, [0, 11]] == 0)
+    # a bounding box inside the display window: "full" is the display window
+    write_image(tmp_path / "b.exr", img[:2, :3], origin=(1, 1), display_window=(0, 0, 6, 4),
+                half=False)
+    full, _ = read_image(tmp_path / "b.exr", window="full")
+    assert full.shape == (4, 6, 3)
+    assert_allclose(full[1:3, 1:4], img[:2, :3])
+    assert full.sum() == pytest.approx(img[:2, :3].sum())
