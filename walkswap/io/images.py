@@ -183,7 +183,7 @@ def read_header(path, *, frame: int | None = None) -> dict:
 
 
 def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *,
-                 subimage: int = 0, window: str = "display") -> np.ndarray:
+                 subimage: int = 0, window: str | tuple = "display") -> np.ndarray:
     """Pixels of channels ``[chbegin, chend)`` as float32 (H, W, C) linear."""
     names = list(spec.channelnames)[chbegin:chend]
     fmt = str(spec.format)
@@ -246,7 +246,7 @@ def full_window(data_window, display_window) -> tuple[int, int, int, int]:
 
 
 def _to_display_window(pixels: np.ndarray, spec, path, frame, *,
-                       window: str = "display") -> np.ndarray:
+                       window: str | tuple = "display") -> np.ndarray:
     """Place a data window (EXR bounding box) inside the display window (or the union)."""
     box = (spec.full_x, spec.full_y, spec.full_width, spec.full_height)
     if window == "full":
@@ -276,7 +276,7 @@ def _to_display_window(pixels: np.ndarray, spec, path, frame, *,
 
 
 def read_image(path, *, frame: int | None = None,
-               window: str = "display") -> tuple[np.ndarray, list[str]]:
+               window: str | tuple = "display") -> tuple[np.ndarray, list[str]]:
     """Read all channels of an image (first subimage) as linear float32.
 
     Parameters
@@ -285,7 +285,7 @@ def read_image(path, *, frame: int | None = None,
         Image file in any format OpenImageIO reads (EXR, PNG, TIFF, JPEG...).
     frame : int, optional
         Frame number, used in error messages only.
-    window : {"display", "full"}
+    window : {"display", "full"} or (x, y, width, height)
         Which window of an EXR to return (see :data:`READ_WINDOWS`).
 
     Returns
@@ -334,7 +334,8 @@ def _rgb_channels(names: Sequence[str]) -> list[int] | None:
     return None
 
 
-def read_rgb(path, *, frame: int | None = None, window: str = "display") -> np.ndarray:
+def read_rgb(path, *, frame: int | None = None,
+             window: str | tuple = "display") -> np.ndarray:
     """Read an image as (H, W, 3) float32 scene-linear RGB.
 
     Grey images are replicated to three channels; RGBA drops alpha; in a
@@ -346,7 +347,7 @@ def read_rgb(path, *, frame: int | None = None, window: str = "display") -> np.n
         Image file.
     frame : int, optional
         Frame number, used in error messages only.
-    window : {"display", "full"}
+    window : {"display", "full"} or (x, y, width, height)
         The display window, or the union of the data and display windows
         (overscan kept), as for :func:`read_image`.
 

@@ -143,14 +143,14 @@ def write_layers(path, layers: Mapping[str, np.ndarray], *, compression: str = "
                      display_window=display_window, attributes=attributes)
 
 
-def read_layers(path, *, window: str = "display") -> dict[str, np.ndarray]:
+def read_layers(path, *, window: str | tuple = "display") -> dict[str, np.ndarray]:
     """Read every channel of an image by name.
 
     Parameters
     ----------
     path : str or os.PathLike
         A (multichannel, possibly multi-part) EXR, or any image.
-    window : {"display", "full"}
+    window : {"display", "full"} or (x, y, width, height)
         The display window (default) or the union of the data and display
         windows, overscan kept (:data:`walkswap.io.images.READ_WINDOWS`).
 
