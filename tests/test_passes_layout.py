@@ -416,3 +416,47 @@ def test_read_windows(tmp_path):
     assert full.shape == (4, 6, 3)
     assert_allclose(full[1:3, 1:4], img[:2, :3])
     assert full.sum() == pytest.approx(img[:2, :3].sum())
+
+
+BLENDER_SOCKETS = """
+import bpy, json
+out = {}
+for name, path in %r:
+    node = bpy.context.scene.node_tree.nodes.new("CompositorNodeImage")
+    node.image = bpy.data.images.load(path)
+    out[name] = {"type": node.image.type, "sockets": [s.name for s in node.outputs]}
+json.dump(out, open(%r, "w"))
+"""
+
+
+def test_blender_opens_passes_and_render_as_multilayer(tmp_path):
+    """Blender's compositor (Debian's Blender, headless): one Image-node socket per layer."""
+    import json
+
+    from walkswap.composite import pass_layers
+    from walkswap.io import write_layers
+
+    blender = shutil.which("blender")
+    if blender is None:
+        pytest.skip("Blender is not installed (no 'blender' on PATH)")
+    h, w = 12, 16
+    comp = np.full((h, w, 4), 0.5, np.float32)
+    depth = np.full((h, w), 3.0, np.float32)
+    passes = pass_layers(composite=comp, cleanplate=comp[..., :3], matte=depth * 0,
+                         avatar_rgba=comp, avatar_z=depth, occlusion=depth * 0,
+                         shadow=depth * 0)
+    write_layers(tmp_path / "passes.exr", passes)
+    write_layers(tmp_path / "render.exr", {**{c: comp[..., i] for i, c in enumerate("RGBA")},
+                                           "depth.Z": depth})
+    files = [(k, str(tmp_path / f"{k}.exr")) for k in ("passes", "render")]
+    script = "import bpy\nbpy.context.scene.use_nodes = True\n" + BLENDER_SOCKETS % (
+        files, str(tmp_path / "out.json"))
+    proc = subprocess.run([blender, "-b", "--factory-startup", "--python-exit-code", "1",
+                           "--python-expr", script], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    seen = json.loads((tmp_path / "out.json").read_text())
+    assert seen["passes"]["type"] == seen["render"]["type"] == "MULTILAYER"
+    assert seen["passes"]["sockets"] == ["Combined", "Alpha", "avatar", "cleanplate", "depth",
+                                         "matte", "occlusion", "shadow"]
+    assert seen["render"]["sockets"] == ["Combined", "Alpha", "depth"]
