@@ -316,7 +316,7 @@ def test_acescg_plate_through_walkswap_run(tmp_path):
         assert bare.sum() > 1000
         assert_allclose(comp[bare], cp[bare], atol=2e-3)
     # the avatar (rendered in Rec.709) is converted into the working space
-    av709 = np.stack([render[f"avatar.{c}"] for c in "RGB"], axis=-1)
+    av709 = np.stack([render[c] for c in "RGB"], axis=-1)
     av = np.stack([layers[f"avatar.{c}"] for c in "RGB"], axis=-1)
     assert (layers["avatar.A"] > 0.99).sum() > 20
     assert_allclose(av, _apply(to_ap1, av709), rtol=2e-3, atol=2e-4)
