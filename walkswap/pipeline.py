@@ -29,7 +29,7 @@ import time
 from walkswap.errors import InputError
 from walkswap.validate import check_output_folder, plugin_passes
 
-__all__ = ["MANIFEST_NAME", "PIPELINE", "STAGES", "Stage", "run_job"]
+__all__ = ["MANIFEST_NAME", "PIPELINE", "STAGES", "Stage", "Task", "run_job", "stage_graph"]
 
 MANIFEST_NAME = "walkswap-manifest.json"
 MANIFEST_VERSION = 1
@@ -783,3 +783,135 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
     run.log("everything up to date" if not ran else f"ran {', '.join(ran)}; results in {out}")
     return {"output": out, "manifest": run.manifest_path,
             "stages": {s: run.status[s] for s in STAGES if s in run.status}, "files": files}
+
+
+# -- the stage graph (frame chunks as tasks, for Dask and OpenCue) ---------------------
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """One task of a job's stage graph (:func:`stage_graph`).
+
+    Attributes
+    ----------
+    id : str
+        Unique in the graph: the stage's name for a whole-shot task
+        (``"track"``, and ``"plate"`` for the plate's merge), ``NAME@A-B``
+        for a frame chunk (``"matte@1001-1024"``, ``"plate@1001-1024"`` for a
+        plate partial).
+    stage : str
+        The stage it runs.
+    frames : (int, int) or None
+        First and last frame, inclusive, of a chunk; None for a whole-shot task.
+    deps : tuple of str
+        The ids of the tasks that must finish first.
+
+    Notes
+    -----
+    A task is run as ``run_job(job, stages=[task.stage], frames=task.frames)``,
+    or on the command line as ``walkswap run JOB --stage STAGE [--frames A-B]``
+    (:meth:`command`).
+    """
+
+    id: str
+    stage: str
+    frames: tuple | None
+    deps: tuple
+
+    def command(self, job_path) -> list:
+        """The ``walkswap run`` arguments that run this task (after ``walkswap``)."""
+        args = ["run", os.fspath(job_path), "--stage", self.stage]
+        if self.frames is not None:
+            args += ["--frames", f"{self.frames[0]}-{self.frames[1]}"]
+        return args
+
+
+def frame_chunks(frames, chunk) -> list:
+    """``(first, last)`` of consecutive runs of ``chunk`` frames of ``frames`` (sorted).
+
+    ``chunk`` None or at least the shot's length gives one range.  Frames are
+    counted from the shot's first frame, so a shot with gaps still gets
+    chunks of ``chunk`` frames.
+    """
+    frames = list(frames)
+    if chunk is None or chunk >= len(frames):
+        return [(frames[0], frames[-1])]
+    if int(chunk) < 1:
+        raise InputError(f"the chunk size must be a positive number of frames, got {chunk}")
+    chunk = int(chunk)
+    return [(frames[i], frames[min(i + chunk, len(frames)) - 1])
+            for i in range(0, len(frames), chunk)]
+
+
+#: Stages a stage reads the outputs of without their keys being in its own
+#: (the preview movie is encoded from the composite's frames, but keyed on
+#: what their pixels depend on): ordering only.
+_READS = {"preview": ("composite",)}
+
+
+def _chunk_id(stage, rng) -> str:
+    return f"{stage}@{rng[0]}-{rng[1]}"
+
+
+def stage_graph(job, *, chunk=None) -> list:
+    """The tasks that run a job, frame chunks as tasks, in an order that respects ``deps``.
+
+    Per-frame stages (matte, refine, qc, render, composite) become one task
+    per chunk of ``chunk`` frames; the plate becomes one partial per chunk
+    (``plate@A-B``) and a merge (``plate``) that depends on all of them;
+    whole-shot stages (track, occlusion, preview) are one task each.  A
+    chunk depends on the same chunk of its per-frame upstream stages and on
+    its whole-shot upstream tasks; a whole-shot task depends on every chunk
+    of its per-frame upstream stages.  Stages the job does not have (qc
+    without ``output.qc``, refine without ``matte.refine``, preview without
+    ``output.preview`` or ffmpeg) are left out.
+
+    Parameters
+    ----------
+    job : walkswap.jobfile.Job or str or os.PathLike
+        A loaded job, or the job file.
+    chunk : int, optional
+        Frames per chunk; None: one chunk (the whole shot) per stage.
+
+    Returns
+    -------
+    list of Task
+    """
+    from walkswap.jobfile import Job, load_job
+
+    if not isinstance(job, Job):
+        job = load_job(job)
+    run = _Run(job, force=False, progress=False, log=None)
+    run.frames = run.shot_frames = list(run.seq.frames)
+    ranges = frame_chunks(run.shot_frames, chunk)
+    tasks = []
+    produced = {}          # stage -> the ids a downstream task waits for, per range or whole
+    for stage in PIPELINE:
+        if not stage.when(run):
+            continue
+        ups = [u for u in stage.upstream(run) + _READS.get(stage.name, ()) if u in produced]
+        if stage.name == "plate":
+            if len(ranges) > 1:
+                parts = [Task(_chunk_id("plate", r), "plate", r, ()) for r in ranges]
+                tasks += parts
+                tasks.append(Task("plate", "plate", None, tuple(t.id for t in parts)))
+            else:
+                tasks.append(Task("plate", "plate", None, ()))
+            produced["plate"] = {None: ("plate",)}
+            continue
+        if stage.per_frame:
+            ids = {}
+            for r in ranges:
+                deps = []
+                for u in ups:
+                    deps += produced[u].get(r, produced[u].get(None, ()))
+                task = Task(_chunk_id(stage.name, r) if len(ranges) > 1 else stage.name,
+                            stage.name, r if len(ranges) > 1 else None, tuple(dict.fromkeys(deps)))
+                tasks.append(task)
+                ids[r] = (task.id,)
+            ids[None] = tuple(i for r in ranges for i in ids[r])
+            produced[stage.name] = ids
+        else:
+            deps = [i for u in ups for i in produced[u][None]]
+            tasks.append(Task(stage.name, stage.name, None, tuple(dict.fromkeys(deps))))
+            produced[stage.name] = {None: (stage.name,)}
+    return tasks
