@@ -942,11 +942,11 @@ from walkswap.background.plate import noise_path, read_noise, write_noise  # noq
 #
 # (Below the matte algorithm: these run a MatteState over a shot.)
 
-__all__ += ["write_mattes", "read_mattes", "compute_mattes"]
+__all__ += ["write_mattes", "read_mattes", "compute_mattes", "matte_frames"]
 
 
 def write_mattes(seq, plate, pattern, *, threshold=None, options=None, noise=None,
-                 progress=None) -> dict:
+                 frames=None, progress=None) -> dict:
     """Compute and write the matte of every frame of ``seq`` against ``plate``.
 
     Parameters
@@ -964,6 +964,9 @@ def write_mattes(seq, plate, pattern, *, threshold=None, options=None, noise=Non
         The matte's options (win over ``threshold``); default: adaptive.
     noise : (H, W, 3) float32 ndarray, optional
         The background model's per-pixel noise (:func:`read_noise`).
+    frames : iterable of int, optional
+        Only these frames of ``seq`` (a chunk); their mattes are those of
+        the whole shot (:func:`matte_frames`).
     progress : callable, optional
         ``progress(done, total)`` in frames.
 
@@ -983,13 +986,9 @@ def write_mattes(seq, plate, pattern, *, threshold=None, options=None, noise=Non
         options = MatteOptions(threshold=threshold)
     state = MatteState(plate, noise=noise, options=options)
     written = {}
-    total = len(seq)
-    for frame, image in seq:
-        if image.shape[:2] != plate.shape[:2]:
-            raise InputError(f"frame is {image.shape[1]}x{image.shape[0]} but the plate is "
-                             f"{plate.shape[1]}x{plate.shape[0]}", path=seq.path(frame),
-                             frame=frame)
-        matte = state.matte(image)
+    frames = None if frames is None else list(frames)
+    total = len(seq) if frames is None else len(frames)
+    for frame, matte in matte_frames(seq, state, frames=frames):
         path = frame_path(pattern, frame)
         if path.lower().endswith(".exr"):
             write_image(path, matte.astype("float32"), channels=["matte.A"])
@@ -999,6 +998,80 @@ def write_mattes(seq, plate, pattern, *, threshold=None, options=None, noise=Non
         if progress is not None:
             progress(len(written), total)
     return written
+
+
+#: The temporal chain of the matte (``temporal``: the previous frame's matte
+#: seeds weak evidence) restarts every this many frames of a shot, counted
+#: from its first frame ...
+MATTE_SEGMENT = 32
+#: ... after this many frames before the restart are run again to warm it up
+#: (their mattes are not kept).  So the matte of a frame depends only on the
+#: frames from its segment's start (less the warm-up), and a chunk of frames
+#: computed alone (``walkswap run JOB --stage matte --frames A-B``) gives
+#: the mattes of a whole-shot run bit for bit; the warm-up costs
+#: MATTE_WARMUP / MATTE_SEGMENT (6 %) of the matte's time.
+MATTE_WARMUP = 2
+
+
+def matte_frames(seq, state, *, frames=None):
+    """Run ``state`` (a :class:`MatteState`) over a shot; yield ``(frame, matte)``.
+
+    Parameters
+    ----------
+    seq : walkswap.io.Sequence
+        The whole shot (its frame positions define the temporal segments).
+    state : MatteState
+    frames : iterable of int, optional
+        The frames wanted (of ``seq``); default all.  Only the frames from
+        the first wanted one's segment start (less the warm-up) to the last
+        wanted one are read.
+
+    Raises
+    ------
+    InputError
+        A frame whose size differs from the plate's, naming file and frame.
+    """
+    import collections
+
+    from walkswap.io.sequence import FrameSequence
+
+    shot = list(seq.frames)
+    if frames is None:
+        wanted = set(shot)
+    else:
+        wanted = set(frames)
+        unknown = sorted(wanted.difference(shot))
+        if unknown:
+            raise InputError(f"frame {unknown[0]} is not in the shot", path=seq.pattern,
+                             frame=unknown[0])
+    positions = [i for i, f in enumerate(shot) if f in wanted]
+    if not positions:
+        return
+    temporal = state.options.temporal and state.options.method != "difference"
+    seg, warm = MATTE_SEGMENT, MATTE_WARMUP
+    first = positions[0]
+    if temporal:
+        first = max(0, first - first % seg - warm)
+    last = positions[-1]
+    part = seq if (first, last) == (0, len(shot) - 1) else FrameSequence(
+        pattern=seq.pattern, frames=shot[first:last + 1], is_movie=seq.is_movie)
+    recent = collections.deque(maxlen=warm)
+    plate = state.plate
+    state.reset()
+    for pos, (frame, image) in enumerate(part, first):
+        if image.shape[:2] != plate.shape[:2]:
+            raise InputError(f"frame is {image.shape[1]}x{image.shape[0]} but the plate is "
+                             f"{plate.shape[1]}x{plate.shape[0]}", path=seq.path(frame),
+                             frame=frame)
+        if temporal and pos % seg == 0 and pos > 0:
+            state.reset()
+            for old in recent:
+                state.matte(old)
+        matte = state.matte(image)
+        if temporal:
+            recent.append(image)
+        if frame in wanted:
+            yield frame, matte
 
 
 def read_mattes(seq, pattern, *, progress=None) -> np.ndarray:
@@ -1069,8 +1142,7 @@ def compute_mattes(seq, *, model="histogram-mode", progress=None):
                         progress=chained(progress, 0, total))
     state = MatteState(plate, noise=plate_noise(instance, plate.shape))
     out = None
-    for i, (_frame, image) in enumerate(seq):
-        m = state.matte(image)
+    for i, (_frame, m) in enumerate(matte_frames(seq, state)):
         if out is None:
             out = np.zeros((n,) + m.shape, dtype=bool)
         out[i] = m

@@ -19,6 +19,7 @@ them.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -67,19 +68,26 @@ def _section(obj) -> dict:
 
 
 class _Run:
-    """One pipeline run: the manifest, the stage bookkeeping and the lazy data."""
+    """One pipeline run: the manifest, the stage bookkeeping and the lazy data.
+
+    The manifest on disk is the truth: every update re-reads it and writes
+    it back under the manifest lock (:meth:`update_manifest`), so runs of
+    other chunks of the same job, on this machine or others sharing the
+    folder, are never overwritten.
+    """
 
     def __init__(self, job, *, force, progress, log):
         self.job = job
         self.force = force
         self.progress = progress
-        self.log = log if progress else (lambda _text: None)
+        self.log = log if progress and log is not None else (lambda _text: None)
         self.out = job.output.dir
         self.manifest_path = os.path.join(self.out, MANIFEST_NAME)
         self.manifest = self._read_manifest()
         self.status = {}
         self.keys = {}
-        self.frames = []        # the shot's frame numbers (set by run_job)
+        self.shot_frames = []   # every frame of the shot (set by run_job)
+        self.frames = []        # the frames the current stage works on
         self._cache = {}
 
     # -- manifest -----------------------------------------------------------------
@@ -95,12 +103,26 @@ class _Run:
             return empty
         return data
 
-    def _save_manifest(self) -> None:
-        from walkswap.io import atomic_write_text
+    def lock_path(self, name) -> str:
+        return os.path.join(self.out, LOCK_DIR, f"{name}.lock")
 
-        self.manifest["job"] = self.job.path
-        atomic_write_text(self.manifest_path, json.dumps(self.manifest, indent=1,
-                                                         sort_keys=True) + "\n")
+    def update_manifest(self, change) -> None:
+        """Apply ``change(manifest)`` to the manifest on disk, under its lock."""
+        from walkswap.io import atomic_write_text
+        from walkswap.io.atomic import remove_stale_temporaries
+        from walkswap.io.locks import range_lock
+
+        with range_lock(self.lock_path("manifest")):
+            # under the lock no other run is writing it: a temporary is a killed run's
+            remove_stale_temporaries([self.manifest_path])
+            self.manifest = self._read_manifest()
+            change(self.manifest)
+            self.manifest["job"] = self.job.path
+            atomic_write_text(self.manifest_path, json.dumps(self.manifest, indent=1,
+                                                             sort_keys=True) + "\n")
+
+    def reload_manifest(self) -> None:
+        self.manifest = self._read_manifest()
 
     def path(self, rel) -> str:
         return os.path.join(self.out, rel)
@@ -115,36 +137,75 @@ class _Run:
 
         return Progress(label, total, enabled=None if self.progress else False)
 
-    def stage(self, name, key, outputs, fn) -> None:
-        """Run ``fn()`` unless the recorded key matches and ``outputs`` (relative) exist."""
-        from walkswap.io.atomic import remove_stale_temporaries
+    # -- what is done ---------------------------------------------------------------
+    def _exists(self, outputs) -> bool:
+        return all(os.path.exists(self.path(o)) for o in outputs)
 
-        # a killed run's hidden temporaries of these outputs (and the manifest's)
-        stale = remove_stale_temporaries([self.manifest_path, *map(self.path, outputs)])
-        if stale:
-            self.log(f"{name}: removed {len(stale)} temporary file(s) left by a killed run")
-        h = _hash(key)
-        self.keys[name] = h
-        entry = self.manifest["stages"].get(name)
-        if not self.force and isinstance(entry, dict) and entry.get("key") == h \
-                and entry.get("outputs") == list(outputs) \
-                and all(os.path.exists(self.path(o)) for o in outputs):
+    def done(self, stage, frames=None) -> bool:
+        """Whether ``stage`` is up to date (for ``frames`` of a per-frame stage; default all)."""
+        h = self.keys.get(stage.name)
+        entry = self.manifest["stages"].get(stage.name)
+        if h is None or not isinstance(entry, dict):
+            return False
+        if not stage.per_frame:
+            return entry.get("key") == h and isinstance(entry.get("outputs"), list) \
+                and self._exists(entry["outputs"])
+        need = set(self.shot_frames if frames is None else frames)
+        for rng, rec in (entry.get("chunks") or {}).items():
+            if not isinstance(rec, dict) or rec.get("key") != h:
+                continue
+            a, b = _parse_range(rng)
+            covered = {f for f in need if a <= f <= b}
+            if covered and isinstance(rec.get("outputs"), list) and self._exists(rec["outputs"]):
+                need -= covered
+        return not need
+
+    def stage(self, stage, rng=None) -> None:
+        """Run ``stage`` for the frames ``rng`` (per-frame stages; None: the shot) unless done.
+
+        The stage's frame range is locked while it runs: another run of the
+        same range waits, then finds it done.  The record of a per-frame
+        stage is one entry per chunk (``chunks["A-B"]``: key and outputs).
+        """
+        from walkswap.io.atomic import remove_stale_temporaries
+        from walkswap.io.locks import range_lock
+
+        name = stage.name
+        shot = self.shot_frames
+        rng = (shot[0], shot[-1]) if rng is None or not stage.per_frame else tuple(rng)
+        self.frames = [f for f in shot if rng[0] <= f <= rng[1]]
+        label = name if self.frames == shot else f"{name} {rng[0]}-{rng[1]}"
+        h = self.keys[name]
+        if not self.force and self.done(stage, self.frames):
             self.status[name] = "skipped"
-            self.log(f"{name}: up to date")
+            self.log(f"{label}: up to date")
             return
-        # Forget the old record first: a stage killed half-way must not look
-        # finished when its old key comes back.
-        if self.manifest["stages"].pop(name, None) is not None:
-            self._save_manifest()
-        t0 = time.monotonic()
-        fn()
-        seconds = time.monotonic() - t0
-        self.manifest["stages"][name] = {"key": h, "outputs": list(outputs),
-                                         "seconds": round(seconds, 3),
-                                         "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-        self._save_manifest()
+        outputs = list(stage.outputs(self))
+        first, last = rng if stage.per_frame else (None, None)
+        with range_lock(self.lock_path(name), first, last,
+                        on_wait=lambda: self.log(f"{label}: waiting for another run "
+                                                 f"of it to finish")):
+            self.reload_manifest()
+            if not self.force and self.done(stage, self.frames):
+                self.status[name] = "skipped"
+                self.log(f"{label}: up to date (done by another run)")
+                return
+            # a killed run's hidden temporaries of these outputs
+            stale = remove_stale_temporaries(list(map(self.path, outputs)))
+            if stale:
+                self.log(f"{label}: removed {len(stale)} temporary file(s) left by a "
+                         f"killed run")
+            # Forget the old record first: a stage killed half-way must not
+            # look finished when its old key comes back.
+            self.update_manifest(lambda m: _forget(m, stage, rng))
+            t0 = time.monotonic()
+            stage.run(self)
+            seconds = time.monotonic() - t0
+            record = {"key": h, "outputs": outputs, "seconds": round(seconds, 3),
+                      "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+            self.update_manifest(lambda m: _record(m, stage, rng, record))
         self.status[name] = "ran"
-        self.log(f"{name}: done ({seconds:.1f} s)")
+        self.log(f"{label}: done ({seconds:.1f} s)")
 
     # -- lazily loaded data ---------------------------------------------------------
     def cached(self, name, load):
@@ -169,20 +230,41 @@ class _Run:
         # stage sees the same plate as a first run.
         return self.cached("plate", lambda: read_rgb(self.path("cleanplate.exr")))
 
+    def mattes_of(self, frames=None, *, refined=False):
+        """The mattes (or the refined ones) of ``frames`` (default the shot), (N, H, W) bool."""
+        from walkswap.io.sequence import FrameSequence
+        from walkswap.matte import read_mattes
+
+        pattern = REFINED_PATTERN if refined else MATTE_PATTERN
+        frames = tuple(self.shot_frames if frames is None else frames)
+        seq = self.seq if frames == tuple(self.seq.frames) else \
+            FrameSequence(pattern=self.seq.pattern, frames=frames, is_movie=self.seq.is_movie)
+        return self.cached(("mattes", pattern, frames),
+                           lambda: read_mattes(seq, self.path(pattern)))
+
+    def forget_mattes(self, *, refined=False) -> None:
+        pattern = REFINED_PATTERN if refined else MATTE_PATTERN
+        for key in [k for k in self._cache if isinstance(k, tuple) and k[:2] == ("mattes",
+                                                                                 pattern)]:
+            del self._cache[key]
+
     @property
     def mattes(self):
-        from walkswap.matte import read_mattes
+        return self.mattes_of()
 
-        return self.cached("mattes", lambda: read_mattes(self.seq, self.path(MATTE_PATTERN)))
+    def final_mattes_of(self, frames):
+        """The mattes the passes carry: refined after tracking, where the job refines."""
+        return self.mattes_of(frames, refined=bool(self.job.matte.refine))
 
     @property
-    def final_mattes(self):
-        """The mattes the passes carry: refined after tracking, where the job refines."""
-        if not self.job.matte.refine:
-            return self.mattes
-        from walkswap.matte import read_mattes
+    def chunk_seq(self):
+        """The shot's frames this stage works on (:attr:`frames`), as a sequence."""
+        from walkswap.io.sequence import FrameSequence
 
-        return self.cached("refined", lambda: read_mattes(self.seq, self.path(REFINED_PATTERN)))
+        if self.frames == list(self.seq.frames):
+            return self.seq
+        return FrameSequence(pattern=self.seq.pattern, frames=self.frames,
+                             is_movie=self.seq.is_movie)
 
     @property
     def track(self):
@@ -215,9 +297,68 @@ class _Run:
         return self.cached("occlusion", load)
 
 
+LOCK_DIR = ".walkswap-locks"
+
+
+def _parse_range(text) -> tuple:
+    a, _, b = str(text).partition("-")
+    return int(a), int(b or a)
+
+
+def _range_text(rng) -> str:
+    return f"{rng[0]}-{rng[1]}"
+
+
+def _forget(manifest, stage, rng) -> None:
+    """Drop the records that running ``stage`` over ``rng`` makes stale."""
+    stages = manifest["stages"]
+    if not stage.per_frame:
+        stages.pop(stage.name, None)
+        return
+    entry = stages.get(stage.name)
+    if not isinstance(entry, dict):
+        stages.pop(stage.name, None)
+        return
+    chunks = entry.get("chunks") if isinstance(entry.get("chunks"), dict) else {}
+    for text in list(chunks):
+        a, b = _parse_range(text)
+        if a <= rng[1] and b >= rng[0]:
+            del chunks[text]
+    stages[stage.name] = _summary(chunks)
+
+
+def _record(manifest, stage, rng, record) -> None:
+    stages = manifest["stages"]
+    if not stage.per_frame:
+        stages[stage.name] = record
+        return
+    entry = stages.get(stage.name)
+    chunks = entry.get("chunks") if isinstance(entry, dict) and \
+        isinstance(entry.get("chunks"), dict) else {}
+    chunks[_range_text(rng)] = record
+    stages[stage.name] = _summary(chunks)
+
+
+def _summary(chunks) -> dict:
+    """A per-frame stage's record: its chunks, and their key and outputs where all agree."""
+    order = sorted(chunks, key=lambda t: _parse_range(t))
+    keys = {chunks[t].get("key") for t in order}
+    entry = {"chunks": {t: chunks[t] for t in order},
+             "outputs": [o for t in order for o in chunks[t].get("outputs", [])]}
+    if len(keys) == 1:
+        entry["key"] = keys.pop()
+    return entry
+
+
 def walker_file(stem, walker, ext) -> str:
     """The output of walker ``walker``: ``tracks.json`` for 1, ``tracks.w2.json`` for 2."""
     return f"{stem}{ext}" if walker == 1 else f"{stem}.w{int(walker)}{ext}"
+
+
+def _rows(track, frames) -> list:
+    """The rows of ``track`` of plate frames ``frames``."""
+    row = {int(f): i for i, f in enumerate(track.frames)}
+    return [row[f] for f in frames]
 
 
 def _output_walker(n, track) -> int:
@@ -408,9 +549,40 @@ def _plate_settings(run) -> dict:
     if seq.is_movie:
         source = [_fingerprint(seq.pattern)]
     else:
-        source = [_fingerprint(seq.path(f))[1:] + [f] for f in run.frames]
-    return {"input": _section(job.input), "frames": run.frames, "source": source,
+        source = [_fingerprint(seq.path(f))[1:] + [f] for f in run.shot_frames]
+    return {"input": _section(job.input), "frames": run.shot_frames, "source": source,
             "background": _section(job.background)}
+
+
+PARTIAL_DIR = "partials"
+
+
+def _partial_name(rng) -> str:
+    return os.path.join(PARTIAL_DIR, f"plate.{rng[0]}-{rng[1]}.npz")
+
+
+def _plate_tiling(run):
+    """The plate partials (range, file) with the current key that tile the shot, or None."""
+    h = run.keys["plate"]
+    records = ((run.manifest.get("partials") or {}).get("plate") or {})
+    shot = run.shot_frames
+    pos = {f: i for i, f in enumerate(shot)}
+    usable = {}
+    for text, rec in records.items():
+        if not isinstance(rec, dict) or rec.get("key") != h:
+            continue
+        a, b = _parse_range(text)
+        covered = [f for f in shot if a <= f <= b]
+        if covered and rec.get("frames") == len(covered) and os.path.exists(run.path(rec["file"])):
+            usable.setdefault(pos[covered[0]], ((a, b), rec["file"], pos[covered[-1]]))
+    tiles, i = [], 0
+    while i < len(shot):
+        if i not in usable:
+            return None
+        rng, file, end = usable[i]
+        tiles.append((rng, file))
+        i = end + 1
+    return tiles
 
 
 def _plate_run(run) -> None:
@@ -418,16 +590,79 @@ def _plate_run(run) -> None:
     from walkswap.plugins import load_plugin
 
     job, seq = run.job, run.seq
+    tiles = _plate_tiling(run)
     passes = plugin_passes(load_plugin("background", job.background.model))
+    if tiles:
+        run.log(f"plate: merging {len(tiles)} partial(s)"
+                + (f"; the model's pass 2 to {passes} run over the shot" if passes > 1 else ""))
     with run.bar("plate", passes * len(seq)) as bar:
         write_plate(seq, run.path(PLATE_NAME), model=job.background.model,
-                    options=job.background.options, progress=bar)
+                    options=job.background.options, progress=bar,
+                    partials=None if not tiles else [run.path(f) for _r, f in tiles])
     run._cache.pop("plate", None)
+    if tiles:
+        # merged into the plate: the partials are spent (another key needs new ones)
+        def drop(m):
+            for rng, file in tiles:
+                ((m.get("partials") or {}).get("plate") or {}).pop(_range_text(rng), None)
+                with contextlib.suppress(OSError):
+                    os.remove(run.path(file))
+        run.update_manifest(drop)
+        with contextlib.suppress(OSError):
+            os.rmdir(run.path(PARTIAL_DIR))
     from walkswap.background.base import few_frames_warning
 
     warning = few_frames_warning(len(seq))
     if warning:
         run.log(warning)
+
+
+def _plate_partial(run, rng) -> None:
+    """``walkswap run JOB --stage plate --frames A-B``: the chunk's partial statistics."""
+    from walkswap.background import write_plate_partial
+    from walkswap.io.locks import range_lock
+
+    stage = _STAGE["plate"]
+    run.frames = [f for f in run.shot_frames if rng[0] <= f <= rng[1]]
+    label = f"plate {rng[0]}-{rng[1]} (partial)"
+    h = run.keys["plate"]
+    text = _range_text(rng)
+
+    def recorded() -> bool:
+        rec = ((run.manifest.get("partials") or {}).get("plate") or {}).get(text)
+        return isinstance(rec, dict) and rec.get("key") == h \
+            and os.path.exists(run.path(rec.get("file", "")))
+
+    if not run.force and (run.done(stage) or recorded()):
+        run.status["plate"] = "skipped"
+        run.log(f"{label}: up to date")
+        return
+    with range_lock(run.lock_path("plate"), rng[0], rng[1],
+                    on_wait=lambda: run.log(f"{label}: waiting for another run of it")):
+        run.reload_manifest()
+        if not run.force and (run.done(stage) or recorded()):
+            run.status["plate"] = "skipped"
+            run.log(f"{label}: up to date (done by another run)")
+            return
+        job = run.job
+        t0 = time.monotonic()
+        with run.bar("plate", len(run.frames)) as bar:
+            wrote = write_plate_partial(run.chunk_seq, run.path(_partial_name(rng)),
+                                        model=job.background.model,
+                                        options=job.background.options, progress=bar)
+        seconds = time.monotonic() - t0
+        if not wrote:
+            run.status["plate"] = "skipped"
+            run.log(f"{label}: background model {job.background.model!r} has no partial "
+                    f"statistics; its plate is computed whole by `--stage plate`")
+            return
+        record = {"key": h, "file": _partial_name(rng), "frames": len(run.frames),
+                  "seconds": round(seconds, 3),
+                  "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        run.update_manifest(lambda m: m.setdefault("partials", {}).setdefault(
+            "plate", {}).__setitem__(text, record))
+    run.status["plate"] = "ran"
+    run.log(f"{label}: done ({seconds:.1f} s)")
 
 
 # matte ------------------------------------------------------------------------------
@@ -440,11 +675,12 @@ def _matte_run(run) -> None:
     from walkswap.matte import read_noise, write_mattes
 
     os.makedirs(run.path("matte"), exist_ok=True)
-    with run.bar("matte", len(run.seq)) as bar:
+    with run.bar("matte", len(run.frames)) as bar:
         write_mattes(run.seq, run.plate, run.path(MATTE_PATTERN),
                      options=run.job.matte.options(),
-                     noise=read_noise(run.path(PLATE_NAME), run.plate.shape), progress=bar)
-    run._cache.pop("mattes", None)
+                     noise=read_noise(run.path(PLATE_NAME), run.plate.shape),
+                     frames=run.frames, progress=bar)
+    run.forget_mattes()
 
 
 # track ------------------------------------------------------------------------------
@@ -495,27 +731,33 @@ def _refine_run(run) -> None:
     from walkswap.matte_refine import refine_matte
 
     os.makedirs(run.path("matte"), exist_ok=True)
-    mattes = run.mattes
-    models = [model_silhouettes(t) for t in run.tracks]
+    mattes = run.mattes_of(run.frames)
+    models = [model_silhouettes(t, _rows(t, run.frames)) for t in run.tracks]
     with run.bar("refine", len(run.frames)) as bar:
-        for i, ((frame, image), *bodies) in enumerate(zip(run.seq, *models)):
+        for i, ((frame, image), *bodies) in enumerate(zip(run.chunk_seq, *models)):
             refined = refine_matte(image, mattes[i], np.logical_or.reduce(bodies))
             write_image(run.path(frame_path(REFINED_PATTERN, frame)),
                         refined.astype(np.float32), bit_depth=8)
             bar(i + 1, len(run.frames))
-    run._cache.pop("refined", None)
+    run.forget_mattes(refined=True)
 
 
 # qc ---------------------------------------------------------------------------------
+def _qc_params(run) -> bool:
+    # the whole track's plot: written by the chunk that holds the shot's first frame
+    return run.shot_frames[0] in run.frames
+
+
 def _qc_outputs(run) -> list:
     return [os.path.join("qc", f"qc.{f:04d}.png") for f in run.frames] \
-        + [os.path.join("qc", "params.png")]
+        + ([os.path.join("qc", "params.png")] if _qc_params(run) else [])
 
 
 def _qc_run(run) -> None:
     from walkswap.qc import write_track_qc
 
-    write_track_qc(run.path("qc"), run.seq, run.track, run.mattes)
+    write_track_qc(run.path("qc"), run.seq, run.track, run.mattes_of(run.frames),
+                   frames=run.frames, params=_qc_params(run))
 
 
 # occlusion --------------------------------------------------------------------------
@@ -615,7 +857,7 @@ def _composite_run(run) -> None:
                                                        and "png" in o.formats):
             os.makedirs(run.path(sub), exist_ok=True)
     plate = run.plate
-    final = run.final_mattes if "matte" in o.passes else None
+    final = run.final_mattes_of(frames) if "matte" in o.passes else None
     occ = run.occlusion if job.occlusion.mode != "none" else None
     shadows = None
     if job.shadow.enabled:
@@ -626,7 +868,9 @@ def _composite_run(run) -> None:
         shadows = [ContactShadow(rig, t, options=job.shadow.options()) for t in run.tracks]
     renders = [walker_render_pattern(_output_walker(w, t)) for w, t in enumerate(run.tracks)]
     index = {f: i for i, f in enumerate(run.track.frames)}
-    movie = _PreviewStream(run, plate.shape[:2]) if o.preview else None
+    # the movie is fed while compositing only when this run composites every frame
+    movie = _PreviewStream(run, plate.shape[:2]) \
+        if o.preview and frames == run.shot_frames else None
     try:
         with run.bar("composite", len(frames)) as bar:
             for i, frame in enumerate(frames):
@@ -725,15 +969,54 @@ PIPELINE = (
 STAGES = tuple(s.name for s in PIPELINE)
 
 
-def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> dict:
-    """Run (or bring up to date) every stage of a job.
+_STAGE = {s.name: s for s in PIPELINE}
+
+
+def _check_selection(stages, frames) -> tuple:
+    """The stages asked for (in run order) and the frame range, checked."""
+    if stages is not None:
+        if isinstance(stages, str):
+            stages = [stages]
+        names = [str(n) for n in stages]
+        unknown = [n for n in names if n not in _STAGE]
+        if unknown:
+            raise InputError(f"unknown stage {unknown[0]!r} (stages: {', '.join(STAGES)})")
+        stages = [n for n in STAGES if n in names]
+    if frames is not None:
+        try:
+            a, b = (int(v) for v in frames)
+        except (TypeError, ValueError):
+            raise InputError(f"frames: expected (first, last), got {frames!r}") from None
+        if b < a:
+            raise InputError(f"frames {a}-{b}: the last frame is before the first")
+        frames = (a, b)
+        if stages is None:
+            raise InputError("a frame range needs the stages it is for (--stage NAME)")
+        whole = [n for n in stages if n != "plate" and not _STAGE[n].per_frame]
+        if whole:
+            raise InputError(f"stage {whole[0]!r} works on the whole shot: run it without "
+                             f"--frames")
+    return stages, frames
+
+
+def run_job(job, *, stages=None, frames=None, force: bool = False, progress: bool = True,
+            log=print) -> dict:
+    """Run (or bring up to date) the stages of a job, or some of them for some frames.
 
     Parameters
     ----------
     job : walkswap.jobfile.Job or str or os.PathLike
         A loaded job, or the job file to load.
+    stages : sequence of str, optional
+        Only these stages (run in pipeline order); their upstream stages
+        must be done already.  Default: every stage, each brought up to date.
+    frames : (int, int), optional
+        First and last frame, inclusive: the per-frame stages of ``stages``
+        work on the shot's frames in that range only (a chunk, see
+        docs/farm.md); ``plate`` writes the range's partial statistics,
+        which a later ``stages=["plate"]`` merges.  Needs ``stages``.
     force : bool
-        Rerun every stage even where the manifest says it is up to date.
+        Rerun the stages even where the manifest says they are up to date.
     progress : bool
         Show progress bars (on a terminal) and one line per stage
         (``plate: up to date``, ``track: done (12.3 s)``) through ``log``.
@@ -750,7 +1033,8 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
     Raises
     ------
     InputError
-        Invalid job file, unwritable output folder, bad inputs.
+        Invalid job file, unwritable output folder, bad inputs; unknown
+        stage or bad range; an upstream stage not done (naming it).
     WalkswapError
         From the stages (PluginError, MatchError, RenderError, ...).
     """
@@ -758,13 +1042,34 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
 
     if not isinstance(job, Job):
         job = load_job(job)
+    selected, frames = _check_selection(stages, frames)
     out = check_output_folder(job.output.dir, create=True)
     run = _Run(job, force=force, progress=progress, log=log)
-    run.frames = list(run.seq.frames)
+    run.frames = run.shot_frames = list(run.seq.frames)
+    if frames is not None and not any(frames[0] <= f <= frames[1] for f in run.shot_frames):
+        raise InputError(f"frames {frames[0]}-{frames[1]}: none of the shot's frames "
+                         f"({run.shot_frames[0]}-{run.shot_frames[-1]}) are in it",
+                         path=job.input.spec)
+    last = None if selected is None else selected[-1]
     for stage in PIPELINE:
-        if stage.when(run):
-            run.stage(stage.name, stage.key(run), stage.outputs(run),
-                      lambda stage=stage: stage.run(run))
+        run.frames = run.shot_frames
+        if not stage.when(run):
+            if selected is not None and stage.name in selected:
+                run.log(f"{stage.name}: not part of this job")
+            continue
+        if selected is not None and stage.name in selected:
+            _check_upstream(run, stage, selected, frames)
+        run.keys[stage.name] = _hash(stage.key(run))
+        if selected is None:
+            run.stage(stage)
+        elif stage.name in selected:
+            if stage.name == "plate" and frames is not None:
+                _plate_partial(run, frames)
+            else:
+                run.stage(stage, frames if stage.per_frame else None)
+        if stage.name == last:
+            break
+    run.frames = run.shot_frames
 
     o = job.output
     files = {"cleanplate": run.path(PLATE_NAME), "matte": run.path(MATTE_PATTERN),
@@ -780,9 +1085,30 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
     if "preview" in run.status:
         files["preview"] = run.path(PREVIEW_NAME)
     ran = [s for s in STAGES if run.status.get(s) == "ran"]
-    run.log("everything up to date" if not ran else f"ran {', '.join(ran)}; results in {out}")
+    if selected is None or not ran:
+        run.log("everything up to date" if not ran else
+                f"ran {', '.join(ran)}; results in {out}")
     return {"output": out, "manifest": run.manifest_path,
             "stages": {s: run.status[s] for s in STAGES if s in run.status}, "files": files}
+
+
+def _check_upstream(run, stage, selected, frames) -> None:
+    """Refuse to run ``stage`` alone before the stages it reads are done."""
+    if stage.name == "plate":
+        return
+    ups = stage.upstream(run) + _READS.get(stage.name, ())
+    for up in ups:
+        if up in selected or up not in run.keys:
+            continue        # run just before in this call, or not part of the job
+        upstage = _STAGE[up]
+        need = None
+        if upstage.per_frame and stage.per_frame and frames is not None:
+            need = [f for f in run.shot_frames if frames[0] <= f <= frames[1]]
+        run.frames = run.shot_frames
+        if not run.done(upstage, need):
+            where = f" for frames {frames[0]}-{frames[1]}" if need is not None else ""
+            raise InputError(f"stage {stage.name!r} needs stage {up!r} done{where} first "
+                             f"(walkswap run {run.job.path} --stage {up})")
 
 
 # -- the stage graph (frame chunks as tasks, for Dask and OpenCue) ---------------------

@@ -206,7 +206,7 @@ def write_png_u8(path, rgb_u8) -> None:
     write_image(path, srgb_to_linear(rgb_u8.astype("float32") / 255.0), bit_depth=8)
 
 
-def write_track_qc(directory, seq, track, mattes) -> list:
+def write_track_qc(directory, seq, track, mattes, *, frames=None, params=True) -> list:
     """The qc stage: per-frame overlays and the parameter plot of a track.
 
     Parameters
@@ -217,7 +217,11 @@ def write_track_qc(directory, seq, track, mattes) -> list:
         The shot, the track's frames.
     track : PoseTrack
     mattes : (N, H, W) bool ndarray
-        The mattes the track was fitted to.
+        The mattes the track was fitted to (of ``frames`` where given).
+    frames : iterable of int, optional
+        Only these frames of the shot (a chunk); default all.
+    params : bool
+        Write ``params.png`` (the whole track's plot) too.
 
     Returns
     -------
@@ -227,16 +231,25 @@ def write_track_qc(directory, seq, track, mattes) -> list:
     from walkswap.body.model import PARAM_NAMES
     from walkswap.match.track import model_silhouettes
 
+    from walkswap.io.sequence import FrameSequence
+
     os.makedirs(directory, exist_ok=True)
     written = []
-    for i, ((frame, image), model) in enumerate(zip(seq, model_silhouettes(track))):
+    row = {int(f): i for i, f in enumerate(track.frames)}
+    if frames is not None:
+        seq = FrameSequence(pattern=seq.pattern, frames=list(frames), is_movie=seq.is_movie)
+    rows = [row[f] for f in seq.frames]
+    for n, ((frame, image), model) in enumerate(zip(seq, model_silhouettes(track, rows))):
+        i = rows[n]
         j2 = {k: v[i] for k, v in (track.joints2d or {}).items()}
-        img = overlay_frame(image, matte=mattes[i], model=model, joints2d=j2,
+        img = overlay_frame(image, matte=mattes[n], model=model, joints2d=j2,
                             label=str(frame), score=float(track.scores[i]),
                             reason=track.reasons[i])
         path = os.path.join(directory, f"qc.{frame:04d}.png")
         write_png_u8(path, img)
         written.append(path)
+    if not params:
+        return written
     plot = plot_params(track.frames, track.params, names=PARAM_NAMES,
                        title=f"{seq.pattern}: the nine parameters ({track.matcher.get('name')})")
     path = os.path.join(directory, "params.png")

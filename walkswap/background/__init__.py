@@ -13,22 +13,28 @@ from walkswap.background.base import (
     API_VERSION,
     BackgroundModel,
     Option,
+    build_partial,
     build_plate,
+    can_partial,
     plate_noise,
     validate_options,
 )
 from walkswap.background.histogram import HistogramModeBackground
 from walkswap.background.median import MedianBackground
-from walkswap.background.plate import write_plate
+from walkswap.background.plate import read_plate_partial, write_plate, write_plate_partial
 
 __all__ = [
     "API_VERSION",
     "BackgroundModel",
     "Option",
+    "build_partial",
     "build_plate",
+    "can_partial",
     "plate_noise",
     "validate_options",
     "HistogramModeBackground",
     "MedianBackground",
     "write_plate",
+    "write_plate_partial",
+    "read_plate_partial",
 ]

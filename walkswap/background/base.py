@@ -38,6 +38,8 @@ __all__ = [
     "PLATE_MIN_FRAMES",
     "few_frames_warning",
     "plate_noise",
+    "build_partial",
+    "can_partial",
 ]
 
 #: A clean plate from fewer frames than this keeps the walker: a pixel's
@@ -168,7 +170,8 @@ def _check_plate(model, plate, shape) -> np.ndarray:
 
 
 def build_plate(model, frames: Callable[[], Iterable[tuple[int, np.ndarray]]], *,
-                progress: Callable[[int, int | None], None] | None = None) -> np.ndarray:
+                progress: Callable[[int, int | None], None] | None = None,
+                partials=None) -> np.ndarray:
     """Run a background model over a shot and return its clean plate.
 
     Parameters
@@ -185,6 +188,10 @@ def build_plate(model, frames: Callable[[], Iterable[tuple[int, np.ndarray]]], *
         counting the frames of every pass so far; ``total`` is None during
         the first pass (the stream's length is not known yet) and
         ``passes * frames`` afterwards.
+    partials : list of dict, optional
+        The partial statistics of chunks that cover the shot
+        (:func:`build_partial`): merged into the model in place of its first
+        pass; its later passes (if any) run over ``frames()``.
 
     Returns
     -------
@@ -210,14 +217,22 @@ def build_plate(model, frames: Callable[[], Iterable[tuple[int, np.ndarray]]], *
         model's name and the frame filled in where it has none.
     """
     name = plugin_identity(model)[0]
-    passes = call_plugin(model, "passes", getattr, model, "passes", 1)
-    if isinstance(passes, bool) or not isinstance(passes, (int, np.integer)) or passes < 1:
-        raise plugin_fault(model, f"'passes' must be a positive integer, got {passes!r}")
+    passes = _passes(model)
     begin = getattr(model, "begin_pass", None)
     shape = None
     first_count = None
     done = 0
-    for index in range(int(passes)):
+    start = 0
+    if partials is not None:
+        parts = list(partials)
+        if not parts:
+            raise InputError(f"background model {name!r}: no partial statistics to merge")
+        call_plugin(model, "merge_partials", model.merge_partials, parts)
+        shape = tuple(int(v) for v in parts[0]["shape"])
+        first_count = int(sum(int(p["frames"]) for p in parts))
+        done = first_count
+        start = 1
+    for index in range(start, int(passes)):
         if begin is not None:
             call_plugin(model, f"begin_pass({index})", begin, index)
         count = 0
@@ -240,6 +255,75 @@ def build_plate(model, frames: Callable[[], Iterable[tuple[int, np.ndarray]]], *
                                 f"frames, pass 1 saw {first_count}")
     plate = call_plugin(model, "background", model.background)
     return _check_plate(model, plate, shape)
+
+
+def _passes(model) -> int:
+    passes = call_plugin(model, "passes", getattr, model, "passes", 1)
+    if isinstance(passes, bool) or not isinstance(passes, (int, np.integer)) or passes < 1:
+        raise plugin_fault(model, f"'passes' must be a positive integer, got {passes!r}")
+    return int(passes)
+
+
+def can_partial(model) -> bool:
+    """Whether a model gives partial statistics of a frame range (map-reduce plates).
+
+    Such a model has two more members: ``partial() -> dict`` of arrays after
+    its first pass over some frames (with ``"frames"``, how many, and
+    ``"shape"``, the frames' shape), and ``merge_partials(parts)``, which
+    makes it the model that has seen all their frames in its first pass;
+    any later passes then run over the whole shot (:func:`build_plate`
+    with ``partials=``).  The merge must equal a first pass over all the
+    frames exactly (walkswap's histogram models: the counts add).
+    """
+    return callable(getattr(model, "partial", None)) and \
+        callable(getattr(model, "merge_partials", None))
+
+
+def build_partial(model, frames: Iterable[tuple[int, np.ndarray]], *,
+                  progress: Callable[[int, int | None], None] | None = None) -> dict:
+    """The first pass of a model over some of a shot's frames: its partial statistics.
+
+    Parameters
+    ----------
+    model : BackgroundModel
+        A freshly constructed model with ``partial`` (:func:`can_partial`).
+    frames : iterable
+        ``(frame_number, frame)`` of the chunk, in shot order.
+    progress : callable, optional
+        ``progress(done, total)`` in frames.
+
+    Returns
+    -------
+    dict of str to ndarray
+        What ``model.partial()`` returns; :func:`build_plate` merges a list of them.
+
+    Raises
+    ------
+    InputError
+        No frames.
+    SequenceError, PluginError
+        As :func:`build_plate`.
+    """
+    name = plugin_identity(model)[0]
+    _passes(model)
+    begin = getattr(model, "begin_pass", None)
+    if begin is not None:
+        call_plugin(model, "begin_pass(0)", begin, 0)
+    shape = None
+    count = 0
+    for number, frame in frames:
+        arr = _check_frame(frame, number, shape)
+        shape = arr.shape
+        call_plugin(model, "update", model.update, arr, frame=number)
+        count += 1
+        if progress is not None:
+            progress(count, None)
+    if count == 0:
+        raise InputError(f"background model {name!r}: the chunk has no frames")
+    part = call_plugin(model, "partial", model.partial)
+    if not isinstance(part, dict) or int(part.get("frames", -1)) != count:
+        raise plugin_fault(model, f"partial() must return a dict with 'frames' = {count}")
+    return part
 
 
 def plate_noise(model, shape=None) -> np.ndarray | None:

@@ -407,6 +407,66 @@ class _TemporalHistogramModel:
         self._plate = plate.reshape(self._shape).astype(np.float32, copy=False)
         return self._plate
 
+    # -- map-reduce: partial counts of a frame range, merged ------------------
+    def partial(self) -> dict:
+        """After the first pass over some frames: their histogram, for :meth:`merge_partials`.
+
+        Returns ``counts`` ((H*W*3, bins) uint16, every sample counted in
+        its bin), ``frames`` (how many) and ``shape`` ((H, W, 3)).  Counts
+        add exactly, so the merge of the partials of a shot's chunks is the
+        first pass over the whole shot.
+        """
+        if self._pass != 0 or self._n[0] == 0 or self._winner is not None:
+            raise PluginError("partial() needs a first pass over some frames", plugin=self.name)
+        self._count_batch(check=False)
+        n = self._counts.shape[0]
+        full = np.empty((n, self.bins), np.uint16)
+        for start in range(0, n, _CHUNK):
+            idx = np.arange(start, min(start + _CHUNK, n))
+            full[idx] = self._full_rows(idx)
+        self._close_pool()
+        return {"counts": full, "frames": np.int64(self._n[0]),
+                "shape": np.asarray(self._shape, np.int64),
+                "bins": np.int64(self.bins), "range_max": np.float64(self.range_max)}
+
+    def merge_partials(self, parts) -> None:
+        """Become the model whose first pass saw the frames of all ``parts``.
+
+        The counts are added; the hot bins are set to each value's two
+        fullest bins (which the counting keeps anyway), so the bins chosen
+        from here on are those of a first pass over the whole shot.
+        """
+        parts = list(parts)
+        shape = tuple(int(v) for v in parts[0]["shape"])
+        for part in parts:
+            if tuple(int(v) for v in part["shape"]) != shape:
+                raise InputError(f"partials of frames of different sizes: {shape} and "
+                                 f"{tuple(part['shape'])}", plugin=self.name)
+            if int(part["bins"]) != self.bins or float(part["range_max"]) != self.range_max:
+                raise InputError("partials made with other bins or range_max than the model's",
+                                 plugin=self.name)
+        total = sum(int(p["frames"]) for p in parts)
+        if total > _MAX_FRAMES:
+            raise InputError(f"shots longer than {_MAX_FRAMES} frames are not supported",
+                             plugin=self.name)
+        self._close_pool()
+        self._reset()
+        self._allocate(shape)
+        n = self._counts.shape[0]
+        for start in range(0, n, _CHUNK):
+            stop = min(start + _CHUNK, n)
+            rows = np.zeros((stop - start, self.bins), np.uint32)
+            for part in parts:
+                rows += part["counts"][start:stop]
+            self._counts[start:stop] = rows.astype(np.uint16)
+        self._hot1.fill(0)
+        self._hot2.fill(1)
+        self._held1.fill(0)
+        self._held2.fill(0)
+        for start in range(0, n, _CHUNK):
+            self._reheat(np.arange(start, min(start + _CHUNK, n)))
+        self._n[0] = total
+
     # -- pass 0: counting --------------------------------------------------
     def _count(self, x: np.ndarray) -> None:
         if self._n[0] >= _MAX_FRAMES:

@@ -8,10 +8,12 @@ from walkswap.background.base import build_plate
 from walkswap.progress import chained
 from walkswap.validate import check_output_file, plugin_passes
 
-__all__ = ["write_plate", "noise_path", "write_noise", "read_noise"]
+__all__ = ["write_plate", "write_plate_partial", "read_plate_partial", "noise_path",
+           "write_noise", "read_noise"]
 
 
-def write_plate(seq, output, *, model="histogram-mode", options=None, progress=None):
+def write_plate(seq, output, *, model="histogram-mode", options=None, progress=None,
+                partials=None):
     """Build the clean plate of ``seq`` with a background model and write it.
 
     Parameters
@@ -27,6 +29,11 @@ def write_plate(seq, output, *, model="histogram-mode", options=None, progress=N
         The model's options (validated by the plugin).
     progress : callable, optional
         ``progress(done, total)`` in frames of all the model's passes.
+    partials : list of str, optional
+        Partial statistics files of chunks that cover ``seq`` exactly
+        (:func:`write_plate_partial`), made with the same model and
+        options: merged in place of the model's first pass (the plate is
+        the same as without them, bit for bit).
 
     Returns
     -------
@@ -42,12 +49,66 @@ def write_plate(seq, output, *, model="histogram-mode", options=None, progress=N
     check_output_file(output)
     # a model's passes may depend on its options (the instance knows)
     report = chained(progress, 0, len(seq) * plugin_passes(instance))
-    plate = build_plate(instance, lambda: iter(seq), progress=report)
+    parts = None if partials is None else [read_plate_partial(p) for p in partials]
+    plate = build_plate(instance, lambda: iter(seq), progress=report, partials=parts)
     write_image(output, plate)
     from walkswap.background.base import plate_noise
 
     write_noise(output, plate_noise(instance, plate.shape))   # the adaptive matte's noise model
     return plate
+
+
+# -- map-reduce: a chunk's partial statistics ---------------------------------------------
+
+def write_plate_partial(seq, output, *, model="histogram-mode", options=None,
+                        progress=None) -> bool:
+    """Write the partial background statistics of the frames of ``seq`` (a chunk).
+
+    Parameters
+    ----------
+    seq : walkswap.io.Sequence
+        The chunk's frames.
+    output : str or os.PathLike
+        The partial's file (``.npz``), written atomically.
+    model, options
+        As :func:`write_plate`.
+    progress : callable, optional
+        ``progress(done, total)`` in frames.
+
+    Returns
+    -------
+    bool
+        False (nothing written) for a model without partial statistics
+        (:func:`walkswap.background.base.can_partial`): its plate is
+        computed whole.
+    """
+    import io
+    import os
+
+    from walkswap.background.base import build_partial, can_partial
+    from walkswap.io import atomic_write_bytes
+    from walkswap.plugins import create_plugin
+
+    instance = create_plugin("background", model, options)
+    if not can_partial(instance):
+        return False
+    part = build_partial(instance, iter(seq), progress=progress)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **{k: np.asarray(v) for k, v in part.items()})
+    os.makedirs(os.path.dirname(os.path.abspath(os.fspath(output))), exist_ok=True)
+    atomic_write_bytes(output, buf.getvalue())
+    return True
+
+
+def read_plate_partial(path) -> dict:
+    """A partial written by :func:`write_plate_partial`, as a dict of arrays."""
+    from walkswap.errors import InputError
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read the plate partial: {exc}", path=path) from None
 
 
 # -- the noise file beside a plate (the adaptive matte reads it) --------------------------

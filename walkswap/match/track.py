@@ -379,8 +379,8 @@ def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
     return track
 
 
-def model_silhouettes(track):
-    """The fitted standard model's silhouette for every row of ``track``.
+def model_silhouettes(track, rows=None):
+    """The fitted standard model's silhouette for every row of ``track`` (or of ``rows``).
 
     The body is the one the track was fitted with: its height, and the
     girth its recorded thigh radius implies (``result_to_track`` writes the
@@ -401,7 +401,8 @@ def model_silhouettes(track):
     body = BodyModel(setup.height_m, girth=float(np.clip(girth, 0.5, 2.0)))
     raster = SilhouetteRasterizer(setup.camera, body, setup.walk, scale=1.0)
     empty = (setup.camera.height, setup.camera.width)
-    for p in track.params:
+    for i in range(len(track.params)) if rows is None else rows:
+        p = track.params[i]
         yield raster.render(p) > 0 if np.all(np.isfinite(p)) else np.zeros(empty, bool)
 
 
