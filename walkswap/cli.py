@@ -190,10 +190,26 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run the whole pipeline from a job file",
                        description="Run plate, matte, track, occlusion, render and composite "
                                    "as a job file (YAML, see docs/jobfile.md) describes; "
-                                   "stages that are up to date are skipped.")
-    p.add_argument("job", metavar="JOB", help="job file (.yaml)")
+                                   "stages that are up to date are skipped.  --stage/--frames "
+                                   "run one frame chunk of a stage (a render farm's task); "
+                                   "--scheduler runs the jobs' chunks on a Dask cluster "
+                                   "(docs/farm.md).")
+    p.add_argument("job", metavar="JOB", nargs="+", help="job file(s) (.yaml)")
     p.add_argument("--force", action="store_true",
                    help="rerun every stage, even those that are up to date")
+    p.add_argument("--stage", metavar="NAME[,NAME]",
+                   help="only these stages (their upstream stages must be done)")
+    p.add_argument("--frames", metavar="A-B",
+                   help="with --stage: only frames A to B (inclusive) of the per-frame "
+                        "stages; for plate, write the range's partial statistics")
+    p.add_argument("--scheduler", metavar="local|tcp://HOST:PORT",
+                   help="run on Dask: 'local' (a cluster of --workers processes here) or a "
+                        "scheduler's address (needs pip install walkswap[dask])")
+    p.add_argument("--workers", type=int, default=2, metavar="N",
+                   help="worker processes of --scheduler local (default 2)")
+    p.add_argument("--chunk", type=int, metavar="N",
+                   help="with --scheduler: frames per task of the per-frame stages and the "
+                        "plate (default: one task per stage)")
     _add_common(p)
     p.set_defaults(func=_cmd_run)
 
@@ -424,12 +440,42 @@ def _cmd_plugins(args) -> int:
     return EXIT_OK
 
 
+def _parse_frames(text) -> tuple:
+    from walkswap.errors import InputError
+
+    a, sep, b = text.strip().partition("-")
+    try:
+        first = int(a)
+        last = int(b) if sep else first
+    except ValueError:
+        raise InputError(f"--frames: expected A-B (e.g. 1001-1024), got {text!r}") from None
+    return first, last
+
+
 def _cmd_run(args) -> int:
+    from walkswap.errors import InputError
     from walkswap.jobfile import load_job
     from walkswap.pipeline import run_job
 
-    job = load_job(args.job)
-    run_job(job, force=args.force, progress=not args.quiet)
+    stages = None if args.stage is None else [n.strip() for n in args.stage.split(",")
+                                              if n.strip()]
+    frames = None if args.frames is None else _parse_frames(args.frames)
+    if frames is not None and stages is None:
+        raise InputError("--frames needs --stage (the stages to run for those frames)")
+    if args.scheduler is not None:
+        if stages is not None:
+            raise InputError("--stage and --frames run in this process: leave out --scheduler")
+        from walkswap.farm.dask_runner import run_on_dask
+
+        run_on_dask(args.job, scheduler=args.scheduler, workers=args.workers,
+                    chunk=args.chunk, force=args.force,
+                    log=print if not args.quiet else (lambda _text: None))
+        return EXIT_OK
+    if args.chunk is not None:
+        raise InputError("--chunk needs --scheduler (a plain run does each stage whole)")
+    for path in args.job:
+        run_job(load_job(path), stages=stages, frames=frames, force=args.force,
+                progress=not args.quiet)
     return EXIT_OK
 
 

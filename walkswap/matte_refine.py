@@ -43,6 +43,9 @@ def _disk(radius: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
 
 
+_GRABCUT_SEED = 12345
+
+
 def refine_matte(frame: np.ndarray, matte: np.ndarray, model: np.ndarray, *,
                  core: float = 0.03, band: float = 0.06, iterations: int = 3,
                  work_px: int = 160) -> np.ndarray:
@@ -117,6 +120,10 @@ def refine_matte(frame: np.ndarray, matte: np.ndarray, model: np.ndarray, *,
         sub = cv2.resize(sub, size, interpolation=cv2.INTER_NEAREST)
     bgd = np.zeros((1, 65), np.float64)
     fgd = np.zeros((1, 65), np.float64)
+    # grabCut seeds its colour models with k-means from OpenCV's per-thread
+    # random generator: seeded here, a frame's result does not depend on what
+    # the thread (or process: a frame chunk) ran before it.
+    cv2.setRNGSeed(_GRABCUT_SEED)
     try:
         cv2.grabCut(np.ascontiguousarray(img), sub, None, bgd, fgd,
                     int(iterations), cv2.GC_INIT_WITH_MASK)

@@ -121,6 +121,14 @@ class _Run:
             atomic_write_text(self.manifest_path, json.dumps(self.manifest, indent=1,
                                                              sort_keys=True) + "\n")
 
+    def clean_manifest_temporaries(self) -> None:
+        """Remove a killed run's temporaries of the manifest (under its lock)."""
+        from walkswap.io.atomic import remove_stale_temporaries
+        from walkswap.io.locks import range_lock
+
+        with range_lock(self.lock_path("manifest")):
+            remove_stale_temporaries([self.manifest_path])
+
     def reload_manifest(self) -> None:
         self.manifest = self._read_manifest()
 
@@ -160,6 +168,14 @@ class _Run:
                 need -= covered
         return not need
 
+    def _remove_stale(self, label, outputs) -> None:
+        """Remove a killed run's hidden temporaries of ``outputs`` (their range locked)."""
+        from walkswap.io.atomic import remove_stale_temporaries
+
+        stale = remove_stale_temporaries(list(map(self.path, outputs)))
+        if stale:
+            self.log(f"{label}: removed {len(stale)} temporary file(s) left by a killed run")
+
     def stage(self, stage, rng=None) -> None:
         """Run ``stage`` for the frames ``rng`` (per-frame stages; None: the shot) unless done.
 
@@ -167,7 +183,6 @@ class _Run:
         same range waits, then finds it done.  The record of a per-frame
         stage is one entry per chunk (``chunks["A-B"]``: key and outputs).
         """
-        from walkswap.io.atomic import remove_stale_temporaries
         from walkswap.io.locks import range_lock
 
         name = stage.name
@@ -176,12 +191,17 @@ class _Run:
         self.frames = [f for f in shot if rng[0] <= f <= rng[1]]
         label = name if self.frames == shot else f"{name} {rng[0]}-{rng[1]}"
         h = self.keys[name]
+        outputs = list(stage.outputs(self))
+        first, last = rng if stage.per_frame else (None, None)
         if not self.force and self.done(stage, self.frames):
+            # a killed run's hidden temporaries of these outputs, unless
+            # another run is writing this range now
+            with range_lock(self.lock_path(name), first, last, wait=False) as free:
+                if free:
+                    self._remove_stale(label, outputs)
             self.status[name] = "skipped"
             self.log(f"{label}: up to date")
             return
-        outputs = list(stage.outputs(self))
-        first, last = rng if stage.per_frame else (None, None)
         with range_lock(self.lock_path(name), first, last,
                         on_wait=lambda: self.log(f"{label}: waiting for another run "
                                                  f"of it to finish")):
@@ -190,11 +210,7 @@ class _Run:
                 self.status[name] = "skipped"
                 self.log(f"{label}: up to date (done by another run)")
                 return
-            # a killed run's hidden temporaries of these outputs
-            stale = remove_stale_temporaries(list(map(self.path, outputs)))
-            if stale:
-                self.log(f"{label}: removed {len(stale)} temporary file(s) left by a "
-                         f"killed run")
+            self._remove_stale(label, outputs)
             # Forget the old record first: a stage killed half-way must not
             # look finished when its old key comes back.
             self.update_manifest(lambda m: _forget(m, stage, rng))
@@ -1046,6 +1062,7 @@ def run_job(job, *, stages=None, frames=None, force: bool = False, progress: boo
     out = check_output_folder(job.output.dir, create=True)
     run = _Run(job, force=force, progress=progress, log=log)
     run.frames = run.shot_frames = list(run.seq.frames)
+    run.clean_manifest_temporaries()
     if frames is not None and not any(frames[0] <= f <= frames[1] for f in run.shot_frames):
         raise InputError(f"frames {frames[0]}-{frames[1]}: none of the shot's frames "
                          f"({run.shot_frames[0]}-{run.shot_frames[-1]}) are in it",

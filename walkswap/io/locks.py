@@ -36,7 +36,7 @@ def _thread_lock(path: str) -> threading.Lock:
 
 
 @contextlib.contextmanager
-def range_lock(path, first=None, last=None, *, on_wait=None):
+def range_lock(path, first=None, last=None, *, on_wait=None, wait=True):
     """Hold an exclusive lock on ``[first, last]`` (bytes = frames) of lock file ``path``.
 
     Parameters
@@ -48,6 +48,9 @@ def range_lock(path, first=None, last=None, *, on_wait=None):
     on_wait : callable, optional
         Called once, without arguments, when the lock is held by another
         process and this one is about to wait for it.
+    wait : bool
+        False: do not wait; the context then yields False when the lock is
+        held elsewhere (and True when it got it).
     """
     path = os.path.abspath(os.fspath(path))
     os.makedirs(os.path.dirname(path), exist_ok=True)
@@ -56,18 +59,23 @@ def range_lock(path, first=None, last=None, *, on_wait=None):
     else:
         start, length = int(first), int(last) - int(first) + 1
     tlock = _thread_lock(path)
-    tlock.acquire()
+    if not tlock.acquire(blocking=wait):
+        yield False
+        return
     try:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
         try:
             try:
                 fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB, length, start, os.SEEK_SET)
             except OSError:
+                if not wait:
+                    yield False
+                    return
                 if on_wait is not None:
                     on_wait()
                 fcntl.lockf(fd, fcntl.LOCK_EX, length, start, os.SEEK_SET)
             try:
-                yield
+                yield True
             finally:
                 fcntl.lockf(fd, fcntl.LOCK_UN, length, start, os.SEEK_SET)
         finally:
