@@ -213,3 +213,23 @@ def test_two_runs_of_one_job_at_once(shot, reference):
     text = "".join(out for _c, out, _e in results)
     assert "waiting for another run" in text and "done by another run" in text
     assert output_files(job.parent / "out") == reference
+
+
+def test_a_model_without_partials_has_its_plate_computed_whole(shot):
+    from walkswap.background import write_plate
+    from walkswap.io import open_sequence, read_rgb
+
+    job = write_job(shot, "nopartial")
+    job.write_text(job.read_text() + "background:\n  model: temporal-mean\n")
+    lines = []
+    for a, b in CHUNKS[:2]:
+        result = run_job(job, stages=["plate"], frames=(a, b), log=lines.append)
+        assert result["stages"] == {"plate": "skipped"}
+    assert any("has no partial statistics" in line for line in lines), lines
+    out = job.parent / "out"
+    assert not (out / "partials").exists()
+    assert run_job(job, stages=["plate"], progress=False)["stages"] == {"plate": "ran"}
+    expected = write_plate(open_sequence(str(shot / "shot" / "frames" / "shot.####.png")),
+                           shot / "expected.exr", model="temporal-mean")
+    assert np.array_equal(read_rgb(out / "cleanplate.exr"), read_rgb(shot / "expected.exr"))
+    assert expected.shape == (90, 160, 3)

@@ -1115,8 +1115,10 @@ def _check_upstream(run, stage, selected, frames) -> None:
         return
     ups = stage.upstream(run) + _READS.get(stage.name, ())
     for up in ups:
-        if up in selected or up not in run.keys:
-            continue        # run just before in this call, or not part of the job
+        if (up in selected and not (up == "plate" and frames is not None)) \
+                or up not in run.keys:
+            continue        # run just before in this call (a plate partial is not the
+            # plate), or not part of the job
         upstage = _STAGE[up]
         need = None
         if upstage.per_frame and stage.per_frame and frames is not None:
