@@ -99,9 +99,9 @@ def test_scheduler_argument_errors(shot, capsys):
 @pytest.mark.slow
 def test_local_cluster_gives_the_plain_runs_outputs(shot, reference):
     job = write_job(shot, "cluster")
-    proc = walkswap("run", job, "--scheduler", "local", "--workers", 2, "--chunk", 6)
+    proc = walkswap("run", job, "--scheduler", "local", "--workers", 2, "--chunk", 12)
     assert proc.returncode == 0, proc.stderr
-    assert "matte@1007-1012: ran" in proc.stdout
+    assert "matte@1013-1024: ran" in proc.stdout
     assert output_files(job.parent / "out") == reference
 
 

@@ -132,7 +132,7 @@ def run_on_dask(jobs, *, scheduler="local", workers=2, chunk=None, force=False,
                 n, tid = owner[fut.key]
                 value = fut.result()          # re-raises the task's own error
                 results[n]["tasks"][tid] = value["status"]
-                log(f"{os.path.basename(loaded[n].path)}: {tid}: {value['status']} "
+                log(f"{loaded[n].path}: {tid}: {value['status']} "
                     f"({value['seconds']:.1f} s)")
                 left[n] -= 1
                 if left[n] == 0:
