@@ -748,7 +748,7 @@ def _refine_run(run) -> None:
 
     os.makedirs(run.path("matte"), exist_ok=True)
     mattes = run.mattes_of(run.frames)
-    models = [model_silhouettes(t, _rows(t, run.frames)) for t in run.tracks]
+    models = [model_silhouettes(t, rows=_rows(t, run.frames)) for t in run.tracks]
     with run.bar("refine", len(run.frames)) as bar:
         for i, ((frame, image), *bodies) in enumerate(zip(run.chunk_seq, *models)):
             refined = refine_matte(image, mattes[i], np.logical_or.reduce(bodies))

@@ -239,7 +239,7 @@ def write_track_qc(directory, seq, track, mattes, *, frames=None, params=True) -
     if frames is not None:
         seq = FrameSequence(pattern=seq.pattern, frames=list(frames), is_movie=seq.is_movie)
     rows = [row[f] for f in seq.frames]
-    for n, ((frame, image), model) in enumerate(zip(seq, model_silhouettes(track, rows))):
+    for n, ((frame, image), model) in enumerate(zip(seq, model_silhouettes(track, rows=rows))):
         i = rows[n]
         j2 = {k: v[i] for k, v in (track.joints2d or {}).items()}
         img = overlay_frame(image, matte=mattes[n], model=model, joints2d=j2,

@@ -379,8 +379,11 @@ def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
     return track
 
 
-def model_silhouettes(track, rows=None):
+def model_silhouettes(track, *, rows=None):
     """The fitted standard model's silhouette for every row of ``track`` (or of ``rows``).
+
+    ``rows``, optional: only these rows (indices into the track), in this
+    order (a frame chunk).
 
     The body is the one the track was fitted with: its height, and the
     girth its recorded thigh radius implies (``result_to_track`` writes the
