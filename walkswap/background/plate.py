@@ -8,11 +8,31 @@ from walkswap.background.base import build_plate
 from walkswap.progress import chained
 from walkswap.validate import check_output_file, plugin_passes
 
-__all__ = ["write_plate", "noise_path", "write_noise", "read_noise"]
+__all__ = ["write_plate", "write_plate_partial", "read_plate_partial", "noise_path",
+           "write_noise", "read_noise"]
+
+
+def _plate_frames(seq, overscan):
+    """The frames a plate is built from, and the windows it is written with.
+
+    With ``overscan`` (an EXR plate whose data window is larger than its
+    display window) the frames are read over the union of both windows and
+    the plate keeps the shot's data and display windows; else the display
+    window only.
+    """
+    full = overscan and not seq.is_movie and seq.full_window != seq.windows[1]
+    windows = {"origin": seq.full_window[:2], "display_window": seq.windows[1]} if full else {}
+
+    def frames():
+        if not full:
+            return iter(seq)
+        return ((f, seq.read_full(f)) for f in seq.frames)
+
+    return frames, windows
 
 
 def write_plate(seq, output, *, model="histogram-mode", options=None, progress=None,
-                colorspace=None, overscan=False):
+                colorspace=None, overscan=False, partials=None):
     """Build the clean plate of ``seq`` with a background model and write it.
 
     Parameters
@@ -36,6 +56,11 @@ def write_plate(seq, output, *, model="histogram-mode", options=None, progress=N
         (an EXR plate's overscan, data window larger than display window)
         and write it with the shot's data and display windows.  Default:
         the display window only.
+    partials : list of str, optional
+        Partial statistics files of chunks that cover ``seq`` exactly
+        (:func:`write_plate_partial`), made with the same model and
+        options: merged in place of the model's first pass (the plate is
+        the same as without them, bit for bit).
 
     Returns
     -------
@@ -51,15 +76,9 @@ def write_plate(seq, output, *, model="histogram-mode", options=None, progress=N
     check_output_file(output)
     # a model's passes may depend on its options (the instance knows)
     report = chained(progress, 0, len(seq) * plugin_passes(instance))
-    full = overscan and not seq.is_movie and seq.full_window != seq.windows[1]
-    windows = {"origin": seq.full_window[:2], "display_window": seq.windows[1]} if full else {}
-
-    def frames():
-        if not full:
-            return iter(seq)
-        return ((f, seq.read_full(f)) for f in seq.frames)
-
-    plate = build_plate(instance, frames, progress=report)
+    frames, windows = _plate_frames(seq, overscan)
+    parts = None if partials is None else [read_plate_partial(p) for p in partials]
+    plate = build_plate(instance, frames, progress=report, partials=parts)
     write_image(output, plate, working=getattr(seq, "working", None) or "lin_rec709_scene",
                 colorspace=colorspace if str(output).lower().endswith(".exr") else None,
                 **windows)
@@ -68,6 +87,61 @@ def write_plate(seq, output, *, model="histogram-mode", options=None, progress=N
     # the adaptive matte's noise model
     write_noise(output, plate_noise(instance, plate.shape), **windows)
     return plate
+
+
+# -- map-reduce: a chunk's partial statistics ---------------------------------------------
+
+def write_plate_partial(seq, output, *, model="histogram-mode", options=None,
+                        progress=None, overscan=False) -> bool:
+    """Write the partial background statistics of the frames of ``seq`` (a chunk).
+
+    Parameters
+    ----------
+    seq : walkswap.io.Sequence
+        The chunk's frames.
+    output : str or os.PathLike
+        The partial's file (``.npz``), written atomically.
+    model, options, overscan
+        As :func:`write_plate` (the partials of a plate with overscan are
+        made with it too).
+    progress : callable, optional
+        ``progress(done, total)`` in frames.
+
+    Returns
+    -------
+    bool
+        False (nothing written) for a model without partial statistics
+        (:func:`walkswap.background.base.can_partial`): its plate is
+        computed whole.
+    """
+    import io
+    import os
+
+    from walkswap.background.base import build_partial, can_partial
+    from walkswap.io import atomic_write_bytes
+    from walkswap.plugins import create_plugin
+
+    instance = create_plugin("background", model, options)
+    if not can_partial(instance):
+        return False
+    frames, _windows = _plate_frames(seq, overscan)
+    part = build_partial(instance, frames(), progress=progress)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **{k: np.asarray(v) for k, v in part.items()})
+    os.makedirs(os.path.dirname(os.path.abspath(os.fspath(output))), exist_ok=True)
+    atomic_write_bytes(output, buf.getvalue())
+    return True
+
+
+def read_plate_partial(path) -> dict:
+    """A partial written by :func:`write_plate_partial`, as a dict of arrays."""
+    from walkswap.errors import InputError
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read the plate partial: {exc}", path=path) from None
 
 
 # -- the noise file beside a plate (the adaptive matte reads it) --------------------------
