@@ -17,11 +17,13 @@ prints it as one line and returns 2.  ``--debug`` shows the traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
 
 import walkswap
+from walkswap import logs
 from walkswap.errors import InputError, WalkswapError
 from walkswap.validate import (check_focal_px, check_fps, check_height_m, check_output_file,
                                check_output_parent, parse_threshold, plugin_passes)
@@ -63,7 +65,11 @@ def _add_common(p: argparse.ArgumentParser, *, top: bool = False) -> None:
     # Sub-commands must not reset what was given before the command name.
     default = False if top else argparse.SUPPRESS
     p.add_argument("-q", "--quiet", action="store_true", default=default,
-                   help="no progress display")
+                   help="no progress display, only warnings and errors on the console")
+    p.add_argument("-v", "--verbose", action="count", default=0 if top else argparse.SUPPRESS,
+                   help="also DEBUG lines (details of each stage)")
+    p.add_argument("--log-file", metavar="PATH", default=None if top else argparse.SUPPRESS,
+                   help="append every log line, time-stamped, to this file too")
     p.add_argument("--debug", action="store_true", default=default,
                    help="show tracebacks on errors")
 
@@ -197,6 +203,36 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_cmd_run)
 
+    p = sub.add_parser("submit", help="submit a job file to a render farm (OpenCue)",
+                       description="Build a job file's pipeline as a render-farm job: a "
+                                   "layer per stage, per-frame stages in chunks of frames, "
+                                   "each running 'walkswap run JOB --stage NAME [--frames "
+                                   "A-B]'; see docs/farm.md.  Needs OpenCue's Python API: "
+                                   "pip install 'walkswap[opencue]'.")
+    p.add_argument("job", metavar="JOB",
+                   help="job file (.yaml), on storage the farm's machines share")
+    p.add_argument("--farm", choices=("opencue",), default="opencue",
+                   help="the farm's queue (default and only one: opencue)")
+    p.add_argument("--chunk", type=int, default=None, metavar="N",
+                   help="frames per task of the per-frame stages (default: 10)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="print the job spec (OpenCue's XML) instead of submitting it; "
+                        "contacts no Cuebot")
+    p.add_argument("--name", metavar="NAME",
+                   help="the job's name (default: the job file's name)")
+    p.add_argument("--show", metavar="SHOW", help="OpenCue show (default: $SHOW or "
+                                                  "pyoutline's default_show)")
+    p.add_argument("--shot", metavar="SHOT", help="OpenCue shot (default: $SHOT or "
+                                                  "pyoutline's default_shot)")
+    p.add_argument("--cuebot", metavar="HOST[:PORT]",
+                   help="the Cuebot to submit to (default: OpenCue's config, e.g. "
+                        "$CUEBOT_HOSTS)")
+    p.add_argument("--pause", action="store_true", help="submit the job paused")
+    p.add_argument("--walkswap", default="walkswap", metavar="COMMAND",
+                   help="how the farm's machines run walkswap (default: walkswap)")
+    _add_common(p)
+    p.set_defaults(func=_cmd_submit)
+
     p = sub.add_parser("demo", help="run the pipeline on the bundled sample shot",
                        description="Generate the bundled synthetic sample shot if missing and "
                                    "run the pipeline on it.")
@@ -226,7 +262,7 @@ def _warn_few_plate_frames(n) -> None:
 
     text = few_frames_warning(n)
     if text:
-        print(f"walkswap: {text}", file=sys.stderr, flush=True)
+        logs.warning(f"walkswap: {text}")
 
 
 def _cmd_plate(args) -> int:
@@ -433,6 +469,31 @@ def _cmd_run(args) -> int:
     return EXIT_OK
 
 
+def _cmd_submit(args) -> int:
+    from walkswap.farm.opencue import (DEFAULT_CHUNK, build_outline, farm_layers, job_name,
+                                       job_spec, launch)
+    from walkswap.jobfile import load_job
+
+    chunk = DEFAULT_CHUNK if args.chunk is None else args.chunk
+    if chunk < 1:
+        raise InputError(f"--chunk: expected at least 1 frame per task, got {chunk}")
+    job = load_job(args.job)
+    layers = farm_layers(job, chunk=chunk, executable=args.walkswap)
+    for layer in layers:
+        on = ", ".join(f"{n} ({k})" for n, k in layer.depends) or "nothing"
+        logs.debug(f"layer {layer.name}: {len(layer.frames or (0,))} frame(s) in chunks of "
+                   f"{layer.chunk}, after {on}: {' '.join(layer.command)}")
+    ol = build_outline(layers, name=args.name or job_name(job), show=args.show,
+                       shot=args.shot)
+    if args.dry_run:
+        sys.stdout.write(job_spec(ol, pause=args.pause) + "\n")
+        return EXIT_OK
+    jobs = launch(ol, cuebot=args.cuebot, pause=args.pause)
+    names = ", ".join(j.name() for j in jobs) if jobs else ol.get_name()
+    _say(args, f"submitted {names}: {len(layers)} layers, chunks of {chunk} frames")
+    return EXIT_OK
+
+
 def _cmd_demo(args) -> int:
     from walkswap.demo import run_demo
 
@@ -441,8 +502,8 @@ def _cmd_demo(args) -> int:
 
 
 def _say(args, text: str) -> None:
-    if not args.quiet:
-        print(text)
+    """A result line (INFO): the console unless ``-q``, and the log file."""
+    logs.info(text)
 
 
 # -- entry point ----------------------------------------------------------------
@@ -463,18 +524,26 @@ def main(argv=None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_USER_ERROR
-    try:
-        return args.func(args)
-    except WalkswapError as exc:
-        if debug:
-            raise
-        print(f"walkswap: error: {exc}", file=sys.stderr)
-        return EXIT_USER_ERROR
-    except KeyboardInterrupt:
-        print("walkswap: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except BrokenPipeError:
-        return EXIT_OK
+    with contextlib.ExitStack() as stack:
+        try:
+            log = stack.enter_context(logs.configured(verbose=args.verbose, quiet=args.quiet,
+                                                      log_file=args.log_file))
+        except WalkswapError as exc:        # the log file cannot be written
+            print(f"walkswap: error: {exc}", file=sys.stderr)
+            return EXIT_USER_ERROR
+        try:
+            log.debug(f"walkswap {args.command}: {' '.join(argv)}")
+            return args.func(args)
+        except WalkswapError as exc:
+            if debug:
+                raise
+            log.error(f"walkswap: error: {exc}")
+            return EXIT_USER_ERROR
+        except KeyboardInterrupt:
+            log.error("walkswap: interrupted")
+            return EXIT_INTERRUPTED
+        except BrokenPipeError:
+            return EXIT_OK
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 import time
 
+from walkswap import logs
 from walkswap.validate import check_output_folder
 
 __all__ = ["DEMO_SHOT", "DEMO_JOB", "ensure_demo_shot", "run_demo", "write_demo_job"]
@@ -38,7 +39,7 @@ def ensure_demo_shot(directory, *, quiet=False, shot=None) -> dict:
     if os.path.exists(marker):
         return paths
     if not quiet:
-        print(f"generating the sample shot in {directory} ...", flush=True)
+        logs.info(f"generating the sample shot in {directory} ...")
     walker = synthetic_walker(**(DEMO_SHOT if shot is None else shot))
     written = walker.write(directory, fmt="png")
     paths.update({k: v for k, v in written.items() if isinstance(v, str)})
@@ -156,13 +157,13 @@ def run_demo(output, *, quiet=False, shot=None, force=False) -> dict:
     shot_paths = ensure_demo_shot(os.path.join(output, "shot"), quiet=quiet, shot=shot)
     job_path = write_demo_job(output, shot_paths)
     result = run_job(job_path, force=force, progress=not quiet,
-                     log=(lambda _text: None) if quiet else print)
+                     log=(lambda _text: None) if quiet else None)
     files = dict(result["files"], input=shot_paths["frames"])
     sheet = write_contact_sheet(os.path.join(output, "contact_sheet.png"), files)
     results = {"shot": shot_paths["frames"], "job": job_path, **result["files"],
                "contact sheet": sheet}
     if not quiet:
-        print(f"demo finished in {time.monotonic() - t0:.0f} s; results in {output}:")
+        logs.info(f"demo finished in {time.monotonic() - t0:.0f} s; results in {output}:")
         for key, value in results.items():
-            print(f"  {key:<13} {_relative_inside(value)}")
+            logs.info(f"  {key:<13} {_relative_inside(value)}")
     return results

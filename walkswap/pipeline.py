@@ -23,9 +23,9 @@ import dataclasses
 import hashlib
 import json
 import os
-import sys
 import time
 
+from walkswap import logs
 from walkswap.errors import InputError
 from walkswap.validate import check_output_folder, plugin_passes
 
@@ -73,6 +73,8 @@ class _Run:
         self.job = job
         self.force = force
         self.progress = progress
+        if log is None:
+            log = logs.info
         self.log = log if progress else (lambda _text: None)
         self.out = job.output.dir
         self.manifest_path = os.path.join(self.out, MANIFEST_NAME)
@@ -107,8 +109,8 @@ class _Run:
 
     @staticmethod
     def warn(text) -> None:
-        """A warning line on standard error, shown with ``-q`` too."""
-        print(text, file=sys.stderr, flush=True)
+        """A warning line (standard error, or the walkswap logger), shown with ``-q`` too."""
+        logs.warning(text)
 
     def bar(self, label, total):
         from walkswap.progress import Progress
@@ -126,6 +128,8 @@ class _Run:
         h = _hash(key)
         self.keys[name] = h
         entry = self.manifest["stages"].get(name)
+        logs.debug(f"{name}: key {h}, {len(outputs)} output(s), recorded key "
+              f"{entry.get('key') if isinstance(entry, dict) else None}")
         if not self.force and isinstance(entry, dict) and entry.get("key") == h \
                 and entry.get("outputs") == list(outputs) \
                 and all(os.path.exists(self.path(o)) for o in outputs):
@@ -725,7 +729,7 @@ PIPELINE = (
 STAGES = tuple(s.name for s in PIPELINE)
 
 
-def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> dict:
+def run_job(job, *, force: bool = False, progress: bool = True, log=None) -> dict:
     """Run (or bring up to date) every stage of a job.
 
     Parameters
@@ -737,8 +741,10 @@ def run_job(job, *, force: bool = False, progress: bool = True, log=print) -> di
     progress : bool
         Show progress bars (on a terminal) and one line per stage
         (``plate: up to date``, ``track: done (12.3 s)``) through ``log``.
-    log : callable
-        Receives the per-stage lines; default ``print``.
+    log : callable, optional
+        Receives the per-stage lines; default :func:`walkswap.logs.info`
+        (the ``walkswap`` logger at INFO where it is configured, as the
+        CLI does, else printed).
 
     Returns
     -------
