@@ -13,6 +13,7 @@ import pytest
 
 from walkswap.cli import main
 from walkswap.demo import DEMO_SHOT, write_demo_job
+from walkswap.preview import find_ffmpeg
 
 pytest.importorskip("outline", reason="opencue-pyoutline is not installed (walkswap[opencue])")
 
@@ -84,12 +85,14 @@ def test_demo_job_spec_has_the_stage_layers_ranges_chunks_and_dependencies(demo_
     job = os.path.abspath(demo_job)
     layers = _layers(spec)
     # the demo job: qc on, the refined matte (default), estimated occlusion, a preview
+    # (made where ffmpeg is, as walkswap run does)
+    preview = find_ffmpeg() is not None
     assert list(layers) == ["plate_chunks", "plate_merge", "matte", "track", "refine", "qc",
-                            "occlusion", "render", "composite", "preview"]
+                            "occlusion", "render", "composite"] + ["preview"] * preview
     chunked = {"plate_chunks": "plate", "matte": "matte", "refine": "refine", "qc": "qc",
                "render": "render", "composite": "composite"}
     whole = {"plate_merge": "plate", "track": "track", "occlusion": "occlusion",
-             "preview": "preview"}
+             **({"preview": "preview"} if preview else {})}
     for name, stage in chunked.items():
         assert layers[name]["range"] == f"{FIRST}-{LAST}", name
         assert layers[name]["chunk"] == 25, name
@@ -114,12 +117,12 @@ def test_demo_job_spec_has_the_stage_layers_ranges_chunks_and_dependencies(demo_
         ("composite", "plate_merge", lol), ("composite", "matte", fbf),
         ("composite", "refine", fbf), ("composite", "occlusion", lol),
         ("composite", "render", fbf),
-        ("preview", "plate_merge", lol), ("preview", "occlusion", lol),
-        ("preview", "render", lol), ("preview", "composite", lol),
-    }
+    } | ({("preview", "plate_merge", lol), ("preview", "occlusion", lol),
+          ("preview", "render", lol), ("preview", "composite", lol)} if preview else set())
     # the chain: plate chunks -> plate merge -> matte -> track -> render/composite
     # chunks -> preview, each waiting on everything before it
-    chain = ["plate_chunks", "plate_merge", "matte", "track", "render", "composite", "preview"]
+    chain = ["plate_chunks", "plate_merge", "matte", "track", "render", "composite"] \
+        + ["preview"] * preview
     for i, name in enumerate(chain[1:], 1):
         assert set(chain[:i]) <= _reachable(deps, name), name
     assert spec.find("job").get("name") == "demo_job"
@@ -171,3 +174,19 @@ def test_submit_without_a_cuebot_is_one_line(demo_job, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "OpenCue did not take the job" in err[0], err
     assert "--dry-run" in err[0]
+
+
+def test_chunks_are_cuebots_and_one_chunk_is_one_task(demo_job):
+    from walkswap.farm.opencue import farm_layers
+    from walkswap.jobfile import load_job
+
+    job = load_job(demo_job)
+    layers = {l.name: l for l in farm_layers(job, chunk=30)}
+    # 100 frames in chunks of 30: Cuebot runs 1001-1030, ..., 1091-1100 from the one range
+    assert layers["matte"].frames == tuple(range(FIRST, LAST + 1))
+    assert layers["matte"].chunk == 30
+    whole = {l.name: l for l in farm_layers(job, chunk=100)}
+    # a chunk as long as the shot: no partials, each stage one task over every frame
+    assert "plate_chunks" not in whole and whole["plate"].depends == ()
+    assert all(l.frames is None and "--frames" not in l.command for l in whole.values())
+    assert dict(whole["composite"].depends)["matte"] == "layer"

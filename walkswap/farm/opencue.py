@@ -16,9 +16,11 @@ layer per stage of :data:`walkswap.pipeline.PIPELINE` that the job has,
   :class:`~outline.modules.shell.ShellCommand` layer (one frame) running
   ``walkswap run JOB --stage NAME``.
 
-Each layer depends on the layers of the stages it reads: frame by frame
-where both are per-frame (their chunks line up: same range, same chunk
-size), layer on layer otherwise.  For the demo job that is plate chunks →
+The layers are the stage graph (:func:`walkswap.pipeline.stage_graph`, the
+tasks the Dask runner runs too) with each stage's frame chunks gathered
+into one layer.  Each layer depends on the layers of the stages it reads:
+frame by frame where both are per-frame (their chunks line up: same range,
+same chunk size), layer on layer otherwise.  For the demo job that is plate chunks →
 plate merge → matte chunks → track → qc, occlusion → render chunks →
 composite chunks → preview.
 
@@ -94,19 +96,76 @@ class _JobView:
     def __init__(self, job):
         self.job = job
 
+    @staticmethod
+    def warn(text) -> None:
+        from walkswap.logs import warning
 
-def _stages(job) -> list:
+        warning(text)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Task:
+    """A task of the stage graph, as :class:`walkswap.pipeline.Task` has it."""
+
+    id: str
+    stage: str
+    frames: tuple | None
+    deps: tuple
+
+
+def _chunks(frames, chunk) -> list:
+    """``(first, last)`` of each run of ``chunk`` frames, as Cuebot chunks a layer's range."""
+    return [(frames[i], frames[min(i + chunk, len(frames)) - 1])
+            for i in range(0, len(frames), chunk)]
+
+
+def _stage_graph(job, *, chunk, frames) -> list:
+    """The stage graph of :func:`walkswap.pipeline.stage_graph`, where the pipeline has none.
+
+    Frame chunks of the per-frame stages, plate partials and their merge,
+    whole-shot stages; a chunk depends on the same chunk of its per-frame
+    upstream stages and on its whole-shot upstream tasks, a whole-shot task
+    on every chunk of its upstream stages.
+    """
     from walkswap.pipeline import PIPELINE
 
     view = _JobView(job)
-    present = []
+    ranges = _chunks(frames, chunk) if chunk < len(frames) else [None]
+    tasks, produced = [], {}
+
+    def cid(stage, rng):
+        return stage if rng is None else f"{stage}@{rng[0]}-{rng[1]}"
+
     for stage in PIPELINE:
-        # the preview is the farm's to skip where ffmpeg is missing there,
-        # not this machine's
-        wanted = job.output.preview if stage.name == "preview" else stage.when(view)
-        if wanted:
-            present.append(stage)
-    return present
+        if not stage.when(view):
+            continue
+        ups = [u for u in stage.upstream(view) + _READS.get(stage.name, ()) if u in produced]
+        if stage.name == "plate":
+            parts = [_Task(cid("plate", r), "plate", r, ()) for r in ranges if r is not None]
+            tasks += parts + [_Task("plate", "plate", None, tuple(t.id for t in parts))]
+            produced["plate"] = {None: ("plate",)}
+        elif stage.per_frame:
+            ids = {}
+            for r in ranges:
+                deps = [i for u in ups for i in produced[u].get(r, produced[u][None])]
+                tasks.append(_Task(cid(stage.name, r), stage.name, r, tuple(dict.fromkeys(deps))))
+                ids[r] = (tasks[-1].id,)
+            ids[None] = tuple(i for r in ranges for i in ids[r])
+            produced[stage.name] = ids
+        else:
+            deps = [i for u in ups for i in produced[u][None]]
+            tasks.append(_Task(stage.name, stage.name, None, tuple(dict.fromkeys(deps))))
+            produced[stage.name] = {None: (stage.name,)}
+    return tasks
+
+
+def _graph(job, *, chunk, frames) -> list:
+    """The job's tasks: the pipeline's own stage graph where it has one, else the same here."""
+    from walkswap import pipeline
+
+    if hasattr(pipeline, "stage_graph"):
+        return pipeline.stage_graph(job, chunk=chunk)
+    return _stage_graph(job, chunk=chunk, frames=frames)
 
 
 def _job_frames(job) -> list:
@@ -118,8 +177,15 @@ def _job_frames(job) -> list:
 
 
 def farm_layers(job, *, chunk: int = DEFAULT_CHUNK, executable: str = "walkswap",
-                frames=None) -> tuple:
-    """The layers of a job on a farm, in run order.
+                frames=None, tasks=None) -> tuple:
+    """The layers of a job on a farm, in run order: the stage graph, chunks as layers.
+
+    The tasks of the stage graph (:func:`walkswap.pipeline.stage_graph`)
+    are grouped into layers: a stage's frame chunks into one layer over the
+    shot's frames with ``chunk`` frames per task (Cuebot cuts the same
+    chunks), a whole-shot task into a one-task layer.  A chunk waiting on
+    the same chunk of another layer is a frame-by-frame dependency, any
+    other a layer-on-layer one.
 
     Parameters
     ----------
@@ -132,6 +198,8 @@ def farm_layers(job, *, chunk: int = DEFAULT_CHUNK, executable: str = "walkswap"
         How the farm's machines run walkswap.
     frames : sequence of int, optional
         The shot's frames (default: the job's input sequence, read here).
+    tasks : list, optional
+        The stage graph (default: the job's, with ``chunk``).
 
     Returns
     -------
@@ -140,37 +208,48 @@ def farm_layers(job, *, chunk: int = DEFAULT_CHUNK, executable: str = "walkswap"
     if not isinstance(chunk, int) or isinstance(chunk, bool) or chunk < 1:
         raise InputError(f"--chunk: expected a whole number of frames of at least 1, "
                          f"got {chunk!r}")
-    frames = tuple(int(f) for f in (_job_frames(job) if frames is None else frames))
+    frames = tuple(sorted(int(f) for f in (_job_frames(job) if frames is None else frames)))
+    if tasks is None:
+        tasks = _graph(job, chunk=chunk, frames=list(frames))
     job_path = os.path.abspath(job.path)
-    view = _JobView(job)
-    stages = _stages(job)
-    names = {s.name for s in stages}
-    per_frame = {s.name: s.per_frame for s in stages}
+    partials = any(t.stage == "plate" and t.frames is not None for t in tasks)
 
-    def command(stage, chunked):
-        parts = [shlex.quote(executable), "run", shlex.quote(job_path), "--stage", stage]
-        return tuple(parts + (["--frames", FRAME_TOKENS] if chunked else []))
+    def layer_name(task):
+        if task.stage == "plate" and partials:
+            return PLATE_CHUNKS if task.frames is not None else PLATE_MERGE
+        return task.stage
 
-    def layer_of(stage):
-        return PLATE_MERGE if stage == "plate" else stage
+    by_id = {t.id: t for t in tasks}
+    order, members = [], {}
+    for t in tasks:
+        name = layer_name(t)
+        if name not in members:
+            order.append(name)
+            members[name] = []
+        members[name].append(t)
 
     layers = []
-    for stage in stages:
-        if stage.name == "plate":       # map-reduce: partials per chunk, then the merge
-            layers.append(FarmLayer(PLATE_CHUNKS, "plate", frames, chunk,
-                                    command("plate", True)))
-            layers.append(FarmLayer(PLATE_MERGE, "plate", None, 1, command("plate", False),
-                                    ((PLATE_CHUNKS, "layer"),)))
-            continue
-        reads = []
-        for up in stage.upstream(view) + _READS.get(stage.name, ()):
-            if up in names and up not in reads:
-                reads.append(up)
-        depends = tuple((layer_of(up), "frame" if stage.per_frame and per_frame[up]
-                         else "layer") for up in reads)
-        layers.append(FarmLayer(stage.name, stage.name, frames if stage.per_frame else None,
-                                chunk if stage.per_frame else 1,
-                                command(stage.name, stage.per_frame), depends))
+    for name in order:
+        group = members[name]
+        chunked = group[0].frames is not None
+        if chunked and [t.frames for t in group] != _chunks(frames, chunk):
+            raise RuntimeError(f"layer {name}: the stage graph's chunks are not Cuebot's "
+                               f"chunks of {chunk} frames")
+        depends = {}
+        for t in group:
+            for dep in t.deps:
+                on = by_id[dep]
+                kind = "frame" if chunked and on.frames is not None else "layer"
+                on_name = layer_name(on)
+                if on_name != name:
+                    # one layer-on-layer wait stands for any frame-by-frame ones
+                    if depends.get(on_name) != "layer":
+                        depends[on_name] = kind
+        parts = [shlex.quote(executable), "run", shlex.quote(job_path), "--stage", group[0].stage]
+        if chunked:
+            parts += ["--frames", FRAME_TOKENS]
+        layers.append(FarmLayer(name, group[0].stage, frames if chunked else None,
+                                chunk if chunked else 1, tuple(parts), tuple(depends.items())))
     return tuple(layers)
 
 
