@@ -9,8 +9,6 @@ with no person) are bridged by the penalty, so gaps interpolate smoothly.
 from __future__ import annotations
 
 import numpy as np
-from scipy import sparse
-from scipy.sparse.linalg import spsolve
 
 __all__ = ["whittaker", "robust_whittaker", "cutoff_to_lambda", "best_path"]
 
@@ -43,7 +41,6 @@ def whittaker(z, w=None, *, lam: float, prior=None, rho: float = 0.0) -> np.ndar
         return np.full(n, np.nan)
     if n < 3:
         return np.full(n, float(np.sum(w * zz) / np.sum(w)))
-    d = sparse.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n))
     rhs = w * zz
     diag = w
     if prior is not None and rho > 0:
@@ -53,6 +50,12 @@ def whittaker(z, w=None, *, lam: float, prior=None, rho: float = 0.0) -> np.ndar
         rhs = rhs + rho * np.where(ok, pr, 0.0)
     elif np.count_nonzero(w) < 2:  # underdetermined: constant
         return np.full(n, float(np.sum(w * zz) / np.sum(w)))
+    # SciPy's sparse solver is imported here, at the first smoothing, not with
+    # the matcher: ``walkswap track`` checks its inputs before it loads.
+    from scipy import sparse
+    from scipy.sparse.linalg import spsolve
+
+    d = sparse.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n))
     a = sparse.diags(diag) + lam * (d.T @ d)
     return spsolve(a.tocsc(), rhs)
 
