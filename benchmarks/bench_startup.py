@@ -23,6 +23,9 @@ other load on a shared machine spreads over all of them:
   started to the moment it calls :func:`walkswap.match.track.fit_walkers`,
   i.e. everything before the fit: interpreter, imports, argument checks,
   the camera file, the matcher plugin, reading the 24 mattes;
+* the same start-up with SciPy's sparse solver imported first, as the
+  stepwise matcher imported it before its smoother took it at the first
+  smoothing (what that change saves);
 * the same tiny track to its end (process exit), for scale.
 
 Python's bytecode cache is on (``PYTHONPYCACHEPREFIX`` set to a scratch
@@ -53,12 +56,15 @@ sys.path.insert(0, str(ROOT))
 from _machine import machine, machine_line, shown_command, write_results  # noqa: E402
 
 GOAL_S = 0.5
+LIBS = "python -c 'import numpy, cv2, OpenImageIO, fileseq'"
 
 # Run in the child: mark the moment the track command reaches its work.
 _TRACK_DRIVER = """
 import os, sys, time
-t_spawn, stop = float(sys.argv[1]), sys.argv[2] == "stop"
+t_spawn, stop = float(sys.argv[1]), sys.argv[2].startswith("stop")
 import walkswap.cli as cli
+if sys.argv[2] == "stop-eager-scipy":
+    import scipy.sparse, scipy.sparse.linalg
 import walkswap.match.track as mt
 fit = mt.fit_walkers
 def timed(*a, **k):
@@ -95,13 +101,18 @@ def _wall(cmd, env) -> tuple:
     return time.perf_counter() - t0, _child_cpu() - c0
 
 
-def _track(argv, env, *, stop) -> tuple:
-    """(wall, CPU) seconds of one tiny track run: to the fit (``stop``) or to its end."""
+def _track(argv, env, *, stop, eager_scipy=False) -> tuple:
+    """(wall, CPU) seconds of one tiny track run: to the fit (``stop``) or to its end.
+
+    ``eager_scipy``: import SciPy's sparse solver first, as the stepwise
+    matcher did before its smoother imported it at the first smoothing.
+    """
     t_spawn = time.time()
     c0, t0 = _child_cpu(), time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", _TRACK_DRIVER, repr(t_spawn),
-                           "stop" if stop else "go", *argv], env=env,
-                          cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    mode = ("stop-eager-scipy" if eager_scipy else "stop") if stop else "go"
+    proc = subprocess.run([sys.executable, "-c", _TRACK_DRIVER, repr(t_spawn), mode, *argv],
+                          env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                          text=True)
     wall, cpu = time.perf_counter() - t0, _child_cpu() - c0
     if proc.returncode != 0:
         raise SystemExit(f"the tiny track failed:\n{proc.stderr}")
@@ -147,8 +158,7 @@ def main(argv=None) -> int:
         env = _env(tmp / "pycache")
         commands = {
             "python -c pass": [py, "-c", "pass"],
-            "python -c 'import numpy, cv2, OpenImageIO, fileseq'":
-                [py, "-c", "import numpy, cv2, OpenImageIO, fileseq"],
+            LIBS: [py, "-c", "import numpy, cv2, OpenImageIO, fileseq"],
             "walkswap --help": [py, "-m", "walkswap.cli", "--help"],
             "walkswap track --help": [py, "-m", "walkswap.cli", "track", "--help"],
         }
@@ -157,12 +167,15 @@ def main(argv=None) -> int:
         _track(track_argv, env, stop=False)
         times = {name: [] for name in commands}
         times["walkswap track: start to the fit (tiny shot)"] = []
+        eager = "walkswap track: start to the fit, SciPy's sparse solver imported up front"
+        times[eager] = []
         times["walkswap track: the whole tiny run"] = []
         for _ in range(runs):
             for name, cmd in commands.items():
                 times[name].append(_wall(cmd, env))
             times["walkswap track: start to the fit (tiny shot)"].append(
                 _track(track_argv, env, stop=True))
+            times[eager].append(_track(track_argv, env, stop=True, eager_scipy=True))
             times["walkswap track: the whole tiny run"].append(
                 _track(track_argv, env, stop=False))
         times["walkswap --help, no bytecode cache"] = [
@@ -192,6 +205,12 @@ def main(argv=None) -> int:
               f"{verdict} by wall-clock (median `--help` {help_s:.3f} s, track to its fit "
               f"{track_s:.3f} s; CPU {med('walkswap --help', 1):.3f} s and "
               f"{med('walkswap track: start to the fit (tiny shot)', 1):.3f} s).",
+              "", f"The libraries the track command cannot do without (numpy, OpenCV, "
+              f"OpenImageIO, fileseq) take {med(LIBS, 1):.3f} s CPU by themselves here "
+              f"({med(LIBS, 0):.3f} s wall); the track start-up adds "
+              f"{med('walkswap track: start to the fit (tiny shot)', 1) - med(LIBS, 1):.3f} s "
+              f"CPU to them (walkswap's modules, the camera file's YAML, the plugin "
+              f"registry's importlib.metadata, the matcher, 24 mattes read).",
               "", "Largest imports of the track start-up (`python -X importtime`, cumulative, "
               "top-level modules, one run):", "",
               "| module | ms |", "|---|---:|"]

@@ -38,7 +38,7 @@ def ensure_demo_shot(directory, *, quiet=False, shot=None) -> dict:
              "camera": marker}
     if os.path.exists(marker):
         return paths
-    if not quiet:
+    if not quiet or logs.is_configured():
         logs.info(f"generating the sample shot in {directory} ...")
     walker = synthetic_walker(**(DEMO_SHOT if shot is None else shot))
     written = walker.write(directory, fmt="png")
@@ -142,7 +142,8 @@ def run_demo(output, *, quiet=False, shot=None, force=False) -> dict:
     output : str or os.PathLike
         The demo folder.
     quiet : bool
-        No progress bars or stage lines.
+        No progress bars or stage lines (where the ``walkswap`` logger is
+        configured, as by the CLI, the lines go to it and its levels decide).
     shot : dict, optional
         Keyword arguments of :func:`walkswap.testing.synthetic_walker` for a
         different sample shot (default :data:`DEMO_SHOT`); used by the tests
@@ -157,12 +158,12 @@ def run_demo(output, *, quiet=False, shot=None, force=False) -> dict:
     shot_paths = ensure_demo_shot(os.path.join(output, "shot"), quiet=quiet, shot=shot)
     job_path = write_demo_job(output, shot_paths)
     result = run_job(job_path, force=force, progress=not quiet,
-                     log=(lambda _text: None) if quiet else None)
+                     log=None)
     files = dict(result["files"], input=shot_paths["frames"])
     sheet = write_contact_sheet(os.path.join(output, "contact_sheet.png"), files)
     results = {"shot": shot_paths["frames"], "job": job_path, **result["files"],
                "contact sheet": sheet}
-    if not quiet:
+    if not quiet or logs.is_configured():
         logs.info(f"demo finished in {time.monotonic() - t0:.0f} s; results in {output}:")
         for key, value in results.items():
             logs.info(f"  {key:<13} {_relative_inside(value)}")

@@ -75,7 +75,8 @@ class _Run:
         self.progress = progress
         if log is None:
             log = logs.info
-        self.log = log if progress else (lambda _text: None)
+        # with the walkswap logger configured (the CLI), its levels decide what is shown
+        self.log = log if progress or logs.is_configured() else (lambda _text: None)
         self.out = job.output.dir
         self.manifest_path = os.path.join(self.out, MANIFEST_NAME)
         self.manifest = self._read_manifest()
@@ -129,7 +130,7 @@ class _Run:
         self.keys[name] = h
         entry = self.manifest["stages"].get(name)
         logs.debug(f"{name}: key {h}, {len(outputs)} output(s), recorded key "
-              f"{entry.get('key') if isinstance(entry, dict) else None}")
+                   f"{entry.get('key') if isinstance(entry, dict) else None}")
         if not self.force and isinstance(entry, dict) and entry.get("key") == h \
                 and entry.get("outputs") == list(outputs) \
                 and all(os.path.exists(self.path(o)) for o in outputs):
