@@ -31,9 +31,9 @@ other load on a shared machine spreads over all of them:
 Python's bytecode cache is on (``PYTHONPYCACHEPREFIX`` set to a scratch
 folder, warmed by one untimed run), as in an installed package; one line
 also gives ``walkswap --help`` with no bytecode cache (every module compiled
-from source, as where ``PYTHONDONTWRITEBYTECODE`` is set).  The module
-import times of the track start-up (``python -X importtime``, the ten
-largest cumulative) say where the time goes.
+from source, as where ``PYTHONDONTWRITEBYTECODE`` is set).  The import
+times of the track start-up (``python -X importtime``: each module's own
+time, summed by top-level package) say where the time goes.
 """
 
 from __future__ import annotations
@@ -130,17 +130,17 @@ def _shot(folder: Path) -> dict:
 
 
 def _importtime(argv, env) -> list:
-    """The ten largest cumulative import times (ms) of the tiny track's start-up."""
+    """(ms, package) of the track start-up's imports: self times summed by top-level package."""
     proc = subprocess.run([sys.executable, "-X", "importtime", "-c", _TRACK_DRIVER,
                            repr(time.time()), "stop", *argv], env=env, cwd=ROOT,
                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    rows = []
+    by_package = {}
     for line in proc.stderr.splitlines():
         if line.startswith("import time:") and "|" in line and "cumulative" not in line:
-            _self, cum, name = line.split(":", 1)[1].split("|")
-            rows.append((int(cum) / 1000.0, name.rstrip()))
-    top = [(ms, name.strip()) for ms, name in rows if not name.startswith("  ")]
-    return sorted(top, reverse=True)[:10]
+            own, _cum, name = line.split(":", 1)[1].split("|")
+            root = name.strip().split(".")[0]
+            by_package[root] = by_package.get(root, 0.0) + int(own) / 1000.0
+    return sorted(((ms, name) for name, ms in by_package.items()), reverse=True)
 
 
 def main(argv=None) -> int:
@@ -211,10 +211,11 @@ def main(argv=None) -> int:
               f"{med('walkswap track: start to the fit (tiny shot)', 1) - med(LIBS, 1):.3f} s "
               f"CPU to them (walkswap's modules, the camera file's YAML, the plugin "
               f"registry's importlib.metadata, the matcher, 24 mattes read).",
-              "", "Largest imports of the track start-up (`python -X importtime`, cumulative, "
-              "top-level modules, one run):", "",
-              "| module | ms |", "|---|---:|"]
-    lines += [f"| {name} | {ms:.0f} |" for ms, name in imports]
+              "", "Where the track start-up's import time goes (`python -X importtime`, one "
+              "run; each module's own time, summed by top-level package; the ten largest "
+              f"of {sum(ms for ms, _ in imports):.0f} ms):", "",
+              "| package | ms |", "|---|---:|"]
+    lines += [f"| {name} | {ms:.0f} |" for ms, name in imports[:10]]
     text = "\n".join(lines) + "\n"
     print(text)
     if not args.quick:
