@@ -20,9 +20,10 @@ The layers are the stage graph (:func:`walkswap.pipeline.stage_graph`, the
 tasks the Dask runner runs too) with each stage's frame chunks gathered
 into one layer.  Each layer depends on the layers of the stages it reads:
 frame by frame where both are per-frame (their chunks line up: same range,
-same chunk size), layer on layer otherwise.  For the demo job that is plate chunks →
-plate merge → matte chunks → track → qc, occlusion → render chunks →
-composite chunks → preview.
+same chunk size), layer on layer otherwise.  For the demo job that is
+plate chunks → plate merge → matte chunks → track → refine, qc, occlusion
+→ render chunks → composite chunks → preview.  A chunk as long as the shot
+gives one task per stage (no plate partials; layers named after stages).
 
 :func:`job_spec` is the XML job spec pyoutline serialises for Cuebot
 (``--dry-run`` prints it; no Cuebot is contacted and no pyoutline config is
