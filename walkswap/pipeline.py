@@ -24,9 +24,9 @@ import dataclasses
 import hashlib
 import json
 import os
-import sys
 import time
 
+from walkswap import logs
 from walkswap.errors import InputError
 from walkswap.validate import check_output_folder, plugin_passes
 
@@ -80,7 +80,10 @@ class _Run:
         self.job = job
         self.force = force
         self.progress = progress
-        self.log = log if progress and log is not None else (lambda _text: None)
+        if log is None:
+            log = logs.info
+        # with the walkswap logger configured (the CLI), its levels decide what is shown
+        self.log = log if progress or logs.is_configured() else (lambda _text: None)
         self.out = job.output.dir
         self.manifest_path = os.path.join(self.out, MANIFEST_NAME)
         self.manifest = self._read_manifest()
@@ -137,8 +140,8 @@ class _Run:
 
     @staticmethod
     def warn(text) -> None:
-        """A warning line on standard error, shown with ``-q`` too."""
-        print(text, file=sys.stderr, flush=True)
+        """A warning line (standard error, or the walkswap logger), shown with ``-q`` too."""
+        logs.warning(text)
 
     def bar(self, label, total):
         from walkswap.progress import Progress
@@ -1127,7 +1130,7 @@ def _check_selection(stages, frames) -> tuple:
 
 
 def run_job(job, *, stages=None, frames=None, force: bool = False, progress: bool = True,
-            log=print) -> dict:
+            log=None) -> dict:
     """Run (or bring up to date) the stages of a job, or some of them for some frames.
 
     Parameters
@@ -1147,8 +1150,10 @@ def run_job(job, *, stages=None, frames=None, force: bool = False, progress: boo
     progress : bool
         Show progress bars (on a terminal) and one line per stage
         (``plate: up to date``, ``track: done (12.3 s)``) through ``log``.
-    log : callable
-        Receives the per-stage lines; default ``print``.
+    log : callable, optional
+        Receives the per-stage lines; default :func:`walkswap.logs.info`
+        (the ``walkswap`` logger at INFO where it is configured, as the
+        CLI does, else printed).
 
     Returns
     -------

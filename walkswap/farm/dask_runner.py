@@ -63,7 +63,7 @@ def _client(distributed, scheduler, workers):
 
 
 def run_on_dask(jobs, *, scheduler="local", workers=2, chunk=None, force=False,
-                log=print) -> list:
+                log=None) -> list:
     """Run jobs on a Dask cluster, their frame chunks as tasks.
 
     Parameters
@@ -81,8 +81,9 @@ def run_on_dask(jobs, *, scheduler="local", workers=2, chunk=None, force=False,
         default: one chunk per stage (several jobs still run at once).
     force : bool
         Rerun every task.
-    log : callable
-        One line per finished task and per job.
+    log : callable, optional
+        One line per finished task and per job; default
+        :func:`walkswap.logs.info`.
 
     Returns
     -------
@@ -98,6 +99,9 @@ def run_on_dask(jobs, *, scheduler="local", workers=2, chunk=None, force=False,
     WalkswapError
         A task's error, as the task raised it (the other tasks are cancelled).
     """
+    from walkswap import logs
+
+    log = log or logs.info
     from walkswap.jobfile import load_job
     from walkswap.pipeline import stage_graph
 
