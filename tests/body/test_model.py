@@ -45,3 +45,48 @@ def test_dict_round_trip_and_segment_lengths():
     assert BodyModel.from_dict(d) == b
     with pytest.raises(ValueError, match="height_m"):
         BodyModel.from_dict({"segments": {}})
+
+
+def test_proportions_scale_the_segments_and_keep_the_head_top_at_h():
+    std = BodyModel(1.8)
+    b = std.with_proportions({"leg": 0.96, "thigh_share": 1.02, "torso": 1.06, "arm": 1.04,
+                              "upper_arm_share": 0.98, "shoulder_width": 0.94,
+                              "hip_width": 1.1})
+    assert_allclose(b.thigh_length + b.shank_length,
+                    0.96 * (std.thigh_length + std.shank_length))
+    assert_allclose(b.thigh_length / (b.thigh_length + b.shank_length),
+                    1.02 * std.thigh_length / (std.thigh_length + std.shank_length))
+    assert_allclose(b.hip_height, b.ankle_height + b.thigh_length + b.shank_length)
+    assert_allclose(b.torso_length, 1.06 * std.torso_length)
+    assert_allclose(b.upper_arm_length + b.forearm_length,
+                    1.04 * (std.upper_arm_length + std.forearm_length))
+    assert_allclose(b.shoulder_width, 0.94 * std.shoulder_width)
+    assert_allclose(b.hip_joint_offset, 1.1 * std.hip_joint_offset)
+    assert_allclose(b.shoulder_height + b.neck_to_head + b.head_radius, 1.8)
+    assert b.ankle_height == std.ankle_height and b.head_radius == std.head_radius
+    # standard factors are not stored: the standard body is equal to itself
+    assert std.with_proportions({"leg": 1.0}) == std and std.proportions == ()
+    assert BodyModel.from_dict(b.to_dict()) == b
+
+
+@pytest.mark.parametrize("props, match", [
+    ({"leg": 1.2}, "thigh_length would be 1.200"),
+    ({"torso": 0.85}, "would be"),
+    ({"leg": 1.06, "torso": 1.06}, "neck_to_head"),   # the head top would rise past H
+    ({"wingspan": 1.0}, "unknown proportions"),
+    ({"arm": -1.0}, "positive number"),
+])
+def test_proportions_outside_the_anthropometric_bounds_are_refused(props, match):
+    with pytest.raises(ValueError, match=match):
+        BodyModel(1.7, proportions=tuple(props.items()))
+
+
+def test_trunk_lean_shears_the_shoulders_forward():
+    import math
+
+    b = BodyModel(1.7, lean_deg=5.0)
+    assert_allclose(b.torso_shear, b.torso_length * math.tan(math.radians(5.0)))
+    assert BodyModel(1.7).torso_shear == 0.0
+    assert BodyModel.from_dict(b.to_dict()) == b
+    with pytest.raises(ValueError, match="lean_deg"):
+        BodyModel(1.7, lean_deg=20.0)

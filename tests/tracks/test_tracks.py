@@ -24,6 +24,7 @@ from walkswap.tracks.io import _json_path, track_from_dict, track_to_dict
 GOLDEN = Path(__file__).resolve().parent / "golden"
 GOLDEN_V1 = GOLDEN / "tracks-v1.json"
 GOLDEN_V2 = GOLDEN / "tracks-v2.json"
+GOLDEN_V3 = GOLDEN / "tracks-v3.json"
 GOLDEN_V0 = GOLDEN / "tracks-v0.json"
 H = 1.75
 
@@ -34,7 +35,7 @@ TOL_M, TOL_DEG, TOL_PX, TOL_SCORE = 5.1e-7, 5.1e-5, 5.1e-4, 5.1e-7
 
 def golden_dict() -> dict:
     """The current version's golden file."""
-    return json.loads(GOLDEN_V2.read_text(encoding="utf-8"))
+    return json.loads(GOLDEN_V3.read_text(encoding="utf-8"))
 
 
 def strict_loads(text: str):
@@ -179,7 +180,7 @@ def test_golden_v1_follows_body_model_and_camera_conventions():
     assert_allclose(thigh, t.body["segments"]["thigh"], atol=2e-6)
 
 
-@pytest.mark.parametrize("version, golden", [(1, GOLDEN_V1), (2, GOLDEN_V2)])
+@pytest.mark.parametrize("version, golden", [(1, GOLDEN_V1), (2, GOLDEN_V2), (3, GOLDEN_V3)])
 def test_golden_files_validate_against_their_shipped_schema(version, golden):
     import jsonschema
 
@@ -227,21 +228,69 @@ def test_schema_constants_match_the_writer():
     assert tuple(frame["required"]) == PARAM_NAMES
 
 
-def test_golden_v2_rewrites_to_the_same_data(tmp_path):
+def test_golden_v3_rewrites_to_the_same_data(tmp_path):
     out = tmp_path / "again.json"
-    write_tracks(out, read_tracks(GOLDEN_V2))
+    write_tracks(out, read_tracks(GOLDEN_V3))
     again, golden = strict_loads(out.read_text()), golden_dict()
     again.pop("generator")
     golden.pop("generator")
     assert again == golden
 
 
-def test_golden_v1_rewrites_as_version_2_with_the_same_data(tmp_path):
+def test_golden_v2_rewrites_as_version_3_with_the_same_data(tmp_path):
+    out = tmp_path / "again.json"
+    write_tracks(out, read_tracks(GOLDEN_V2))
+    again = strict_loads(out.read_text())
+    golden = json.loads(GOLDEN_V2.read_text(encoding="utf-8"))
+    assert again.pop("version") == 3 and golden.pop("version") == 2
+    again.pop("generator")
+    golden.pop("generator")
+    assert again == golden
+
+
+def test_golden_v3_joints_follow_its_fitted_body():
+    # version 3's body section: the walker's proportions and trunk lean; the
+    # joints of the golden file are the forward kinematics of that body
+    from walkswap.body.kinematics import forward_kinematics
+    from walkswap.body.model import BodyModel
+
+    t = read_tracks(GOLDEN_V3)
+    assert t.body["proportions"]["leg"] == 0.96 and t.body["lean_deg"] == 3.0
+    body = BodyModel.from_tracks_body(t.body, t.setup.height_m)
+    assert body.thigh_length == pytest.approx(t.body["segments"]["thigh"], abs=TOL_M)
+    assert body.torso_length == pytest.approx(t.body["segments"]["torso"], abs=TOL_M)
+    ok = np.all(np.isfinite(t.params), axis=1)
+    pose = forward_kinematics(body, t.setup.walk, t.params[ok])
+    for k, name in enumerate(JOINT_NAMES):
+        assert_allclose(t.joints3d[name][ok], pose.joints[:, k], atol=TOL_M)
+    # the shoulders lean forward of the pelvis by torso x tan(lean)
+    fwd = (t.joints3d["neck"][ok] - t.joints3d["pelvis"][ok]) @ t.setup.walk.forward
+    assert_allclose(fwd, body.torso_length * math.tan(math.radians(3.0)), atol=2 * TOL_M)
+    # a version-2 file is the standard body, upright
+    v2 = BodyModel.from_tracks_body(read_tracks(GOLDEN_V2).body, 1.75)
+    assert v2.proportions == () and v2.lean_deg == 0.0
+
+
+def test_body_proportions_outside_the_bounds_are_refused(tmp_path):
+    p = tmp_path / "bad.json"
+    d = golden_dict()
+    d["body"]["proportions"]["leg"] = 1.2
+    p.write_text(json.dumps(d))
+    with pytest.raises(InputError, match=r"bad\.json: .*thigh_length would be 1\.200"):
+        read_tracks(p)
+    d = golden_dict()
+    d["body"]["lean_deg"] = 30.0
+    p.write_text(json.dumps(d))
+    with pytest.raises(InputError, match=r"bad\.json: .*lean_deg"):
+        read_tracks(p)
+
+
+def test_golden_v1_rewrites_as_version_3_with_the_same_data(tmp_path):
     out = tmp_path / "again.json"
     write_tracks(out, read_tracks(GOLDEN_V1))
     again = strict_loads(out.read_text())
     golden = json.loads(GOLDEN_V1.read_text(encoding="utf-8"))
-    assert again.pop("version") == 2 and golden.pop("version") == 1
+    assert again.pop("version") == 3 and golden.pop("version") == 1
     again.pop("generator")
     golden.pop("generator")
     assert again == golden
@@ -272,9 +321,9 @@ def test_upgrade_leaves_input_alone_and_sets_version():
     d0 = json.loads(GOLDEN_V0.read_text())
     before = json.dumps(d0, sort_keys=True)
     d1 = upgrade_tracks_dict(d0)
-    assert d1["version"] == SCHEMA_VERSION == 2 and json.dumps(d0, sort_keys=True) == before
+    assert d1["version"] == SCHEMA_VERSION == 3 and json.dumps(d0, sort_keys=True) == before
     validate_tracks_dict(d1)
-    assert set(UPGRADES) == {0, 1}
+    assert set(UPGRADES) == {0, 1, 2}
     current = golden_dict()
     assert upgrade_tracks_dict(current) is current
 
@@ -295,7 +344,7 @@ def test_unknown_older_version_is_an_input_error(tmp_path):
     p = tmp_path / "ancient.json"
     p.write_text(json.dumps(d))
     with pytest.raises(InputError, match=r"tracks version -1 is unknown; this walkswap reads "
-                                         r"versions 0 to 2"):
+                                         r"versions 0 to 3"):
         read_tracks(p)
 
 
@@ -306,7 +355,7 @@ def test_validate_wants_an_upgraded_dict():
 
 def test_newer_version_is_rejected(tmp_path):
     d = golden_dict()
-    d["version"] = 3
+    d["version"] = 4
     d["something_new"] = {"a": 1}
     p = tmp_path / "future.tracks.json"
     p.write_text(json.dumps(d))
@@ -314,8 +363,8 @@ def test_newer_version_is_rejected(tmp_path):
         read_tracks(p)
     msg = str(info.value)
     assert msg.startswith(str(p) + ": ")
-    assert "written by a newer walkswap (tracks version 3)" in msg
-    assert "reads up to version 2" in msg and "upgrade walkswap" in msg
+    assert "written by a newer walkswap (tracks version 4)" in msg
+    assert "reads up to version 3" in msg and "upgrade walkswap" in msg
     assert isinstance(info.value, InputError)  # the CLI's one-line handling applies
 
 

@@ -32,7 +32,7 @@ _SEGMENT_KEYS = {"torso": "torso", "head": "neck_to_head", "upper_arm": "upper_a
 
 
 def _body(track) -> BodyModel:
-    return BodyModel(track.setup.height_m)
+    return BodyModel.from_tracks_body(track.body, track.setup.height_m)
 
 
 def _row(track, frame_index: int) -> np.ndarray:
@@ -57,7 +57,7 @@ def tracked_points(track, frame_index: int) -> dict | None:
     -------
     dict of str to (3,) ndarray or None
         The joints of docs/body-model.md (forward kinematics of the row with
-        ``BodyModel(track.setup.height_m)`` and ``track.setup.walk``), plus
+        the track's fitted body, ``BodyModel.from_tracks_body``, and ``track.setup.walk``), plus
         ``toe_l/r`` (ankle − 0.039 H·up + 0.110 H·forward) and ``hand_l/r``
         (the wrist continued along the forearm by ``hand_reach``).  None for
         an unfitted (NaN) row.

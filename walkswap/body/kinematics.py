@@ -144,7 +144,8 @@ def forward_kinematics(body: BodyModel, walk: WalkLine, params, *,
     hips = pelvis[:, None, :] + body.hip_joint_offset * side  # (N, 2, 3)
     knees = hips + body.thigh_length * direction(hip)
     ankles = knees + body.shank_length * direction(hip - kn)
-    shoulders = pelvis[:, None, :] + body.torso_length * u + 0.5 * body.shoulder_width * side
+    shoulders = (pelvis[:, None, :] + body.torso_length * u + body.torso_shear * f
+                 + 0.5 * body.shoulder_width * side)
     elbows = shoulders + body.upper_arm_length * direction(sh)
     wrists = elbows + body.forearm_length * direction(sh + el)
     neck = shoulders.mean(axis=1)

@@ -23,7 +23,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["PARAM_NAMES", "JOINT_NAMES", "PART_NAMES", "BodyModel"]
+__all__ = ["PARAM_NAMES", "JOINT_NAMES", "PART_NAMES", "PROPORTION_NAMES", "PROPORTION_SPREAD",
+           "BodyModel"]
 
 #: The nine pose parameters, in array order (docs/body-model.md).
 PARAM_NAMES = ("position", "shoulder_l", "shoulder_r", "elbow_l", "elbow_r",
@@ -77,19 +78,92 @@ _GIRTHS = frozenset({"torso_half_width", "torso_half_depth",
                      "foot_radius"})
 
 
+#: The walker's own proportions (docs/body-model.md, "Proportions"): factors
+#: on the standard model, 1 = Winter's fractions.
+#:
+#: - ``leg``: thigh + shank (the hip height above the ankle),
+#: - ``thigh_share``: the thigh's share of the leg,
+#: - ``torso``: hip-joint line to shoulder line (the neck takes up the rest, so
+#:   the head top stays at ``H``),
+#: - ``shoulder_width``: between the shoulder joints,
+#: - ``hip_width``: the hip joints' lateral offset and the outer hip width,
+#: - ``arm``: upper arm + forearm,
+#: - ``upper_arm_share``: the upper arm's share of the arm.
+PROPORTION_NAMES = ("leg", "thigh_share", "torso", "shoulder_width", "hip_width", "arm",
+                    "upper_arm_share")
+
+#: Largest relative change of any segment length against Winter's fraction
+#: (thigh, shank, torso, neck to head, shoulder width, hip offsets, upper
+#: arm, forearm): the spread of adult segment/stature ratios in the
+#: anthropometric surveys (about ±2.5 standard deviations).
+PROPORTION_SPREAD = 0.12
+
+#: Largest trunk lean (degrees) of :attr:`BodyModel.lean_deg`.
+MAX_LEAN_DEG = 15.0
+
+
+def _fractions(proportions: dict) -> dict:
+    """The fractions of H of a body with these proportion factors."""
+    f = dict(_FRACTIONS)
+    p = {k: 1.0 for k in PROPORTION_NAMES}
+    p.update(proportions)
+    leg0 = _FRACTIONS["thigh_length"] + _FRACTIONS["shank_length"]
+    share = _FRACTIONS["thigh_length"] / leg0 * p["thigh_share"]
+    leg = leg0 * p["leg"]
+    f["thigh_length"] = leg * share
+    f["shank_length"] = leg * (1.0 - share)
+    f["hip_height"] = _FRACTIONS["ankle_height"] + leg
+    f["knee_height"] = _FRACTIONS["ankle_height"] + f["shank_length"]
+    torso = (_FRACTIONS["shoulder_height"] - _FRACTIONS["hip_height"]) * p["torso"]
+    f["shoulder_height"] = f["hip_height"] + torso
+    f["neck_to_head"] = 1.0 - _FRACTIONS["head_radius"] - f["shoulder_height"]
+    f["shoulder_width"] = _FRACTIONS["shoulder_width"] * p["shoulder_width"]
+    f["hip_joint_offset"] = _FRACTIONS["hip_joint_offset"] * p["hip_width"]
+    f["hip_width"] = _FRACTIONS["hip_width"] * p["hip_width"]
+    arm0 = _FRACTIONS["upper_arm_length"] + _FRACTIONS["forearm_length"]
+    ua = _FRACTIONS["upper_arm_length"] / arm0 * p["upper_arm_share"]
+    f["upper_arm_length"] = arm0 * p["arm"] * ua
+    f["forearm_length"] = arm0 * p["arm"] * (1.0 - ua)
+    return f
+
+
+#: Segments whose length :data:`PROPORTION_SPREAD` bounds.
+_BOUNDED = ("thigh_length", "shank_length", "neck_to_head", "shoulder_width",
+            "hip_joint_offset", "upper_arm_length", "forearm_length")
+
+
+def proportions_problem(proportions: dict) -> str | None:
+    """Why these proportion factors are not a plausible body (``None`` where they are)."""
+    unknown = set(proportions) - set(PROPORTION_NAMES)
+    if unknown:
+        return f"unknown proportions {sorted(unknown)}; expected some of {PROPORTION_NAMES}"
+    for k, v in proportions.items():
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            return f"proportion {k!r}: expected a positive number, got {v!r}"
+    f = _fractions(proportions)
+    lo, hi = 1.0 - PROPORTION_SPREAD - 1e-9, 1.0 + PROPORTION_SPREAD + 1e-9
+    torso = (f["shoulder_height"] - f["hip_height"]) / (
+        _FRACTIONS["shoulder_height"] - _FRACTIONS["hip_height"])
+    for k, r in [(k, f[k] / _FRACTIONS[k]) for k in _BOUNDED] + [("torso_length", torso)]:
+        if not lo <= r <= hi:
+            return (f"{k} would be {r:.3f} x Winter's fraction (allowed "
+                    f"{1 - PROPORTION_SPREAD:g} to {1 + PROPORTION_SPREAD:g})")
+    return None
+
+
 def _fraction_property(key: str, doc: str):
     frac = _FRACTIONS[key]
 
     if key in _GIRTHS:
         def getter(self) -> float:
-            return frac * self.height_m * self.girth
+            return self._frac[key] * self.height_m * self.girth
 
         getter.__doc__ = f"{doc} (m): {frac:g} H × girth."
     else:
         def getter(self) -> float:
-            return frac * self.height_m
+            return self._frac[key] * self.height_m
 
-        getter.__doc__ = f"{doc} (m): {frac:g} H."
+        getter.__doc__ = f"{doc} (m): {frac:g} H (standard proportions)."
     return property(getter)
 
 
@@ -106,6 +180,16 @@ class BodyModel:
         anthropometric ones: clothing and build make silhouettes wider or
         narrower than the tables (0.5 to 2; default 1).  Lengths and the
         head do not change (a wider head would lift the head top).
+    proportions : mapping of str to float, optional
+        The walker's own proportions as factors on the standard ones
+        (:data:`PROPORTION_NAMES`; missing ones are 1): every segment stays
+        within ``1 ± PROPORTION_SPREAD`` of Winter's fraction and the head
+        top at ``H``.  Stored as a sorted tuple of ``(name, factor)`` pairs
+        of the factors other than 1.
+    lean_deg : float
+        The trunk's constant lean, forward positive (-15 to 15 degrees; 0:
+        upright): the shoulder line sits ``torso_shear`` ahead of the
+        pelvis, the torso is the sheared cylinder between them.
 
     Notes
     -----
@@ -115,6 +199,8 @@ class BodyModel:
 
     height_m: float
     girth: float = 1.0
+    proportions: tuple = ()
+    lean_deg: float = 0.0
 
     def __post_init__(self):
         try:
@@ -132,6 +218,42 @@ class BodyModel:
         if not (math.isfinite(g) and 0.5 <= g <= 2.0):
             raise ValueError(f"girth: {self.girth!r} is not plausible (expected 0.5 to 2)")
         object.__setattr__(self, "girth", g)
+        props = dict(self.proportions or {})
+        why = proportions_problem(props)
+        if why is not None:
+            raise ValueError(f"proportions: {why}")
+        props = tuple(sorted((k, float(v)) for k, v in props.items() if abs(v - 1.0) > 1e-12))
+        object.__setattr__(self, "proportions", props)
+        object.__setattr__(self, "_frac", _fractions(dict(props)))
+        try:
+            lean = float(self.lean_deg)
+        except (TypeError, ValueError):
+            raise ValueError(f"lean_deg: expected a number, got {self.lean_deg!r}") from None
+        if not (math.isfinite(lean) and abs(lean) <= MAX_LEAN_DEG):
+            raise ValueError(f"lean_deg: {self.lean_deg!r} is not plausible (expected "
+                             f"-{MAX_LEAN_DEG:g} to {MAX_LEAN_DEG:g} degrees)")
+        object.__setattr__(self, "lean_deg", lean)
+
+    def proportion(self, name: str) -> float:
+        """Factor ``name`` of :data:`PROPORTION_NAMES` (1 where standard)."""
+        if name not in PROPORTION_NAMES:
+            raise ValueError(f"proportion: unknown {name!r}; expected one of {PROPORTION_NAMES}")
+        return dict(self.proportions).get(name, 1.0)
+
+    def with_proportions(self, proportions) -> "BodyModel":
+        """The same walker with other proportion factors."""
+        return BodyModel(self.height_m, girth=self.girth, proportions=tuple(
+            dict(proportions).items()), lean_deg=self.lean_deg)
+
+    def with_lean(self, lean_deg: float) -> "BodyModel":
+        """The same walker with another trunk lean (degrees, forward positive)."""
+        return BodyModel(self.height_m, girth=self.girth, proportions=self.proportions,
+                         lean_deg=lean_deg)
+
+    @property
+    def torso_shear(self) -> float:
+        """How far the shoulder line sits ahead of the pelvis (m): torso length × tan(lean)."""
+        return self.torso_length * math.tan(math.radians(self.lean_deg))
 
     hip_height = _fraction_property("hip_height", "Hip (pelvis) height when standing")
     shoulder_height = _fraction_property("shoulder_height", "Shoulder height when standing")
@@ -203,15 +325,37 @@ class BodyModel:
                 "upper_arm_radius", "forearm_radius", "thigh_radius", "shank_radius")
         return {k: float(getattr(self, k)) for k in keys}
 
+    def proportions_dict(self) -> dict:
+        """Every factor of :data:`PROPORTION_NAMES` (1 where standard)."""
+        return {k: self.proportion(k) for k in PROPORTION_NAMES}
+
     def to_dict(self) -> dict:
-        """``{"height_m": H, "girth": g, "segments": segment_lengths()}`` (metres)."""
+        """``{"height_m": H, "girth": g, "proportions": {...}, "lean_deg":
+        lean, "segments": segment_lengths()}`` (metres)."""
         return {"height_m": self.height_m, "girth": self.girth,
+                "proportions": self.proportions_dict(), "lean_deg": self.lean_deg,
                 "segments": self.segment_lengths()}
 
     @classmethod
+    def from_tracks_body(cls, body: dict | None, height_m: float) -> "BodyModel":
+        """The fitted body of a tracks file's ``body`` section: girth from the
+        thigh radius, ``proportions`` and ``lean_deg`` (version 3; standard
+        and upright where absent)."""
+        body = body or {}
+        girth = 1.0
+        radii = body.get("radii") or {}
+        if "thigh_radius" in radii:
+            girth = radii["thigh_radius"] / (_FRACTIONS["thigh_radius"] * float(height_m))
+        return cls(height_m, girth=min(max(float(girth), 0.5), 2.0),
+                   proportions=tuple((body.get("proportions") or {}).items()),
+                   lean_deg=float(body.get("lean_deg") or 0.0))
+
+    @classmethod
     def from_dict(cls, d: dict) -> "BodyModel":
-        """Inverse of :meth:`to_dict`; only ``height_m`` is read (the segments
-        follow from it)."""
+        """Inverse of :meth:`to_dict`; ``height_m``, ``girth`` and
+        ``proportions`` are read (the segments follow from them)."""
         if not isinstance(d, dict) or "height_m" not in d:
             raise ValueError("body: expected a mapping with 'height_m'")
-        return cls(height_m=d["height_m"], girth=d.get("girth", 1.0))
+        return cls(height_m=d["height_m"], girth=d.get("girth", 1.0),
+                   proportions=tuple((d.get("proportions") or {}).items()),
+                   lean_deg=d.get("lean_deg", 0.0))

@@ -288,40 +288,45 @@ class SilhouetteRasterizer:
         pelvis = joints[:, joint_index("pelvis")]
         base = pelvis.copy()
         base[:, 1] = 0.0
-        delta = base - self._C
         # shrink the cylinder by OpenCV's growth, in metres at the torso's depth
-        mid = pelvis + (0.5 * body.torso_length) * WORLD_UP
+        mid = pelvis + (0.5 * body.torso_length) * WORLD_UP + (0.5 * body.torso_shear) * f
         depth = (mid - self._C) @ self._R[2]
         eps = _DILATION_PX * np.maximum(depth, _MIN_DEPTH) / self._f
         a = np.maximum(body.torso_half_width - eps, 1e-4)
         b = np.maximum(body.torso_half_depth - eps, 1e-4)
         y_bot = pelvis_height + eps
         y_top = pelvis_height + body.torso_length - eps
-        # generator lines: the side points whose normal is perpendicular to the ray
-        A = (delta @ lat) / a
-        B = (delta @ f) / b
-        rho = np.hypot(A, B)
-        valid = (rho > 1.0 + 1e-9) & (depth > _MIN_DEPTH)
-        theta0 = np.arctan2(B, A)
-        gamma = np.arccos(-1.0 / np.maximum(rho, 1.0 + 1e-9))
-        # a cap's near arc bounds the outline when the camera is on the cap's
-        # far side of its plane (seen from below for the top), else its far arc
+        # a leaning trunk is the sheared cylinder: the top cap moved forward
+        shear = body.torso_shear * (y_top - pelvis_height) / max(body.torso_length, 1e-9)
         cam_y = self._C[1]
-        near = 2.0 * np.pi - 2.0 * gamma
-        span_top = np.where(cam_y < y_top, -near, 2.0 * gamma)
-        span_bot = np.where(cam_y > y_bot, near, -2.0 * gamma)
         m = self._torso_arc
         t = self._t
         inner = self._inner
         out = []
-        for start, span, y in ((theta0 - gamma, span_top, y_top),
-                               (theta0 + gamma, span_bot, y_bot)):
+        valid = depth > _MIN_DEPTH
+        for top, y, shift in ((True, y_top, shear), (False, y_bot, 0.0)):
+            b0 = base + np.asarray(shift)[..., None] * f if top else base
+            delta = b0 - self._C
+            # generator lines: the side points whose normal is perpendicular to the ray
+            A = (delta @ lat) / a
+            B = (delta @ f) / b
+            rho = np.hypot(A, B)
+            valid = valid & (rho > 1.0 + 1e-9)
+            theta0 = np.arctan2(B, A)
+            gamma = np.arccos(-1.0 / np.maximum(rho, 1.0 + 1e-9))
+            # a cap's near arc bounds the outline when the camera is on the cap's
+            # far side of its plane (seen from below for the top), else its far arc
+            near = 2.0 * np.pi - 2.0 * gamma
+            if top:
+                start, span = theta0 - gamma, np.where(cam_y < y, -near, 2.0 * gamma)
+            else:
+                start, span = theta0 + gamma, np.where(cam_y > y, near, -2.0 * gamma)
             phi = start[:, None] + span[:, None] * t
             g = 1.0 + inner * (_chord_scale(span / (m - 1))[:, None] - 1.0)
-            pts = (base[:, None, :]
+            pts = (b0[:, None, :]
                    + (a[:, None] * g * np.cos(phi))[..., None] * lat
                    + (b[:, None] * g * np.sin(phi))[..., None] * f
-                   + y[:, None, None] * WORLD_UP)
+                   + np.broadcast_to(y, a.shape)[:, None, None] * WORLD_UP)
             out.append(pts)
         uv, z = self._pix(self._to_cam(np.concatenate(out, axis=1)))
         valid &= np.all(z > _MIN_DEPTH, axis=-1)

@@ -58,6 +58,12 @@ ELBOW_MIN_DEG = 8.0
 #: paths (degrees): walking elbows stay within the minimum and about 90°.
 ELBOW_PATH_VALUES = np.arange(ELBOW_MIN_DEG, 88.0 + 1e-9, 4.0)
 FOOT_NAMES = ("left", "right")
+#: The proportions step 2a fits (walkswap.body.model.PROPORTION_NAMES).
+FITTED_PROPORTIONS = ("leg", "thigh_share", "torso", "shoulder_width", "hip_width", "arm",
+                      "upper_arm_share")
+#: Where between the pelvis (0) and the shoulder line (1) the position step's
+#: upright torso-and-head fit pins a leaning trunk.
+LEAN_POSITION_SHARE = 0.6
 
 
 # -- the leg plan: footholds, timing, swing-foot position function -------------
@@ -238,6 +244,7 @@ class _State:
     fps: float
     params: np.ndarray = None          # (N, 9) current estimate
     q0: np.ndarray = None
+    q0_position: np.ndarray = None     # q0 of the position step (upright trunk)
     cycle: float = None                # gait cycle, frames
     plan: LegPlan = None
     stance_knee: np.ndarray = None
@@ -279,6 +286,11 @@ class StepwiseMatcher:
                                  "the frame')", min=0.0, max=1.0),
         "bridge_s": Option(1.0, float, "interpolate through gaps (occlusion) up to this long (s)",
                            min=0.0, max=10.0),
+        "body": Option(True, bool, "fit the walker's trunk lean (step 2a)"),
+        "proportions": Option(False, bool, "step 2a also fits the walker's proportions "
+                              "(docs/body-model.md; off: they hurt the arms, docs/matching.md)"),
+        "body_prior": Option(0.3, float, "pull of the proportions towards the standard model "
+                             "(IoU per squared log-factor)", min=0.0),
     }
 
     def __init__(self, **options):
@@ -287,8 +299,10 @@ class StepwiseMatcher:
     # The steps are methods so that a subclass can replace one of them.
     def fit(self, problem: MatchProblem, *, progress=None) -> MatchResult:
         st = self._prepare(problem)
-        steps = [self._step_position, self._step_legs, self._step_shape,
-                 self._step_shoulders, self._step_elbows]
+        steps = [self._step_position, self._step_legs]
+        if self.config["body"]:
+            steps.append(self._step_body)
+        steps += [self._step_shape, self._step_shoulders, self._step_elbows]
         if self.config["refine"] and self.config["refine_sweeps"] > 0:
             steps.append(self._step_refine)
         evals = []
@@ -405,6 +419,7 @@ class StepwiseMatcher:
         lam = cutoff_to_lambda(self.config["position_cutoff_s"] * st.fps)
         q_s, _ = robust_whittaker(q_meas, lam=lam)
         st.q0 = q_s
+        st.q0_position = q_s.copy()
         # Gait period from the legs' silhouette width.
         spread = np.full(len(st.t), np.nan)
         for i in idx:
@@ -682,9 +697,97 @@ class StepwiseMatcher:
         if abs(st.body.girth - girth) < 1e-9:
             return
         old = st.raster
-        st.body = BodyModel(st.body.height_m, girth=float(np.clip(girth, 0.5, 2.0)))
+        st.body = BodyModel(st.body.height_m, girth=float(np.clip(girth, 0.5, 2.0)),
+                            proportions=st.body.proportions, lean_deg=st.body.lean_deg)
         st.raster = SilhouetteRasterizer(old.full_camera, st.body, old.walk, scale=old.scale)
         st.raster.evaluations = old.evaluations
+
+    def _set_body(self, st: _State, body: BodyModel) -> None:
+        old = st.raster
+        st.body = body
+        st.raster = SilhouetteRasterizer(old.full_camera, body, old.walk, scale=old.scale)
+        st.raster.evaluations = old.evaluations
+
+    # -- step 2a: the walker's proportions ---------------------------------------
+    def _step_body(self, st: _State) -> None:
+        """The walker's trunk lean and, optionally, proportions (docs/body-model.md,
+        "Proportions and trunk lean fitted per shot"), whole sequence.
+
+        With the first leg plan in place, the trunk's lean is tried on a
+        small grid (−9° to 9°, then ±1.5°): the position step fitted an
+        upright torso and head, so a leaning trunk keeps them there with the
+        pelvis moved back by :data:`LEAN_POSITION_SHARE` × the shear, and
+        the legs are re-posed from the moved pelvis by the plan's inverse
+        kinematics (the planted feet stay on their footholds).  With the
+        ``proportions`` option each factor of :data:`FITTED_PROPORTIONS` is
+        then tried in turn (±4 %, ±8 %, then ±2 %).  Candidates are scored
+        by the mean silhouette IoU over up to 24 frames (as the girth: the
+        matching term prefers a bigger body) minus a pull towards the
+        standard model (``body_prior`` × the summed squared log-factors);
+        candidates outside the anthropometric bounds are not tried.  The
+        leg plan is then fitted again for the new body.
+        """
+        from walkswap.body.model import PROPORTION_NAMES, proportions_problem
+
+        idx = np.flatnonzero(st.valid)
+        if idx.size > 24:
+            idx = idx[np.round(np.linspace(0, idx.size - 1, 24)).astype(int)]
+        reg = self.config["body_prior"]
+        fit_props = self.config["proportions"]
+
+        start = st.body
+        q0_legs = st.q0.copy()
+
+        def score_body(body, props):
+            self._set_body(st, body)
+            p, _ = self._legs_params(st, st.plan, st.stance_knee, st.swing_offset)
+            p = np.where(np.isfinite(p), p, 0.0)
+            counts = st.raster.score_frames(p[idx], idx, st.small)
+            a, s_, m = counts[:, 0], counts[:, 1], counts[:, 2]
+            iou = float(np.mean(a / np.maximum(s_ + m - a, 1)))
+            return iou - reg * sum(math.log(v) ** 2 for v in props.values())
+
+        def score_lean(lean):
+            # The position step placed an upright trunk on the torso and head:
+            # a leaning one keeps them there with the pelvis moved back.
+            body = start.with_lean(lean)
+            st.q0 = q0_legs - LEAN_POSITION_SHARE * body.torso_shear
+            try:
+                return score_body(body, {})
+            finally:
+                st.q0 = q0_legs
+
+        lean, best = 0.0, score_lean(0.0)
+        for values in ((-9.0, -6.0, -3.0, 3.0, 6.0, 9.0), (-1.5, 1.5)):
+            centre = lean
+            for v in values:
+                trial = centre + v
+                e = score_lean(trial)
+                if e > best:
+                    best, lean = e, trial
+        start = start.with_lean(lean)
+        dq = -LEAN_POSITION_SHARE * start.torso_shear
+        st.q0 = q0_legs + dq
+        props = {k: 1.0 for k in PROPORTION_NAMES}
+        best = score_body(start, props)
+        for offsets in ((-0.08, -0.04, 0.04, 0.08), (-0.02, 0.02)) if fit_props else ():
+            for name in FITTED_PROPORTIONS:
+                centre = dict(props)
+                for o in offsets:
+                    trial = dict(centre)
+                    trial[name] = centre[name] + o
+                    if proportions_problem(trial) is not None:
+                        continue
+                    e = score_body(start.with_proportions(trial), trial)
+                    if e > best:
+                        best, props = e, trial
+        self._set_body(st, start.with_proportions(props))
+        shown = ", ".join(f"{k} {v:.2f}" for k, v in props.items() if abs(v - 1.0) > 1e-9)
+        st.notes.append(f"body proportions: {shown or 'standard'}; trunk lean {lean:+.1f}°")
+        # the leg plan again, for this body, from the position step's curve
+        # moved to the leaning trunk's pelvis
+        st.q0 = st.q0_position + dq
+        self._step_legs(st)
 
     # -- steps 3 and 4: arms ----------------------------------------------------
     def _arm_params(self, st, phase, sh, el):
@@ -960,6 +1063,7 @@ class StepwiseMatcher:
             cand = np.repeat(st.params[None, idx], len(vals), axis=0)
             cand[:, :, c] = vals[:, None]
             e = self._energies(st, cand, idx)                       # (V, len(idx))
+
             path = np.empty(idx.size)
             for run in runs:
                 path[run] = best_path(e[:, run], vals, weight=weight)
@@ -990,6 +1094,8 @@ class StepwiseMatcher:
                    "evaluations_by_step": dict(evals),
                    "processing_scale": st.raster.scale,
                    "girth": st.body.girth,
+                   "proportions": st.body.proportions_dict(),
+                   "lean_deg": st.body.lean_deg,
                    "notes": list(st.notes)}
         if fitted < 3:
             summary["notes"].append("fewer than 3 frames with a person: nothing fitted")

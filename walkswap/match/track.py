@@ -201,6 +201,18 @@ def check_result(result, n: int, name, *, frames=None) -> MatchResult:
     if isinstance(girth, bool) or not isinstance(girth, Real) or not 0.5 <= girth <= 2.0:
         raise fault(f"fit() returned summary['girth'] {girth!r:.80}, expected a number from "
                     f"0.5 to 2 (the body model's girth factor)")
+    props = summary.get("proportions", {})
+    if props:
+        from walkswap.body.model import proportions_problem
+
+        why = (f"{type(props).__name__}, expected a mapping" if not isinstance(props, dict)
+               else proportions_problem(props))
+        if why is not None:
+            raise fault(f"fit() returned summary['proportions']: {why}")
+    lean = summary.get("lean_deg", 0.0)
+    if isinstance(lean, bool) or not isinstance(lean, Real) or not abs(lean) <= 15.0:
+        raise fault(f"fit() returned summary['lean_deg'] {lean!r:.80}, expected a number from "
+                    f"-15 to 15 (the trunk's lean, degrees)")
     notes = summary.get("notes", [])
     if not isinstance(notes, (list, tuple)) or not all(isinstance(t, str) for t in notes):
         raise fault("fit() returned summary['notes'] that is not a list of text")
@@ -210,11 +222,19 @@ def check_result(result, n: int, name, *, frames=None) -> MatchResult:
     return result
 
 
+def track_body(track) -> BodyModel:
+    """The fitted body of a track: its height, girth (from the thigh radius),
+    proportions and trunk lean (standard and upright where the file has none)."""
+    return BodyModel.from_tracks_body(track.body, track.setup.height_m)
+
+
 def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher: dict,
                     source: dict, notes=(), walker: dict | None = None) -> PoseTrack:
     """Assemble the tracks object: parameters, joints in 3D and 2D, gait."""
     frames = np.asarray(frames, dtype=int)
-    body = BodyModel(setup.height_m, girth=float(result.summary.get("girth", 1.0)))
+    body = BodyModel(setup.height_m, girth=float(result.summary.get("girth", 1.0)),
+                     proportions=tuple((result.summary.get("proportions") or {}).items()),
+                     lean_deg=float(result.summary.get("lean_deg", 0.0)))
     params = np.array(result.params, dtype=float)
     # Flexions below 0 are a matcher's rounding; the file forbids them.
     for c in (3, 4, 7, 8):
@@ -246,6 +266,9 @@ def result_to_track(result: MatchResult, frames, setup: CameraSetup, *, matcher:
                            "ankle_height": segs["ankle_height"]},
               "radii": {k: v for k, v in segs.items() if k.endswith("radius")
                         or k.startswith("torso_half")}}
+    if body.proportions or body.lean_deg:
+        body_d["proportions"] = body.proportions_dict()
+        body_d["lean_deg"] = body.lean_deg
     footholds = []
     for fh in result.gait.get("footholds", []):
         pos = fh["position"]
@@ -394,11 +417,7 @@ def model_silhouettes(track):
     from walkswap.body.raster import SilhouetteRasterizer
 
     setup = track.setup
-    girth = 1.0
-    radii = (track.body or {}).get("radii", {})
-    if "thigh_radius" in radii:
-        girth = radii["thigh_radius"] / BodyModel(setup.height_m).thigh_radius
-    body = BodyModel(setup.height_m, girth=float(np.clip(girth, 0.5, 2.0)))
+    body = track_body(track)
     raster = SilhouetteRasterizer(setup.camera, body, setup.walk, scale=1.0)
     empty = (setup.camera.height, setup.camera.width)
     for p in track.params:

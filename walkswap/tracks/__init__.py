@@ -2,7 +2,7 @@
 
 The file format (``"schema": "walkswap.tracks"``, ``"version": 2``) is
 documented in docs/tracks-schema.md; its JSON Schema ships as
-``walkswap/tracks/schemas/tracks-2.json``.
+``walkswap/tracks/schemas/tracks-3.json``.
 """
 
 from walkswap.tracks.io import (AXES, DECIMALS, UNITS, UPGRADES, dumps_tracks, load_schema,

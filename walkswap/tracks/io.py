@@ -164,9 +164,21 @@ def _upgrade_1_to_2(d: dict) -> dict:
     return d
 
 
+def _upgrade_2_to_3(d: dict) -> dict:
+    """Version 2 to version 3: nothing to change.
+
+    Version 3 adds the optional ``body.proportions`` (the walker's fitted
+    proportions as factors on the standard body) and ``body.lean_deg`` (the
+    trunk's lean); a version-2 file has neither and reads as the standard
+    body, upright.
+    """
+    return d
+
+
 #: ``UPGRADES[k]`` turns a version-``k`` mapping into a version-``k + 1`` one.
 #: It gets a deep copy and may change it; the version number is set after it.
-UPGRADES: dict[int, Callable[[dict], dict]] = {0: _upgrade_0_to_1, 1: _upgrade_1_to_2}
+UPGRADES: dict[int, Callable[[dict], dict]] = {0: _upgrade_0_to_1, 1: _upgrade_1_to_2,
+                                                 2: _upgrade_2_to_3}
 
 
 def _header_version(d, path) -> int:
@@ -524,6 +536,11 @@ def track_to_dict(track: PoseTrack) -> dict:
             "segments": {k: _num(v, L) for k, v in track.body["segments"].items()}}
     if "radii" in track.body:
         body["radii"] = {k: _num(v, L) for k, v in track.body["radii"].items()}
+    if "proportions" in track.body:
+        body["proportions"] = {k: _num(v, DECIMALS["fraction"])
+                               for k, v in track.body["proportions"].items()}
+    if "lean_deg" in track.body:
+        body["lean_deg"] = _num(track.body["lean_deg"], A)
     gait = {"period_frames": _num(track.gait["period_frames"], DECIMALS["period"]),
             "footholds": [{"foot": fh["foot"], "frame_on": fh["frame_on"],
                            "frame_off": fh["frame_off"],

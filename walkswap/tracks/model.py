@@ -22,7 +22,7 @@ __all__ = ["SCHEMA_NAME", "SCHEMA_VERSION", "PARAM_NAMES", "JOINT_NAMES",
            "STANCES", "FRAME_FLAGS", "REQUIRED_SEGMENTS", "SOURCE_KEYS", "SUMMARY_KEYS", "PoseTrack"]
 
 SCHEMA_NAME = "walkswap.tracks"
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 # Defined here rather than imported from walkswap.body: the order is part of
 # the file format, which must not move if the code does.  A test checks that
@@ -367,9 +367,10 @@ def _check_name(name, what):
 def _check_body(body) -> dict:
     if not isinstance(body, dict):
         raise ValueError(f"body: expected a dict, got {type(body).__name__}")
-    unknown = sorted(set(body) - {"height_m", "segments", "radii"})
+    unknown = sorted(set(body) - {"height_m", "segments", "radii", "proportions", "lean_deg"})
     if unknown:
-        raise ValueError(f"body: unknown key(s) {unknown}; expected height_m, segments, radii")
+        raise ValueError(f"body: unknown key(s) {unknown}; expected height_m, segments, radii, "
+                         f"proportions, lean_deg")
     out = {"height_m": _positive(body.get("height_m"), "body.height_m")}
     segments = body.get("segments")
     if not isinstance(segments, dict):
@@ -385,6 +386,20 @@ def _check_body(body) -> dict:
             raise ValueError("body.radii: expected a dict of part name to metres")
         out["radii"] = {_check_name(k, "body.radii"): _positive(v, f"body.radii.{k}")
                         for k, v in radii.items()}
+    if body.get("proportions") is not None:
+        from walkswap.body.model import proportions_problem
+
+        props = body["proportions"]
+        why = (f"expected a dict of factor name to number, got {type(props).__name__}"
+               if not isinstance(props, dict) else proportions_problem(props))
+        if why is not None:
+            raise ValueError(f"body.proportions: {why}")
+        out["proportions"] = {k: float(v) for k, v in props.items()}
+    if body.get("lean_deg") is not None:
+        lean = body["lean_deg"]
+        if isinstance(lean, bool) or not isinstance(lean, (int, float)) or not abs(lean) <= 15:
+            raise ValueError(f"body.lean_deg: expected a number from -15 to 15, got {lean!r}")
+        out["lean_deg"] = float(lean)
     return out
 
 
