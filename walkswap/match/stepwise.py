@@ -17,6 +17,8 @@ parameters determine each other:
    follow from the alternation of the footholds, never from the image, so
    the legs crossing cannot swap them.  The pelvis's within-step speed
    change (a harmonic at the step frequency) is fitted with the legs.
+   2a. **Body**: the trunk's lean (and, optionally, the proportions) over
+   the whole sequence with that leg plan; then step 2 again for that body.
 3. **Shoulders**: amplitude, offset and lag of the periodic arm swing, tied
    to the gait phase (anti-phase to the leg of the same side), fitted over
    the whole sequence; then each side's own amplitude and offset.
@@ -783,7 +785,8 @@ class StepwiseMatcher:
                         best, props = e, trial
         self._set_body(st, start.with_proportions(props))
         shown = ", ".join(f"{k} {v:.2f}" for k, v in props.items() if abs(v - 1.0) > 1e-9)
-        st.notes.append(f"body proportions: {shown or 'standard'}; trunk lean {lean:+.1f}°")
+        st.notes.append(f"trunk lean {lean:+.1f}°" + (
+            f"; body proportions: {shown or 'standard'}" if fit_props else ""))
         # the leg plan again, for this body, from the position step's curve
         # moved to the leaning trunk's pelvis
         st.q0 = st.q0_position + dq
