@@ -1,12 +1,18 @@
-"""The stepwise matcher on a few population shots, scored against their truth.
+"""The stepwise matcher over a population of walkers, scored against their truth.
 
-What is asserted is what the matcher achieves today on walkers that are not
-its body model (docs/matching.md, "Accuracy over a population of walkers"):
-every frame fitted, no identity switch, hips below 0.8x and knees below the
-error of freezing each angle at its mean (measured today: hips 0.63-0.71x,
-knees 0.69-0.87x on these three shots).  The issue's population targets (hips and
-knees median <= 3 deg, shoulders and elbows <= 5 deg over >= 12 shots) are
-not met yet and are measured by benchmarks/bench_population.py instead.
+Twelve quick shots (640x360 or 800x450, 32 frames) of the seeded
+population (:mod:`walkswap.testing.population`): walkers that are not the
+matcher's body model, analytic and (where the CMU take is present)
+motion-capture gait, cameras given or estimated from the mattes, true or
+stage mattes, a pillar in some.  Asserted over the shots, per joint group:
+the median and the 90th percentile of the RMSE, and each shot's RMSE
+against the predictor that freezes every angle at its true mean.
+
+The issue's population targets (hips and knees median <= 3 deg and p90 <=
+5 deg, shoulders and elbows median <= 5 deg and p90 <= 8 deg) are not all
+met yet: the limits below are what the matcher reaches today with a small
+margin, a regression guard, and docs/matching.md ("Accuracy over a
+population of walkers") names the gap.
 """
 
 from __future__ import annotations
@@ -15,24 +21,81 @@ import numpy as np
 import pytest
 
 from walkswap.match.track import fit_track
+from walkswap.testing import default_mocap_path
 from walkswap.testing.population import frozen_mean_rmse, population_shot, population_specs
-from walkswap.testing.scoring import score_motion
+from walkswap.testing.scoring import GROUPS, score_motion
+
+N_SHOTS = 12
+
+#: (median, p90) RMSE limits per group (degrees): what stepwise reaches today
+#: on these twelve shots with a margin (measured, docs/matching.md: hips
+#: 5.0 / 7.7, knees 7.9 / 12.0, shoulders 8.5 / 14.9, elbows 14.8 / 26.6).
+#: The issue's targets (hips and knees 3 / 5, shoulders and elbows 5 / 8)
+#: are not met yet.
+LIMITS = {"hips": (6.0, 9.5), "knees": (9.5, 14.5), "shoulders": (10.0, 17.5),
+          "elbows": (17.5, 30.0)}
+
+
+@pytest.fixture(scope="module")
+def population_results():
+    bvh = default_mocap_path()
+    sources = ("curves", "mocap") if bvh.is_file() else ("curves",)
+    out = []
+    for spec in population_specs(N_SHOTS, seed=0, quick=True, sources=sources):
+        with population_shot(spec, bvh_path=bvh) as shot:
+            mattes = shot.input_mattes()
+            setup, _ = shot.matcher_setup(mattes)
+            track = fit_track(mattes, shot.frame_numbers, setup, matcher="stepwise")
+            out.append((spec, score_motion(track.params, shot.params),
+                        frozen_mean_rmse(shot.params)))
+    return out
+
+
+def _pct(values, q):
+    return float(np.percentile(np.asarray(values, float), q))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("index", [0, 1, 2])
-def test_stepwise_on_population_shots(index):
-    # quick shots (640x360 or 800x450, 32 frames), analytic gait: the take is
-    # not needed; seed 11 draws an estimated camera and stage mattes among them
-    spec = population_specs(3, seed=11, quick=True, sources=("curves",))[index]
-    with population_shot(spec) as shot:
-        mattes = shot.input_mattes()
-        setup, _ = shot.matcher_setup(mattes)
-        track = fit_track(mattes, shot.frame_numbers, setup, matcher="stepwise")
-        s = score_motion(track.params, shot.params)
-        base = frozen_mean_rmse(shot.params)
-    assert s["unfitted"] == 0
-    assert s["identity_switches"] == 0
-    assert s["rmse"]["hips"] < 0.8 * base["hips"], (s["rmse"], base)
-    assert s["rmse"]["knees"] < base["knees"], (s["rmse"], base)
-    assert np.isfinite(s["rmse"]["elbows"])
+def test_every_frame_fitted_without_identity_switches(population_results):
+    # measured: one switch, behind a pillar (shot 8); pelvis within 4.1 cm
+    # where the camera is given (an estimated camera has its own scale)
+    for spec, s, _base in population_results:
+        assert s["unfitted"] == 0, (spec.index, s)
+        assert s["identity_switches"] <= (1 if spec.occluder else 0), (spec.index, s)
+        if spec.camera_given:
+            assert s["rmse"]["position"] <= 0.05, (spec.index, s["rmse"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("group", list(GROUPS))
+def test_population_median_and_p90(population_results, group):
+    rmse = [s["rmse"][group] for _spec, s, _b in population_results]
+    med, p90 = _pct(rmse, 50), _pct(rmse, 90)
+    lim_med, lim_p90 = LIMITS[group]
+    assert med <= lim_med, (group, med, sorted(rmse))
+    assert p90 <= lim_p90, (group, p90, sorted(rmse))
+
+
+@pytest.mark.slow
+def test_legs_beat_the_frozen_mean_by_about_half(population_results):
+    # Hips and knees against freezing each angle at its true mean: measured
+    # hips at most 0.49x on every shot without a pillar (median 0.31x), knees
+    # at most 0.59x (median 0.49x); behind a pillar they do not (shot 8:
+    # 1.24x, 1.73x after an identity switch).
+    clear = [(s, b) for spec, s, b in population_results if not spec.occluder]
+    for group, shot_limit, median_limit in (("hips", 0.55, 0.35), ("knees", 0.65, 0.55)):
+        ratios = [s["rmse"][group] / b[group] for s, b in clear]
+        assert max(ratios) <= shot_limit, (group, sorted(ratios))
+        every = [s["rmse"][group] / b[group] for _spec, s, b in population_results]
+        assert _pct(every, 50) <= median_limit, (group, sorted(every))
+
+
+@pytest.mark.slow
+def test_arms_against_the_frozen_mean(population_results):
+    # Shoulders beat freezing on the median shot (measured 0.74x), not by
+    # half; the elbows do not beat it yet (median 1.15x: on the analytic
+    # walkers the true elbow moves little, frozen-mean 6-7 deg) -- a guard
+    # against them getting worse, not a claim that they are good.
+    for group, median_limit in (("shoulders", 0.85), ("elbows", 1.35)):
+        ratios = [s["rmse"][group] / b[group] for _spec, s, b in population_results]
+        assert _pct(ratios, 50) <= median_limit, (group, sorted(ratios))

@@ -737,7 +737,7 @@ class StepwiseMatcher:
         reg = self.config["body_prior"]
         fit_props = self.config["proportions"]
 
-        start = st.body
+        start = body0 = st.body
         q0_legs = st.q0.copy()
 
         def score_body(body, props):
@@ -787,6 +787,11 @@ class StepwiseMatcher:
         shown = ", ".join(f"{k} {v:.2f}" for k, v in props.items() if abs(v - 1.0) > 1e-9)
         st.notes.append(f"trunk lean {lean:+.1f}°" + (
             f"; body proportions: {shown or 'standard'}" if fit_props else ""))
+        if st.body == body0:
+            # upright and standard: the first leg plan stands
+            st.q0 = q0_legs
+            self._apply_legs(st)
+            return
         # the leg plan again, for this body, from the position step's curve
         # moved to the leaning trunk's pelvis
         st.q0 = st.q0_position + dq
