@@ -88,8 +88,12 @@ def _reference_mask(camera, body, walk, q, *, margin=12):
     p = jt[joint_index("pelvis")]
     lat, fwd = walk.left, walk.forward
     a_, b_ = body.torso_half_width, body.torso_half_depth
-    ol, of = (o - p) @ lat / a_, (o - p) @ fwd / b_
-    dl, df = d @ lat / a_, d @ fwd / b_
+    # a leaning trunk is the sheared cylinder: its axis moves forward by
+    # torso_shear over the torso's height, linear in the ray's parameter too
+    y0 = pose.pelvis_height[0]
+    k = body.torso_shear / body.torso_length
+    ol, of = (o - p) @ lat / a_, ((o - p) @ fwd - k * (o[1] - y0)) / b_
+    dl, df = d @ lat / a_, (d @ fwd - k * d[..., 1]) / b_
     qa = dl * dl + df * df
     qb = 2 * (ol * dl + of * df)
     qc = ol * ol + of * of - 1.0
@@ -127,6 +131,21 @@ def test_render_matches_per_pixel_ray_test(walk):
         assert _iou(got, ref) >= 0.985, (q, _iou(got, ref))
         # and no systematic growth or shrinkage
         assert abs(int(got.sum()) - int(ref.sum())) <= 0.015 * ref.sum()
+
+
+@pytest.mark.parametrize("walk", [SIDE, DIAG], ids=["side", "diagonal"])
+def test_leaning_body_of_other_proportions_matches_per_pixel_ray_test(walk):
+    body = BodyModel(1.75, lean_deg=-8.0, proportions=(("leg", 0.96), ("torso", 1.07),
+                                                      ("arm", 1.05), ("shoulder_width", 0.9)))
+    ras = SilhouetteRasterizer(PLATE, body, walk, scale=1.0)
+    for q in POSES[[0, 2]]:
+        ref = _reference_mask(ras.camera, body, walk, q)
+        got = ras.render(q)
+        assert _iou(got, ref) >= 0.985, (q, _iou(got, ref))
+        assert abs(int(got.sum()) - int(ref.sum())) <= 0.015 * ref.sum()
+    # and the lean moves the shoulders: the upright body's render differs
+    upright = SilhouetteRasterizer(PLATE, body.with_lean(0.0), walk, scale=1.0)
+    assert _iou(upright.render(POSES[0]), ras.render(POSES[0])) < 0.97
 
 
 @pytest.mark.parametrize("scale", [0.5, 0.25])
