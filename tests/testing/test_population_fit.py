@@ -6,7 +6,8 @@ matcher's body model, analytic and (where the CMU take is present)
 motion-capture gait, cameras given or estimated from the mattes, true or
 stage mattes, a pillar in some.  Asserted over the shots, per joint group:
 the median and the 90th percentile of the RMSE, and each shot's RMSE
-against the predictor that freezes every angle at its true mean.
+against the predictor that freezes every angle at its true mean; and the
+fitted trunk lean (step 2a) against the true one.
 
 The issue's population targets (hips and knees median <= 3 deg and p90 <=
 5 deg, shoulders and elbows median <= 5 deg and p90 <= 8 deg) are not all
@@ -48,7 +49,21 @@ def population_results():
             track = fit_track(mattes, shot.frame_numbers, setup, matcher="stepwise")
             out.append((spec, score_motion(track.params, shot.params),
                         frozen_mean_rmse(shot.params)))
+            leans.append((spec, float(track.body.get("lean_deg", 0.0)), _true_lean(shot)))
     return out
+
+
+#: (spec, fitted trunk lean, true trunk lean) per shot, filled by the fixture
+leans = []
+
+
+def _true_lean(shot) -> float:
+    """Mean lean of the true trunk (deg, forward +): shoulder midpoint against
+    the hip joints' midpoint in the plane of the walking direction and up."""
+    j = shot.joints3d
+    f = np.asarray(shot.setup.walk.forward, float)
+    v = 0.5 * (j["shoulder_l"] + j["shoulder_r"]) - 0.5 * (j["hip_l"] + j["hip_r"])
+    return float(np.degrees(np.arctan2(v @ f, v[:, 1])).mean())
 
 
 def _pct(values, q):
@@ -74,6 +89,19 @@ def test_population_median_and_p90(population_results, group):
     lim_med, lim_p90 = LIMITS[group]
     assert med <= lim_med, (group, med, sorted(rmse))
     assert p90 <= lim_p90, (group, p90, sorted(rmse))
+
+
+@pytest.mark.slow
+def test_fitted_trunk_lean_follows_the_true_one(population_results):
+    # Step 2a: the analytic walkers lean forward, the motion-capture subject
+    # back.  Measured: |fitted - true| median 2.4 deg, worst 7.6 deg (shot 5,
+    # camera estimated at 33 deg: no lean found, true -7.6); never the wrong
+    # side where the true lean is 2 deg or more.
+    errors = [abs(fit - true) for _spec, fit, true in leans]
+    assert _pct(errors, 50) <= 3.0, leans
+    for spec, fit, true in leans:
+        if abs(true) >= 2.0:
+            assert fit * true >= 0.0, (spec.index, fit, true)
 
 
 @pytest.mark.slow
