@@ -92,6 +92,13 @@ output:
 """
 
 
+def _stage_seconds(entry) -> float:
+    """A stage's seconds in the manifest: its record's, or the sum of its chunks'."""
+    if "seconds" in entry:
+        return float(entry["seconds"])
+    return sum(float(c["seconds"]) for c in entry.get("chunks", {}).values())
+
+
 def run_pipeline(shot: Path, out: Path) -> dict:
     job = out.parent / "job.yaml"
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -105,7 +112,7 @@ def run_pipeline(shot: Path, out: Path) -> dict:
     manifest = json.loads((out / "walkswap-manifest.json").read_text())
     from walkswap.pipeline import STAGES
 
-    stages = {name: float(manifest["stages"][name]["seconds"]) for name in STAGES
+    stages = {name: _stage_seconds(manifest["stages"][name]) for name in STAGES
               if name in manifest["stages"]}
     return {"wall": wall, "stages": stages, "stderr": proc.stderr.strip()}
 

@@ -38,6 +38,7 @@ occlusion:
 output:
   dir: out
   qc: true
+  render: true
 """
 
 

@@ -233,7 +233,7 @@ def overscan_run(tmp_path_factory):
     job = root / "job.yaml"
     job.write_text(f"input:\n  pattern: frames/shot.####.exr\ncamera:\n  file: camera.yaml\n"
                    f"avatar:\n  rig: {default_rig_path()}\n"
-                   f"output:\n  dir: out\n  preview: false\n")
+                   f"output:\n  dir: out\n  preview: false\n  render: true\n")
     run_job(job, progress=False, log=lambda _text: None)
     return root / "out", background, display_cam
 

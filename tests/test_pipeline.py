@@ -32,6 +32,7 @@ avatar:
 output:
   dir: {out}
   qc: true
+  render: true
 """
 
 

@@ -42,7 +42,7 @@ def two_walker_job(tmp_path_factory):
     job = root / "job.yaml"
     job.write_text(f"input:\n  pattern: frames/shot.####.png\n"
                    f"avatar:\n  rig: {default_rig_path()}\n"
-                   f"output:\n  dir: out\n  preview: false\n")
+                   f"output:\n  dir: out\n  preview: false\n  render: true\n")
     result = run_job(job, progress=False, log=lambda _text: None)
     return root / "out", truth, result
 

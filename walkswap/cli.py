@@ -215,6 +215,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--chunk", type=int, metavar="N",
                    help="with --scheduler: frames per task of the per-frame stages and the "
                         "plate (default: one task per stage)")
+    p.add_argument("--jobs", "-j", type=int, metavar="N",
+                   help="worker processes for the frame chunks (default: the job's run.jobs, "
+                        "else one per core; 1: all in this process); the outputs are the "
+                        "same bytes whatever N")
     _add_common(p)
     p.set_defaults(func=_cmd_run)
 
@@ -473,7 +477,12 @@ def _cmd_run(args) -> int:
     frames = None if args.frames is None else _parse_frames(args.frames)
     if frames is not None and stages is None:
         raise InputError("--frames needs --stage (the stages to run for those frames)")
+    if args.jobs is not None and args.jobs < 1:
+        raise InputError(f"--jobs: expected a number of worker processes from 1, got "
+                         f"{args.jobs}")
     if args.scheduler is not None:
+        if args.jobs is not None:
+            raise InputError("--jobs is for a run here: with --scheduler use --workers")
         if stages is not None:
             raise InputError("--stage and --frames run in this process: leave out --scheduler")
         from walkswap.farm.dask_runner import run_on_dask
@@ -485,8 +494,14 @@ def _cmd_run(args) -> int:
     if args.chunk is not None:
         raise InputError("--chunk needs --scheduler (a plain run does each stage whole)")
     for path in args.job:
-        run_job(load_job(path), stages=stages, frames=frames, force=args.force,
-                progress=not args.quiet)
+        job = load_job(path)
+        if stages is None:
+            from walkswap.farm.pool import run_pool
+
+            run_pool(job, jobs=args.jobs, force=args.force, progress=not args.quiet)
+        else:
+            run_job(job, stages=stages, frames=frames, force=args.force,
+                    progress=not args.quiet)
     return EXIT_OK
 
 

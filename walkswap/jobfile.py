@@ -19,8 +19,8 @@ from walkswap.validate import check_focal_px, check_height_m, check_output_folde
 
 __all__ = ["PASSES", "FORMATS", "DEPTH_FORMATS", "OCCLUSION_MODES", "Job", "InputSection",
            "CameraSection", "BackgroundSection", "MatteSection", "MatcherSection", "AvatarSection",
-           "OcclusionSection", "ShadowSection", "OutputSection", "ColorSection", "load_job",
-           "parse_job"]
+           "OcclusionSection", "ShadowSection", "OutputSection", "ColorSection", "RunSection",
+           "load_job", "parse_job"]
 
 #: Passes that can go into the multichannel EXR.
 PASSES = ("composite", "cleanplate", "matte", "avatar", "occlusion", "shadow")
@@ -31,7 +31,7 @@ DEPTH_FORMATS = ("float", "half")
 OCCLUSION_MODES = ("none", "given", "estimated")
 
 _SECTIONS = ("input", "camera", "background", "matte", "matcher", "avatar", "occlusion",
-             "shadow", "output", "color")
+             "shadow", "output", "color", "run")
 
 
 @dataclass(frozen=True)
@@ -150,6 +150,9 @@ class OutputSection:
     """Output folder and what goes into it.
 
     ``preview``: write ``preview.mp4`` (H.264 through ffmpeg) of the composite.
+    ``render``: also write the avatar alone, ``render/avatar.####.exr`` (the
+    render stage); without it the composite renders the avatar frame by
+    frame itself (the passes carry it) and no render files are written.
     ``depth``: storage of the passes' ``depth.Z``, ``"float"`` or ``"half"``
     (half rounds depth to within about 2 mm at 4-8 m; it saves 6 % of an
     uncompressed file, no writing time).  ``compression``: the passes' EXR
@@ -164,6 +167,7 @@ class OutputSection:
     depth: str = "float"
     qc: bool = False
     preview: bool = True
+    render: bool = False
     #: The EXRs' OCIO colour space; None: the working space.
     colorspace: str | None = None
     #: The display and view the PNG composite and the preview are encoded
@@ -177,6 +181,17 @@ class ColorSection:
     """Colour management (docs/compositing.md): the scene-linear working space."""
 
     working: str = "lin_rec709_scene"
+
+
+@dataclass(frozen=True)
+class RunSection:
+    """How ``walkswap run`` runs the job here: nothing of it goes into the stages' keys.
+
+    ``jobs``: worker processes for the frame chunks (``--jobs``); None: one
+    per core this process may use.
+    """
+
+    jobs: int | None = None
 
 
 @dataclass(frozen=True)
@@ -203,6 +218,7 @@ class Job:
     output: OutputSection
     shadow: ShadowSection = ShadowSection()
     color: ColorSection = ColorSection()
+    run: RunSection = RunSection()
 
     @property
     def colour(self):
@@ -495,7 +511,8 @@ def _shadow(c: _Checker, raw) -> ShadowSection:
 
 def _output(c: _Checker, raw) -> OutputSection:
     raw = c.mapping(raw, "output", ("dir", "passes", "formats", "compression", "depth",
-                                    "qc", "preview", "colorspace", "display", "view"))
+                                    "qc", "preview", "render", "colorspace", "display",
+                                    "view"))
     directory = c.path(raw.get("dir", "walkswap-out"), "output.dir", must_exist=False)
     if os.path.exists(directory):       # made at run time where missing
         try:
@@ -525,6 +542,7 @@ def _output(c: _Checker, raw) -> OutputSection:
                                      "name:level)")
     depth = c.string(raw.get("depth", "float"), "output.depth", choices=DEPTH_FORMATS)
     qc = c.boolean(raw.get("qc", False), "output.qc")
+    render = c.boolean(raw.get("render", False), "output.render")
     # the preview is made from the composite frames, so by default only
     # where they are written
     has_composite = "png" in formats or ("exr" in formats and "composite" in passes)
@@ -548,7 +566,17 @@ def _output(c: _Checker, raw) -> OutputSection:
             c.fail("", exc.message)
     return OutputSection(dir=directory, passes=passes, formats=formats,
                          compression=compression, depth=depth, qc=qc, preview=preview,
+                         render=render,
                          colorspace=colorspace, display=display, view=view)
+
+
+def _run(c: _Checker, raw) -> RunSection:
+    raw = c.mapping(raw, "run", ("jobs",))
+    jobs = raw.get("jobs")
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        c.fail("run.jobs", f"expected a number of worker processes from 1, got "
+                           f"{_describe(jobs)}")
+    return RunSection(jobs=jobs)
 
 
 # -- entry points ---------------------------------------------------------------------
@@ -595,7 +623,8 @@ def parse_job(data, *, path="job.yaml", root=None) -> Job:
                occlusion=_occlusion(c, data.get("occlusion")),
                shadow=_shadow(c, data.get("shadow")),
                output=_output(c, data.get("output")),
-               color=_color(c, data.get("color")))
+               color=_color(c, data.get("color")),
+               run=_run(c, data.get("run")))
 
 
 def load_job(path) -> Job:

@@ -30,7 +30,8 @@ import time
 from walkswap.errors import InputError
 from walkswap.validate import check_output_folder, plugin_passes
 
-__all__ = ["MANIFEST_NAME", "PIPELINE", "STAGES", "Stage", "Task", "run_job", "stage_graph"]
+__all__ = ["MANIFEST_NAME", "PIPELINE", "STAGES", "Stage", "Task", "output_files", "run_job",
+           "stage_graph", "up_to_date"]
 
 MANIFEST_NAME = "walkswap-manifest.json"
 MANIFEST_VERSION = 1
@@ -76,16 +77,18 @@ class _Run:
     folder, are never overwritten.
     """
 
-    def __init__(self, job, *, force, progress, log):
+    def __init__(self, job, *, force, progress, log, report=None):
         self.job = job
         self.force = force
         self.progress = progress
+        self.report = report
         self.log = log if progress and log is not None else (lambda _text: None)
         self.out = job.output.dir
         self.manifest_path = os.path.join(self.out, MANIFEST_NAME)
         self.manifest = self._read_manifest()
         self.status = {}
         self.keys = {}
+        self.absent = set()     # stages the job does not have (their ``when`` is false)
         self.shot_frames = []   # every frame of the shot (set by run_job)
         self.frames = []        # the frames the current stage works on
         self._cache = {}
@@ -135,14 +138,18 @@ class _Run:
     def path(self, rel) -> str:
         return os.path.join(self.out, rel)
 
-    @staticmethod
-    def warn(text) -> None:
+    silent = False      # no warnings (a check that runs nothing)
+
+    def warn(self, text) -> None:
         """A warning line on standard error, shown with ``-q`` too."""
-        print(text, file=sys.stderr, flush=True)
+        if not self.silent:
+            print(text, file=sys.stderr, flush=True)
 
     def bar(self, label, total):
         from walkswap.progress import Progress
 
+        if self.report is not None:
+            return _Reported(self.report, label, total)
         return Progress(label, total, enabled=None if self.progress else False)
 
     # -- what is done ---------------------------------------------------------------
@@ -354,6 +361,24 @@ class _Run:
 
 
 LOCK_DIR = ".walkswap-locks"
+
+
+class _Reported:
+    """A progress callback that hands ``(label, done, total)`` to ``report`` (no bar)."""
+
+    def __init__(self, report, label, total):
+        self.report, self.label, self.total = report, label, total
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return None
+
+    def __call__(self, done, total=None) -> None:
+        if total is not None:
+            self.total = total
+        self.report(self.label, done, self.total)
 
 
 def _parse_range(text) -> tuple:
@@ -942,6 +967,22 @@ def _composite_outputs(run) -> list:
     return files
 
 
+def _as_render_file(rgba):
+    """The avatar's RGBA as the render EXR stores it (half), as float32 again.
+
+    The composite of a job without render files is that of one with them,
+    bit for bit: the same avatar, rounded as the file would round it
+    (depth is stored as float: unchanged).
+    """
+    import numpy as np
+
+    from walkswap.io.images import _to_half
+
+    h, w, c = rgba.shape
+    return _to_half(np.ascontiguousarray(rgba).reshape(h, w * c)).reshape(h, w, c) \
+        .astype(np.float32)
+
+
 def _composite_run(run) -> None:
     import numpy as np
 
@@ -974,7 +1015,17 @@ def _composite_run(run) -> None:
 
         rig = load_rig(job.avatar.rig)
         shadows = [ContactShadow(rig, t, options=job.shadow.options()) for t in run.tracks]
-    renders = [walker_render_pattern(_output_walker(w, t)) for w, t in enumerate(run.tracks)]
+    if "render" in run.absent:
+        # no render files: the avatar is drawn here, frame by frame
+        from walkswap.avatar import AvatarRenderer, load_rig
+
+        rig = load_rig(job.avatar.rig) if shadows is None else rig
+        renderers = [(AvatarRenderer(rig, t), {int(f): r for r, f in enumerate(t.frames)})
+                     for t in run.tracks]
+        renders = None
+    else:
+        renders = [walker_render_pattern(_output_walker(w, t))
+                   for w, t in enumerate(run.tracks)]
     index = {f: i for i, f in enumerate(run.track.frames)}
     # the movie is fed while compositing only when this run composites every frame
     movie = _PreviewStream(run, plate.shape[:2]) \
@@ -986,7 +1037,11 @@ def _composite_run(run) -> None:
         with run.bar("composite", len(frames)) as bar:
             for i, frame in enumerate(frames):
                 avatars = []
-                for pattern in renders:
+                if renders is None:
+                    for renderer, rows in renderers:
+                        rgba, z = renderer.render(rows[int(frame)])
+                        avatars.append((_as_render_file(rgba), z))
+                for pattern in renders or ():
                     layers = read_layers(run.path(frame_path(pattern, frame)))
                     avatars.append((np.stack([layers[c] for c in "RGBA"], axis=-1),
                                     layers["depth.Z"]))
@@ -1084,19 +1139,25 @@ PIPELINE = (
     Stage("occlusion", _occlusion_inputs, _occlusion_settings, lambda run: [OCCLUSION_NAME],
           False, _occlusion_run),
     Stage("render", ("track",), _render_settings,
-          lambda run: _frames_of(RENDER_PATTERN, run.frames), True, _render_run),
+          lambda run: _frames_of(RENDER_PATTERN, run.frames), True, _render_run,
+          when=lambda run: run.job.output.render),
     Stage("composite", _composite_inputs, _composite_settings,
           _composite_outputs, True, _composite_run),
     Stage("preview", ("plate", "occlusion", "render"), _preview_settings,
           lambda run: [PREVIEW_NAME], False, _preview_run, when=_preview_when),
 )
 
-#: Every stage in run order (qc only runs when the job asks for it, preview
-#: only where ffmpeg is on PATH).
+#: Every stage in run order (qc and render only run when the job asks for
+#: them, preview only where ffmpeg is on PATH).
 STAGES = tuple(s.name for s in PIPELINE)
 
 
 _STAGE = {s.name: s for s in PIPELINE}
+
+#: Stages whose key is computed where the job does not have them: the
+#: render's is the avatar's, which the composite and the preview hold
+#: whether the avatar is drawn into render files or in the composite.
+_KEYED_WHEN_ABSENT = ("render",)
 
 
 def _check_selection(stages, frames) -> tuple:
@@ -1127,7 +1188,7 @@ def _check_selection(stages, frames) -> tuple:
 
 
 def run_job(job, *, stages=None, frames=None, force: bool = False, progress: bool = True,
-            log=print) -> dict:
+            log=print, report=None) -> dict:
     """Run (or bring up to date) the stages of a job, or some of them for some frames.
 
     Parameters
@@ -1149,6 +1210,10 @@ def run_job(job, *, stages=None, frames=None, force: bool = False, progress: boo
         (``plate: up to date``, ``track: done (12.3 s)``) through ``log``.
     log : callable
         Receives the per-stage lines; default ``print``.
+    report : callable, optional
+        ``report(label, done, total)`` as a stage's work is done (``total``
+        None where unknown), in place of the progress bars (the
+        ``--jobs`` workers report to their parent so).
 
     Returns
     -------
@@ -1171,7 +1236,7 @@ def run_job(job, *, stages=None, frames=None, force: bool = False, progress: boo
         job = load_job(job)
     selected, frames = _check_selection(stages, frames)
     out = check_output_folder(job.output.dir, create=True)
-    run = _Run(job, force=force, progress=progress, log=log)
+    run = _Run(job, force=force, progress=progress, log=log, report=report)
     run.frames = run.shot_frames = list(run.seq.frames)
     run.clean_manifest_temporaries()
     if frames is not None and not any(frames[0] <= f <= frames[1] for f in run.shot_frames):
@@ -1182,6 +1247,9 @@ def run_job(job, *, stages=None, frames=None, force: bool = False, progress: boo
     for stage in PIPELINE:
         run.frames = run.shot_frames
         if not stage.when(run):
+            run.absent.add(stage.name)
+            if stage.name in _KEYED_WHEN_ABSENT:
+                run.keys[stage.name] = _hash(stage.key(run))
             if selected is not None and stage.name in selected:
                 run.log(f"{stage.name}: not part of this job")
             continue
@@ -1198,26 +1266,66 @@ def run_job(job, *, stages=None, frames=None, force: bool = False, progress: boo
         if stage.name == last:
             break
     run.frames = run.shot_frames
-
-    o = job.output
-    files = {"cleanplate": run.path(PLATE_NAME), "matte": run.path(MATTE_PATTERN),
-             **({"refined_matte": run.path(REFINED_PATTERN)} if job.matte.refine else {}),
-             "tracks": run.path("tracks.json"), "bvh": run.path("tracks.bvh"),
-             "occlusion": run.path(OCCLUSION_NAME), "render": run.path(RENDER_PATTERN)}
-    if "exr" in o.formats:
-        files["passes"] = run.path(PASSES_PATTERN)
-    if "png" in o.formats:
-        files["composite"] = run.path(COMPOSITE_PATTERN)
-    if o.qc:
-        files["qc"] = run.path(os.path.join("qc", "qc.####.png"))
-    if "preview" in run.status:
-        files["preview"] = run.path(PREVIEW_NAME)
+    files = output_files(job, preview="preview" in run.status)
     ran = [s for s in STAGES if run.status.get(s) == "ran"]
     if selected is None or not ran:
         run.log("everything up to date" if not ran else
                 f"ran {', '.join(ran)}; results in {out}")
     return {"output": out, "manifest": run.manifest_path,
             "stages": {s: run.status[s] for s in STAGES if s in run.status}, "files": files}
+
+
+def output_files(job, *, preview: bool) -> dict:
+    """What a run of ``job`` writes: what -> path or pattern (``run_job``'s ``files``)."""
+    o = job.output
+
+    def path(rel):
+        return os.path.join(o.dir, rel)
+
+    files = {"cleanplate": path(PLATE_NAME), "matte": path(MATTE_PATTERN),
+             **({"refined_matte": path(REFINED_PATTERN)} if job.matte.refine else {}),
+             "tracks": path("tracks.json"), "bvh": path("tracks.bvh"),
+             "occlusion": path(OCCLUSION_NAME)}
+    if o.render:
+        files["render"] = path(RENDER_PATTERN)
+    if "exr" in o.formats:
+        files["passes"] = path(PASSES_PATTERN)
+    if "png" in o.formats:
+        files["composite"] = path(COMPOSITE_PATTERN)
+    if o.qc:
+        files["qc"] = path(os.path.join("qc", "qc.####.png"))
+    if preview:
+        files["preview"] = path(PREVIEW_NAME)
+    return files
+
+
+def up_to_date(job) -> bool:
+    """Whether every stage of ``job`` is up to date (nothing to run), checked as ``run_job`` does.
+
+    Reads the manifest and fingerprints the inputs; runs nothing and writes
+    nothing.  False as soon as one stage is not done (a later stage's key
+    may need that stage's outputs).
+    """
+    from walkswap.jobfile import Job, load_job
+
+    if not isinstance(job, Job):
+        job = load_job(job)
+    if not os.path.isdir(job.output.dir):
+        return False
+    run = _Run(job, force=False, progress=False, log=None)
+    run.silent = True
+    run.frames = run.shot_frames = list(run.seq.frames)
+    for stage in PIPELINE:
+        run.frames = run.shot_frames
+        if not stage.when(run):
+            run.absent.add(stage.name)
+            if stage.name in _KEYED_WHEN_ABSENT:
+                run.keys[stage.name] = _hash(stage.key(run))
+            continue
+        run.keys[stage.name] = _hash(stage.key(run))
+        if not run.done(stage):
+            return False
+    return True
 
 
 def _check_upstream(run, stage, selected, frames) -> None:
@@ -1227,7 +1335,7 @@ def _check_upstream(run, stage, selected, frames) -> None:
     ups = stage.upstream(run) + _READS.get(stage.name, ())
     for up in ups:
         if (up in selected and not (up == "plate" and frames is not None)) \
-                or up not in run.keys:
+                or up not in run.keys or up in run.absent:
             continue        # run just before in this call (a plate partial is not the
             # plate), or not part of the job
         upstage = _STAGE[up]
@@ -1301,7 +1409,7 @@ def frame_chunks(frames, chunk) -> list:
 #: Stages a stage reads the outputs of without their keys being in its own
 #: (the preview movie is encoded from the composite's frames, but keyed on
 #: what their pixels depend on): ordering only.
-_READS = {"preview": ("composite",)}
+_READS = {"preview": ("composite",), "composite": ("track",)}
 
 
 def _chunk_id(stage, rng) -> str:

@@ -263,6 +263,7 @@ camera:
 output:
   dir: out
   preview: false
+  render: true
   display: sRGB - Display
   view: Un-tone-mapped
 """

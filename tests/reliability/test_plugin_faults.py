@@ -445,7 +445,7 @@ def test_run_keeps_earlier_stages_and_resumes_from_the_failed_one(faulty, shot, 
     _job(job, shot, out, "fake-ok")
     assert main(["run", str(job), "-q"]) == 0, capsys.readouterr().err
     manifest = json.loads((out / MANIFEST_NAME).read_text())
-    assert set(manifest["stages"]) >= {"plate", "matte", "track", "render", "composite"}
+    assert set(manifest["stages"]) >= {"plate", "matte", "track", "composite"}
     assert {rel: (out / rel).stat().st_mtime_ns for rel in kept} == kept   # not redone
     from walkswap.tracks import read_tracks
 
