@@ -104,9 +104,14 @@ def run_pipeline(shot: Path, out: Path) -> dict:
     out.parent.mkdir(parents=True, exist_ok=True)
     job.write_text(JOB.format(shot=shot, out=out))
     cmd = [sys.executable, "-m", "walkswap.cli", "run", str(job), "-q"]
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if proc.returncode != 0:
         raise SystemExit(f"walkswap run failed (exit {proc.returncode}):\n{proc.stderr}")
     manifest = json.loads((out / "walkswap-manifest.json").read_text())
@@ -114,7 +119,7 @@ def run_pipeline(shot: Path, out: Path) -> dict:
 
     stages = {name: _stage_seconds(manifest["stages"][name]) for name in STAGES
               if name in manifest["stages"]}
-    return {"wall": wall, "stages": stages, "stderr": proc.stderr.strip()}
+    return {"wall": wall, "cpu": cpu, "stages": stages, "stderr": proc.stderr.strip()}
 
 
 class _Clock:
@@ -139,6 +144,7 @@ def io_floor(shot: Path, run_out: Path, floor_out: Path) -> dict:
     from walkswap.tracks import read_tracks
 
     matte_pattern = os.path.join("matte", "matte.####.png")
+    refined_pattern = os.path.join("matte", "refined.####.png")
     for sub in ("matte", "render", "passes", "composite"):
         (floor_out / sub).mkdir(parents=True, exist_ok=True)
     clock = _Clock()
@@ -165,10 +171,15 @@ def io_floor(shot: Path, run_out: Path, floor_out: Path) -> dict:
         h, w = plate.shape[:2]
         movie = clock.timed("preview encode", PreviewWriter, floor_out / PREVIEW_NAME,
                             width=w, height=h, fps=fps, **_PREVIEW_SETTINGS)
+    from walkswap.jobfile import OutputSection
+
+    # the writers and settings the run used: the job's defaults
+    o = OutputSection(dir=str(run_out))
+    has_render = (run_out / "render").is_dir()
     for f in frames:
         t0 = time.perf_counter()
         matte = read_image(run_out / frame_path(matte_pattern, f))[0][..., 0] > 0.5
-        render = read_layers(run_out / frame_path(RENDER_PATTERN, f))
+        render = read_layers(run_out / frame_path(RENDER_PATTERN, f)) if has_render else None
         passes = read_layers(run_out / frame_path(PASSES_PATTERN, f))
         comp_png = run_out / frame_path(COMPOSITE_PATTERN, f)
         comp = read_image(comp_png)[0]
@@ -176,10 +187,19 @@ def io_floor(shot: Path, run_out: Path, floor_out: Path) -> dict:
         untimed += time.perf_counter() - t0
         clock.timed("write PNG (occlusion, mattes)", write_image,
                     floor_out / frame_path(matte_pattern, f), matte)
-        clock.timed("write EXR (render)", write_layers,
-                    floor_out / frame_path(RENDER_PATTERN, f), render)
+        refined = run_out / frame_path(refined_pattern, f)
+        if refined.exists():
+            t0 = time.perf_counter()
+            rmatte = read_image(refined)[0][..., 0] > 0.5
+            untimed += time.perf_counter() - t0
+            clock.timed("write PNG (occlusion, mattes)", write_image,
+                        floor_out / frame_path(refined_pattern, f), rmatte)
+        if render is not None:
+            clock.timed("write EXR (render)", write_layers,
+                        floor_out / frame_path(RENDER_PATTERN, f), render)
         clock.timed("write EXR (passes)", write_layers,
-                    floor_out / frame_path(PASSES_PATTERN, f), passes, compression="zip")
+                    floor_out / frame_path(PASSES_PATTERN, f), passes,
+                    compression=o.compression, depth_channels_float=o.depth == "float")
         clock.timed("write PNG (composites)", write_image,
                     floor_out / frame_path(COMPOSITE_PATTERN, f), comp)
         if movie is not None:
@@ -215,13 +235,18 @@ def markdown(args, run: dict, floor: dict) -> str:
         f"at 25 fps (8-bit PNG frames and a camera file); job defaults (histogram-mode, "
         "stepwise, estimated occlusion, default avatar, contact shadow, passes EXR + composite "
         "PNG per frame, H.264 preview). Page cache warm.", "",
-        "| stage | seconds | ms/frame | share |", "|---|---:|---:|---:|"]
+        f"`walkswap run` with `--jobs` left to its default (one worker process per core: "
+        f"{m.get('cores', '?')} here); per stage, the seconds its tasks took summed over "
+        "the workers (a stage's chunks run side by side, and beside other stages' chunks, "
+        "so these add up to more than the wall time).", "",
+        "| stage | worker-seconds | ms/frame | share of the sum |", "|---|---:|---:|---:|"]
     for name, sec in run["stages"].items():
-        lines.append(f"| {name} | {sec:.1f} | {1000 * sec / n:.0f} | {sec / wall:.0%} |")
-    lines += [f"| start-up, job check, bookkeeping | {wall - stage_sum:.1f} | "
-              f"{1000 * (wall - stage_sum) / n:.0f} | {(wall - stage_sum) / wall:.0%} |",
-              f"| **`walkswap run`, wall** | **{wall:.1f}** | **{1000 * wall / n:.0f}** | "
-              f"100% |", "",
+        lines.append(f"| {name} | {sec:.1f} | {1000 * sec / n:.0f} | {sec / stage_sum:.0%} |")
+    lines += [f"| **sum over the stages** | **{stage_sum:.1f}** | "
+              f"**{1000 * stage_sum / n:.0f}** | 100% |",
+              f"| **`walkswap run`, wall** | **{wall:.1f}** | **{1000 * wall / n:.0f}** | |",
+              f"| `walkswap run`, CPU (user + system, all processes) | {run['cpu']:.1f} | "
+              f"{1000 * run['cpu'] / n:.0f} | |", "",
               "I/O floor (read every plate frame once; write the run's outputs again with the "
               "same writers and codecs; no computing):", "",
               "| part | seconds |", "|---|---:|"]
@@ -248,9 +273,9 @@ def markdown(args, run: dict, floor: dict) -> str:
                   "OpenImageIO converts a file of mixed channel formats channel by channel, "
                   "which at 1280x720 costs more than the zip compression itself.", ""]
     goal_time = "met" if wall < 60 else "not met"
-    goal_ratio = "met" if ratio <= 2 else "not met"
-    lines += [f"Goals: under 60 s — **{goal_time}** ({wall:.1f} s); within 2x of the I/O floor "
-              f"— **{goal_ratio}** ({ratio:.2f}x).", ""]
+    goal_ratio = "met" if ratio <= 1.3 else "not met"
+    lines += [f"Goals: under 60 s — **{goal_time}** ({wall:.1f} s); at most 1.3x the I/O floor "
+              f"measured in the same run — **{goal_ratio}** ({ratio:.2f}x).", ""]
     return "\n".join(lines)
 
 

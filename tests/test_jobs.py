@@ -141,8 +141,7 @@ def _children(pid: int) -> list:
     for entry in os.listdir("/proc"):
         if entry.isdigit():
             try:
-                with open(f"/proc/{entry}/stat") as fh:
-                    fields = fh.read().rsplit(")", 1)[1].split()
+                fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
             except OSError:
                 continue
             if int(fields[1]) == pid:
@@ -152,8 +151,7 @@ def _children(pid: int) -> list:
 
 def _alive(pid: int) -> bool:
     try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
     except OSError:
         return False
 
@@ -163,24 +161,25 @@ def _alive(pid: int) -> bool:
 def test_a_killed_two_worker_run_takes_its_workers_and_resumes(shot, reference):
     job = write_job(shot, "killed")
     out = job.parent / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "walkswap.cli", "run", str(job), "--jobs",
-                             "2", "-q"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    log = job.parent / "stderr.txt"
+    with open(log, "wb") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "walkswap.cli", "run", str(job),
+                                 "--jobs", "2", "-q"], stdout=subprocess.DEVNULL, stderr=err)
     try:
         deadline = time.monotonic() + 300
         # kill it while it composites
         while not any((out / "passes").glob("walkswap.*.exr")):
-            assert proc.poll() is None, proc.stderr.read().decode()
+            assert proc.poll() is None, log.read_text()
             assert time.monotonic() < deadline
             time.sleep(0.05)
-        workers = [p for p in _children(proc.pid)
-                   if "walkswap" in open(f"/proc/{p}/cmdline").read()
-                   or "multiprocessing" in open(f"/proc/{p}/cmdline").read()]
+        workers = _children(proc.pid)       # the worker processes (and multiprocessing's)
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert workers
+            proc.wait(timeout=30)
+    assert len(workers) >= 2
     gone = time.monotonic() + 30
     while any(_alive(p) for p in workers) and time.monotonic() < gone:
         time.sleep(0.1)

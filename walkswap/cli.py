@@ -480,6 +480,8 @@ def _cmd_run(args) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise InputError(f"--jobs: expected a number of worker processes from 1, got "
                          f"{args.jobs}")
+    if args.jobs is not None and stages is not None:
+        raise InputError("--jobs shares out a whole run: leave it out with --stage")
     if args.scheduler is not None:
         if args.jobs is not None:
             raise InputError("--jobs is for a run here: with --scheduler use --workers")

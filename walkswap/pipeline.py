@@ -967,6 +967,43 @@ def _composite_outputs(run) -> list:
     return files
 
 
+class _Writer:
+    """File writes on a thread of their own, in order, at most ``depth`` behind.
+
+    The composite of the next frame is computed while the last one's passes
+    and PNG are compressed and written (the writers release the GIL); a
+    write's error is raised by the next :meth:`submit` or by :meth:`finish`.
+    """
+
+    def __init__(self, depth: int = 2):
+        import collections
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.pool = ThreadPoolExecutor(1, thread_name_prefix="walkswap-write")
+        self.pending = collections.deque()
+        self.depth = depth
+
+    def submit(self, fn, *args, **kwargs) -> None:
+        while len(self.pending) >= self.depth:
+            self.pending.popleft().result()
+        self.pending.append(self.pool.submit(fn, *args, **kwargs))
+
+    def finish(self) -> None:
+        """Wait for every write; raise the first one's error."""
+        try:
+            while self.pending:
+                self.pending.popleft().result()
+        finally:
+            self.pool.shutdown(wait=True)
+
+    def abort(self) -> None:
+        """Drop the writes not started; wait for the one running (it is atomic)."""
+        for fut in self.pending:
+            fut.cancel()
+        self.pending.clear()
+        self.pool.shutdown(wait=True)
+
+
 def _as_render_file(rgba):
     """The avatar's RGBA as the render EXR stores it (half), as float32 again.
 
@@ -1033,6 +1070,7 @@ def _composite_run(run) -> None:
     # the passes keep the input's windows: its overscan is the clean plate's
     window, display = run.seq.full_window, run.seq.windows[1]
     full = run.plate_full if "exr" in o.formats else None
+    writer = _Writer()
     try:
         with run.bar("composite", len(frames)) as bar:
             for i, frame in enumerate(frames):
@@ -1073,19 +1111,22 @@ def _composite_run(run) -> None:
                         ch[name] = to_window(ch[name], window, display, outside=outside,
                                              fill=fill)
                     if ch:
-                        write_layers(run.path(frame_path(PASSES_PATTERN, frame)), ch,
-                                     compression=o.compression,
-                                     depth_channels_float=o.depth == "float",
-                                    colorspace=o.colorspace, working=job.color.working,
-                                    origin=window[:2], display_window=display,
-                                    attributes=run.frame_attributes(frame))
+                        writer.submit(write_layers, run.path(frame_path(PASSES_PATTERN, frame)),
+                                      ch, compression=o.compression,
+                                      depth_channels_float=o.depth == "float",
+                                      colorspace=o.colorspace, working=job.color.working,
+                                      origin=window[:2], display_window=display,
+                                      attributes=run.frame_attributes(frame))
                 if "png" in o.formats:
-                    write_image(run.path(frame_path(COMPOSITE_PATTERN, frame)), comp[..., :3],
-                                working=working, display=o.display, view=o.view)
+                    writer.submit(write_image, run.path(frame_path(COMPOSITE_PATTERN, frame)),
+                                  comp[..., :3], working=working, display=o.display,
+                                  view=o.view)
                 if movie is not None:
                     movie.write(comp)
                 bar(i + 1, len(frames))
+            writer.finish()
     except BaseException:
+        writer.abort()
         if movie is not None:
             movie.abort()
         raise
