@@ -16,18 +16,21 @@ What is measured
   for the run and the floor alike.
 * The run: ``python -m walkswap.cli run JOB -q`` in a subprocess on a fresh
   output folder, wall time from start to exit (interpreter start-up and
-  imports included), with the job's defaults: histogram-mode plate, matte,
+  imports included) and its CPU time (every process of it), with the job's
+  defaults (``--jobs``: one worker per core): histogram-mode plate, matte,
   stepwise track, estimated occlusion, the default avatar, the contact
-  shadow, the passes EXR (zip, half) and composite PNG of every frame, and
-  the H.264 preview.  Per-stage seconds are the ``seconds`` that
-  ``walkswap-manifest.json`` records for each stage.
+  shadow, the passes EXR (piz, half; depth float) and composite PNG of
+  every frame, and the H.264 preview.  Per-stage seconds are the
+  ``seconds`` that ``walkswap-manifest.json`` records for each stage,
+  summed over its chunks (worker-seconds: the chunks run side by side).
 * The I/O floor: in this process (imports not timed), the time to read
   every plate frame once (``open_sequence(...).read``) and to write the same
   output files with the same writers and codecs: the run's own outputs are
   loaded first (not timed) and written again to another folder with
-  ``write_image`` (clean plate EXR, matte PNGs, occlusion PNG, composite
-  PNGs), ``write_layers`` (render and passes EXRs, same channels and
-  compression) and the same ``PreviewWriter`` encode of the composite
+  ``write_image`` (clean plate EXR, matte and refined matte PNGs, occlusion
+  PNG, composite PNGs), ``write_layers`` (the passes EXRs with the job's
+  compression and depth storage, and the render EXRs where the run wrote
+  any) and the same ``PreviewWriter`` encode of the composite
   frames (its ffmpeg runs beside the writes, as in the run).  The floor is
   what a pipeline that computed nothing would still spend.
 """
@@ -233,8 +236,9 @@ def markdown(args, run: dict, floor: dict) -> str:
         "",
         f"Shot: the synthetic walker behind a pillar, {n} frames of {args.width}x{args.height} "
         f"at 25 fps (8-bit PNG frames and a camera file); job defaults (histogram-mode, "
-        "stepwise, estimated occlusion, default avatar, contact shadow, passes EXR + composite "
-        "PNG per frame, H.264 preview). Page cache warm.", "",
+        "stepwise, the matte refined after the track, estimated occlusion, default avatar "
+        "drawn in the composite (no render files), contact shadow, passes EXR (piz) + "
+        "composite PNG per frame, H.264 preview). Page cache warm.", "",
         f"`walkswap run` with `--jobs` left to its default (one worker process per core: "
         f"{m.get('cores', '?')} here); per stage, the seconds its tasks took summed over "
         "the workers (a stage's chunks run side by side, and beside other stages' chunks, "
@@ -257,21 +261,25 @@ def markdown(args, run: dict, floor: dict) -> str:
     comp_io = sum(parts.get(k, 0.0) for k in ("write EXR (passes)", "write PNG (composites)",
                                               "preview encode"))
     notes = []
+    top = max(st, key=st.get) if st else None
+    if top is not None:
+        notes.append(f"the {top} stage does {st[top] / stage_sum:.0%} of the work "
+                     f"({1000 * st[top] / n:.0f} ms/frame of worker time)")
     if "composite" in st:
+        drawn = "reading the render files back" if "render" in st else "drawing the avatar"
         notes.append(f"the composite stage's {st['composite']:.1f} s hold {comp_io:.1f} s of "
-                     "writing its files (passes EXR, composite PNG, preview), leaving "
-                     f"{st['composite'] - comp_io:.1f} s "
-                     f"({1000 * (st['composite'] - comp_io) / n:.0f} ms/frame) for reading the "
-                     "render back, the contact shadow, the layering and the sRGB encoding")
+                     "writing its files (as the floor writes them: passes EXR, composite PNG, "
+                     f"preview), leaving {st['composite'] - comp_io:.1f} s "
+                     f"({1000 * (st['composite'] - comp_io) / n:.0f} ms/frame) for {drawn}, "
+                     "the contact shadow, the layering and the sRGB encoding")
     if "render" in st:
         r_io = parts.get("write EXR (render)", 0.0)
         notes.append(f"the render stage's {st['render']:.1f} s hold {r_io:.1f} s of writing "
                      f"the render EXRs, leaving {st['render'] - r_io:.1f} s for drawing")
-    if notes:
-        lines += ["Where the time goes: " + "; ".join(notes) + ". The passes EXR (15 "
-                  "channels: 14 half, `depth.Z` float) dominates both the run and the floor: "
-                  "OpenImageIO converts a file of mixed channel formats channel by channel, "
-                  "which at 1280x720 costs more than the zip compression itself.", ""]
+    cores = run["cpu"] / wall
+    notes.append(f"the run kept {cores:.2f} cores busy on average (CPU {run['cpu']:.1f} s over "
+                 f"{wall:.1f} s wall) on a machine shared with other jobs")
+    lines += ["Where the time goes: " + "; ".join(notes) + ".", ""]
     goal_time = "met" if wall < 60 else "not met"
     goal_ratio = "met" if ratio <= 1.3 else "not met"
     lines += [f"Goals: under 60 s — **{goal_time}** ({wall:.1f} s); at most 1.3x the I/O floor "
