@@ -254,6 +254,8 @@ def run_pool(job, *, jobs=None, force=False, progress=True, log=print) -> dict:
     tasks = _graph(job, jobs, len(shot))
     if len(tasks) == len({t.stage for t in tasks}):       # one chunk: nothing to share out
         return run_job(job, force=force, progress=progress, log=log)
+    # no more workers than a stage has chunks: the others would only start up
+    jobs = min(jobs, max(sum(t.stage == s for t in tasks) for s in {t.stage for t in tasks}))
     job_path = os.path.abspath(job.path)
     ctx = multiprocessing.get_context("spawn")
     queue = ctx.Queue()
@@ -269,7 +271,7 @@ def run_pool(job, *, jobs=None, force=False, progress=True, log=print) -> dict:
     error = None
     warm = 0
     try:
-        with cf.ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=ctx,
+        with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
                                     initializer=_init_worker, initargs=(queue,)) as pool:
             while todo or running:
                 if error is None:
