@@ -76,7 +76,7 @@ def write_demo_job(output, shot_paths) -> str:
         "avatar": {"rig": rel(default_avatar_path())},
         "occlusion": {"mode": "estimated"},
         "shadow": {"enabled": True},
-        "output": {"dir": ".", "formats": ["exr", "png"], "qc": True},
+        "output": {"dir": ".", "formats": ["exr", "png"], "qc": True, "render": True},
     }
     path = os.path.join(output, DEMO_JOB)
     text = ("# walkswap demo job (written by `walkswap demo`; rerun with\n"
