@@ -16,18 +16,21 @@ What is measured
   for the run and the floor alike.
 * The run: ``python -m walkswap.cli run JOB -q`` in a subprocess on a fresh
   output folder, wall time from start to exit (interpreter start-up and
-  imports included), with the job's defaults: histogram-mode plate, matte,
+  imports included) and its CPU time (every process of it), with the job's
+  defaults (``--jobs``: one worker per core): histogram-mode plate, matte,
   stepwise track, estimated occlusion, the default avatar, the contact
-  shadow, the passes EXR (zip, half) and composite PNG of every frame, and
-  the H.264 preview.  Per-stage seconds are the ``seconds`` that
-  ``walkswap-manifest.json`` records for each stage.
+  shadow, the passes EXR (piz, half; depth float) and composite PNG of
+  every frame, and the H.264 preview.  Per-stage seconds are the
+  ``seconds`` that ``walkswap-manifest.json`` records for each stage,
+  summed over its chunks (worker-seconds: the chunks run side by side).
 * The I/O floor: in this process (imports not timed), the time to read
   every plate frame once (``open_sequence(...).read``) and to write the same
   output files with the same writers and codecs: the run's own outputs are
   loaded first (not timed) and written again to another folder with
-  ``write_image`` (clean plate EXR, matte PNGs, occlusion PNG, composite
-  PNGs), ``write_layers`` (render and passes EXRs, same channels and
-  compression) and the same ``PreviewWriter`` encode of the composite
+  ``write_image`` (clean plate EXR, matte and refined matte PNGs, occlusion
+  PNG, composite PNGs), ``write_layers`` (the passes EXRs with the job's
+  compression and depth storage, and the render EXRs where the run wrote
+  any) and the same ``PreviewWriter`` encode of the composite
   frames (its ffmpeg runs beside the writes, as in the run).  The floor is
   what a pipeline that computed nothing would still spend.
 """
@@ -92,22 +95,34 @@ output:
 """
 
 
+def _stage_seconds(entry) -> float:
+    """A stage's seconds in the manifest: its record's, or the sum of its chunks'."""
+    if "seconds" in entry:
+        return float(entry["seconds"])
+    return sum(float(c["seconds"]) for c in entry.get("chunks", {}).values())
+
+
 def run_pipeline(shot: Path, out: Path) -> dict:
     job = out.parent / "job.yaml"
     out.parent.mkdir(parents=True, exist_ok=True)
     job.write_text(JOB.format(shot=shot, out=out))
     cmd = [sys.executable, "-m", "walkswap.cli", "run", str(job), "-q"]
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if proc.returncode != 0:
         raise SystemExit(f"walkswap run failed (exit {proc.returncode}):\n{proc.stderr}")
     manifest = json.loads((out / "walkswap-manifest.json").read_text())
     from walkswap.pipeline import STAGES
 
-    stages = {name: float(manifest["stages"][name]["seconds"]) for name in STAGES
+    stages = {name: _stage_seconds(manifest["stages"][name]) for name in STAGES
               if name in manifest["stages"]}
-    return {"wall": wall, "stages": stages, "stderr": proc.stderr.strip()}
+    return {"wall": wall, "cpu": cpu, "stages": stages, "stderr": proc.stderr.strip()}
 
 
 class _Clock:
@@ -132,6 +147,7 @@ def io_floor(shot: Path, run_out: Path, floor_out: Path) -> dict:
     from walkswap.tracks import read_tracks
 
     matte_pattern = os.path.join("matte", "matte.####.png")
+    refined_pattern = os.path.join("matte", "refined.####.png")
     for sub in ("matte", "render", "passes", "composite"):
         (floor_out / sub).mkdir(parents=True, exist_ok=True)
     clock = _Clock()
@@ -158,10 +174,15 @@ def io_floor(shot: Path, run_out: Path, floor_out: Path) -> dict:
         h, w = plate.shape[:2]
         movie = clock.timed("preview encode", PreviewWriter, floor_out / PREVIEW_NAME,
                             width=w, height=h, fps=fps, **_PREVIEW_SETTINGS)
+    from walkswap.jobfile import OutputSection
+
+    # the writers and settings the run used: the job's defaults
+    o = OutputSection(dir=str(run_out))
+    has_render = (run_out / "render").is_dir()
     for f in frames:
         t0 = time.perf_counter()
         matte = read_image(run_out / frame_path(matte_pattern, f))[0][..., 0] > 0.5
-        render = read_layers(run_out / frame_path(RENDER_PATTERN, f))
+        render = read_layers(run_out / frame_path(RENDER_PATTERN, f)) if has_render else None
         passes = read_layers(run_out / frame_path(PASSES_PATTERN, f))
         comp_png = run_out / frame_path(COMPOSITE_PATTERN, f)
         comp = read_image(comp_png)[0]
@@ -169,10 +190,19 @@ def io_floor(shot: Path, run_out: Path, floor_out: Path) -> dict:
         untimed += time.perf_counter() - t0
         clock.timed("write PNG (occlusion, mattes)", write_image,
                     floor_out / frame_path(matte_pattern, f), matte)
-        clock.timed("write EXR (render)", write_layers,
-                    floor_out / frame_path(RENDER_PATTERN, f), render)
+        refined = run_out / frame_path(refined_pattern, f)
+        if refined.exists():
+            t0 = time.perf_counter()
+            rmatte = read_image(refined)[0][..., 0] > 0.5
+            untimed += time.perf_counter() - t0
+            clock.timed("write PNG (occlusion, mattes)", write_image,
+                        floor_out / frame_path(refined_pattern, f), rmatte)
+        if render is not None:
+            clock.timed("write EXR (render)", write_layers,
+                        floor_out / frame_path(RENDER_PATTERN, f), render)
         clock.timed("write EXR (passes)", write_layers,
-                    floor_out / frame_path(PASSES_PATTERN, f), passes, compression="zip")
+                    floor_out / frame_path(PASSES_PATTERN, f), passes,
+                    compression=o.compression, depth_channels_float=o.depth == "float")
         clock.timed("write PNG (composites)", write_image,
                     floor_out / frame_path(COMPOSITE_PATTERN, f), comp)
         if movie is not None:
@@ -206,15 +236,21 @@ def markdown(args, run: dict, floor: dict) -> str:
         "",
         f"Shot: the synthetic walker behind a pillar, {n} frames of {args.width}x{args.height} "
         f"at 25 fps (8-bit PNG frames and a camera file); job defaults (histogram-mode, "
-        "stepwise, estimated occlusion, default avatar, contact shadow, passes EXR + composite "
-        "PNG per frame, H.264 preview). Page cache warm.", "",
-        "| stage | seconds | ms/frame | share |", "|---|---:|---:|---:|"]
+        "stepwise, the matte refined after the track, estimated occlusion, default avatar "
+        "drawn in the composite (no render files), contact shadow, passes EXR (piz) + "
+        "composite PNG per frame, H.264 preview). Page cache warm.", "",
+        f"`walkswap run` with `--jobs` left to its default (one worker process per core: "
+        f"{m.get('cores', '?')} here); per stage, the seconds its tasks took summed over "
+        "the workers (a stage's chunks run side by side, and beside other stages' chunks, "
+        "so these add up to more than the wall time).", "",
+        "| stage | worker-seconds | ms/frame | share of the sum |", "|---|---:|---:|---:|"]
     for name, sec in run["stages"].items():
-        lines.append(f"| {name} | {sec:.1f} | {1000 * sec / n:.0f} | {sec / wall:.0%} |")
-    lines += [f"| start-up, job check, bookkeeping | {wall - stage_sum:.1f} | "
-              f"{1000 * (wall - stage_sum) / n:.0f} | {(wall - stage_sum) / wall:.0%} |",
-              f"| **`walkswap run`, wall** | **{wall:.1f}** | **{1000 * wall / n:.0f}** | "
-              f"100% |", "",
+        lines.append(f"| {name} | {sec:.1f} | {1000 * sec / n:.0f} | {sec / stage_sum:.0%} |")
+    lines += [f"| **sum over the stages** | **{stage_sum:.1f}** | "
+              f"**{1000 * stage_sum / n:.0f}** | 100% |",
+              f"| **`walkswap run`, wall** | **{wall:.1f}** | **{1000 * wall / n:.0f}** | |",
+              f"| `walkswap run`, CPU (user + system, all processes) | {run['cpu']:.1f} | "
+              f"{1000 * run['cpu'] / n:.0f} | |", "",
               "I/O floor (read every plate frame once; write the run's outputs again with the "
               "same writers and codecs; no computing):", "",
               "| part | seconds |", "|---|---:|"]
@@ -225,25 +261,29 @@ def markdown(args, run: dict, floor: dict) -> str:
     comp_io = sum(parts.get(k, 0.0) for k in ("write EXR (passes)", "write PNG (composites)",
                                               "preview encode"))
     notes = []
+    top = max(st, key=st.get) if st else None
+    if top is not None:
+        notes.append(f"the {top} stage does {st[top] / stage_sum:.0%} of the work "
+                     f"({1000 * st[top] / n:.0f} ms/frame of worker time)")
     if "composite" in st:
+        drawn = "reading the render files back" if "render" in st else "drawing the avatar"
         notes.append(f"the composite stage's {st['composite']:.1f} s hold {comp_io:.1f} s of "
-                     "writing its files (passes EXR, composite PNG, preview), leaving "
-                     f"{st['composite'] - comp_io:.1f} s "
-                     f"({1000 * (st['composite'] - comp_io) / n:.0f} ms/frame) for reading the "
-                     "render back, the contact shadow, the layering and the sRGB encoding")
+                     "writing its files (as the floor writes them: passes EXR, composite PNG, "
+                     f"preview), leaving {st['composite'] - comp_io:.1f} s "
+                     f"({1000 * (st['composite'] - comp_io) / n:.0f} ms/frame) for {drawn}, "
+                     "the contact shadow, the layering and the sRGB encoding")
     if "render" in st:
         r_io = parts.get("write EXR (render)", 0.0)
         notes.append(f"the render stage's {st['render']:.1f} s hold {r_io:.1f} s of writing "
                      f"the render EXRs, leaving {st['render'] - r_io:.1f} s for drawing")
-    if notes:
-        lines += ["Where the time goes: " + "; ".join(notes) + ". The passes EXR (15 "
-                  "channels: 14 half, `depth.Z` float) dominates both the run and the floor: "
-                  "OpenImageIO converts a file of mixed channel formats channel by channel, "
-                  "which at 1280x720 costs more than the zip compression itself.", ""]
+    cores = run["cpu"] / wall
+    notes.append(f"the run kept {cores:.2f} cores busy on average (CPU {run['cpu']:.1f} s over "
+                 f"{wall:.1f} s wall) on a machine shared with other jobs")
+    lines += ["Where the time goes: " + "; ".join(notes) + ".", ""]
     goal_time = "met" if wall < 60 else "not met"
-    goal_ratio = "met" if ratio <= 2 else "not met"
-    lines += [f"Goals: under 60 s — **{goal_time}** ({wall:.1f} s); within 2x of the I/O floor "
-              f"— **{goal_ratio}** ({ratio:.2f}x).", ""]
+    goal_ratio = "met" if ratio <= 1.3 else "not met"
+    lines += [f"Goals: under 60 s — **{goal_time}** ({wall:.1f} s); at most 1.3x the I/O floor "
+              f"measured in the same run — **{goal_ratio}** ({ratio:.2f}x).", ""]
     return "\n".join(lines)
 
 

@@ -116,7 +116,7 @@ def test_demo_job_spec_has_the_stage_layers_ranges_chunks_and_dependencies(demo_
         ("render", "track", lol),
         ("composite", "plate_merge", lol), ("composite", "matte", fbf),
         ("composite", "refine", fbf), ("composite", "occlusion", lol),
-        ("composite", "render", fbf),
+        ("composite", "render", fbf), ("composite", "track", lol),
     } | ({("preview", "plate_merge", lol), ("preview", "occlusion", lol),
           ("preview", "render", lol), ("preview", "composite", lol)} if preview else set())
     # the chain: plate chunks -> plate merge -> matte -> track -> render/composite
@@ -150,7 +150,7 @@ def test_chunk_size_and_a_leaner_job(demo_job, capsys, tmp_path):
     assert ("occlusion", "plate_merge", "LAYER_ON_LAYER") in deps
     assert not {d for d in deps if d[0] == "occlusion" and d[1] != "plate_merge"}
     assert {on for dep, on, _ in deps if dep == "composite"} == {
-        "plate_merge", "matte", "occlusion", "render"}
+        "plate_merge", "matte", "occlusion", "render", "track"}
     assert spec.findtext("show") == "walk" and spec.findtext("shot") == "sh010"
     assert spec.find("job").get("name") == "lean"
 
