@@ -199,3 +199,20 @@ def test_bad_images_name_the_argument():
         compute_matte(plate, (plate * 255).astype(np.uint8))
     with pytest.raises(InputError, match="differs from plate shape"):
         compute_matte(plate[:10], plate)
+
+
+def test_channel_reductions_equal_numpys_bit_for_bit():
+    """The adaptive matte's fast per-pixel max and RMS over the 3 channels give
+    exactly numpy's ``max(axis=2)`` and ``sqrt(mean(x * x, axis=2))``."""
+    from walkswap.matte import _max3, _rms3
+
+    rng = np.random.default_rng(7)
+    x = (rng.standard_normal((37, 53, 3)) * rng.uniform(0.01, 100.0, (37, 53, 1))) \
+        .astype(np.float32)
+    x[0, 0] = [np.inf, -1.0, 2.0]
+    assert np.array_equal(_max3(x), x.max(axis=2))
+    assert np.array_equal(_max3(np.abs(x)), np.abs(x).max(axis=2))
+    ref = np.sqrt(np.mean(x * x, axis=2))
+    got = _rms3(x)
+    assert got.dtype == ref.dtype == np.float32
+    assert np.array_equal(got, ref)

@@ -119,13 +119,28 @@ def _roots(image: np.ndarray) -> np.ndarray:
     return out
 
 
+def _max3(x: np.ndarray) -> np.ndarray:
+    """``x.max(axis=2)`` of an (H, W, 3) array, the same values: strided maxima
+    beat ndarray.max(axis=2) by ~30x on a 3-long axis."""
+    out = np.maximum(x[..., 0], x[..., 1])
+    np.maximum(out, x[..., 2], out=out)
+    return out
+
+
+def _rms3(x: np.ndarray) -> np.ndarray:
+    """``sqrt(mean(x * x, axis=2))`` of an (H, W, 3) float32 array, summed in the
+    same order as numpy's reduction (the same bits), several times faster."""
+    out = x[..., 0] * x[..., 0]
+    out += x[..., 1] * x[..., 1]
+    out += x[..., 2] * x[..., 2]
+    out /= np.float32(3)
+    return np.sqrt(out, out=out)
+
+
 def _raw_distance(frame: np.ndarray, plate_roots: np.ndarray) -> np.ndarray:
     """Distance in root units (perceptual units / _SCALE), (H, W) float32; NaN stays NaN."""
     diff = cv2.absdiff(_roots(frame), plate_roots).reshape(frame.shape)
-    # Strided maxima beat ndarray.max(axis=2) by ~30x on a 3-long axis.
-    dist = np.maximum(diff[..., 0], diff[..., 1])
-    np.maximum(dist, diff[..., 2], out=dist)
-    return dist
+    return _max3(diff)
 
 
 def _distance_to(frame: np.ndarray, plate_roots: np.ndarray) -> np.ndarray:
@@ -846,7 +861,7 @@ class MatteState:
         delta = pf - pp
         delta[~finite] = 0.0
         z = delta / sigma_p
-        zr = np.sqrt(np.mean(z * z, axis=2))
+        zr = _rms3(z)
         # The noise model may be too optimistic for this frame (a compressed
         # frame, a model without noise): never below what the frame shows.
         zr_scale = max(1.0, float(np.median(zr[::2, ::2])) / _RMS3_MEDIAN)
@@ -854,13 +869,13 @@ class MatteState:
         zr /= zr_scale
         r = opts.smooth_px
         zs = _box(z, r)
-        zsr = np.sqrt(np.mean(zs * zs, axis=2))
+        zsr = _rms3(zs)
         zs_scale = max(float(np.median(zsr[::2, ::2])) / _RMS3_MEDIAN, 1.0 / (2 * r + 1))
         zsr /= zs_scale
-        adelta = np.abs(delta).max(axis=2)
+        adelta = _max3(np.abs(delta))
         t = opts.threshold
         floor = _SEED_FLOOR if t is None or t == "auto" else float(t)
-        strong = (np.abs(z).max(axis=2) > opts.noise_k) & (adelta > floor) & finite
+        strong = (_max3(np.abs(z)) > opts.noise_k) & (adelta > floor) & finite
         if opts.open_px:
             strong = cv2.morphologyEx(strong.astype(np.uint8), cv2.MORPH_OPEN,
                                       _kernel(cv2.MORPH_RECT, opts.open_px)) > 0
