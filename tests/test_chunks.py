@@ -7,7 +7,6 @@ per-chunk records under a lock, and two runs of one job at once.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import subprocess
@@ -16,9 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from run_helpers import output_files
+from run_helpers import write_job as _write_job
 
 from walkswap.cli import main
-from walkswap.pipeline import LOCK_DIR, MANIFEST_NAME, run_job, stage_graph
+from walkswap.pipeline import MANIFEST_NAME, run_job, stage_graph
 
 N_FRAMES = 40          # more than one 32-frame segment of the matte's temporal chain
 FIRST = 1001
@@ -53,21 +54,7 @@ def shot(tmp_path_factory):
 
 
 def write_job(root: Path, name: str) -> Path:
-    from walkswap.avatar import default_rig_path
-
-    folder = root / name
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / "job.yaml"
-    # the same shot for every job (by the same absolute path: it is in the outputs' metadata)
-    path.write_text(JOB.format(shot=root / "shot", rig=default_rig_path()))
-    return path
-
-
-def output_files(out: Path) -> dict:
-    """Every output file's content hash, less the manifest and the lock files."""
-    return {str(p.relative_to(out)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(out.rglob("*")) if p.is_file() and p.name != MANIFEST_NAME
-            and LOCK_DIR not in p.relative_to(out).parts}
+    return _write_job(root, name, JOB)
 
 
 @pytest.fixture(scope="module")

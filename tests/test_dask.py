@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-import hashlib
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from run_helpers import output_files
+from run_helpers import write_job as _write_job
 
 from walkswap.errors import InputError
-from walkswap.pipeline import LOCK_DIR, MANIFEST_NAME, run_job
+from walkswap.pipeline import run_job
 
 N_FRAMES = 24
 
@@ -39,19 +40,7 @@ def shot(tmp_path_factory):
 
 
 def write_job(root: Path, name: str) -> Path:
-    from walkswap.avatar import default_rig_path
-
-    folder = root / name
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / "job.yaml"
-    path.write_text(JOB.format(shot=root / "shot", rig=default_rig_path()))
-    return path
-
-
-def output_files(out: Path) -> dict:
-    return {str(p.relative_to(out)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(out.rglob("*")) if p.is_file() and p.name != MANIFEST_NAME
-            and LOCK_DIR not in p.relative_to(out).parts}
+    return _write_job(root, name, JOB)
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,6 @@ and no temporaries.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import signal
 import subprocess
@@ -19,10 +18,12 @@ import time
 from pathlib import Path
 
 import pytest
+from run_helpers import output_files
+from run_helpers import write_job as _write_job
 
 from walkswap.cli import main
 from walkswap.io.atomic import TMP_MARK
-from walkswap.pipeline import LOCK_DIR, MANIFEST_NAME, run_job
+from walkswap.pipeline import MANIFEST_NAME, run_job
 
 N_FRAMES = 40          # two chunks for 2 workers: 32 frames (a matte segment) and 8
 
@@ -52,20 +53,7 @@ def shot(tmp_path_factory):
 
 
 def write_job(root: Path, name: str, extra: str = "") -> Path:
-    from walkswap.avatar import default_rig_path
-
-    folder = root / name
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / "job.yaml"
-    path.write_text(JOB.format(shot=root / "shot", rig=default_rig_path(), extra=extra))
-    return path
-
-
-def output_files(out: Path) -> dict:
-    """Every output file's content hash, less the manifest and the lock files."""
-    return {str(p.relative_to(out)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(out.rglob("*")) if p.is_file() and p.name != MANIFEST_NAME
-            and LOCK_DIR not in p.relative_to(out).parts}
+    return _write_job(root, name, JOB, extra=extra)
 
 
 @pytest.fixture(scope="module")
