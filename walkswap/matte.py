@@ -33,6 +33,8 @@ EXR) is the caller's business (see :mod:`walkswap.io`).
 
 from __future__ import annotations
 
+import functools
+import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
@@ -119,20 +121,24 @@ def _roots(image: np.ndarray) -> np.ndarray:
     return out
 
 
-def _max3(x: np.ndarray) -> np.ndarray:
-    """``x.max(axis=2)`` of an (H, W, 3) array, the same values: strided maxima
-    beat ndarray.max(axis=2) by ~30x on a 3-long axis."""
-    out = np.maximum(x[..., 0], x[..., 1])
-    np.maximum(out, x[..., 2], out=out)
+def _max3(x: np.ndarray, *, planar: bool = False) -> np.ndarray:
+    """``x.max(axis=2)`` of an (H, W, 3) array (``x.max(axis=0)`` of a (3, H, W)
+    one where ``planar``), the same values: strided maxima beat
+    ndarray.max(axis=2) by ~30x on a 3-long axis."""
+    c = (x[0], x[1], x[2]) if planar else (x[..., 0], x[..., 1], x[..., 2])
+    out = np.maximum(c[0], c[1])
+    np.maximum(out, c[2], out=out)
     return out
 
 
-def _rms3(x: np.ndarray) -> np.ndarray:
-    """``sqrt(mean(x * x, axis=2))`` of an (H, W, 3) float32 array, summed in the
-    same order as numpy's reduction (the same bits), several times faster."""
-    out = x[..., 0] * x[..., 0]
-    out += x[..., 1] * x[..., 1]
-    out += x[..., 2] * x[..., 2]
+def _rms3(x: np.ndarray, *, planar: bool = False) -> np.ndarray:
+    """``sqrt(mean(x * x, axis=2))`` of an (H, W, 3) float32 array (axis 0 of a
+    (3, H, W) one where ``planar``), summed in the same order as numpy's
+    reduction (the same bits), several times faster."""
+    c = (x[0], x[1], x[2]) if planar else (x[..., 0], x[..., 1], x[..., 2])
+    out = c[0] * c[0]
+    out += c[1] * c[1]
+    out += c[2] * c[2]
     out /= np.float32(3)
     return np.sqrt(out, out=out)
 
@@ -363,12 +369,12 @@ def _kernel(shape: int, radius: int) -> np.ndarray:
     return cv2.getStructuringElement(shape, (2 * radius + 1, 2 * radius + 1))
 
 
-def _keep_components(mask: np.ndarray, opts: MatteOptions) -> np.ndarray:
+def _keep_components(mask: np.ndarray, opts: MatteOptions, frame_px: int) -> np.ndarray:
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if n <= 1:
         return np.zeros(mask.shape, bool)
     areas = stats[1:, cv2.CC_STAT_AREA]
-    big = np.flatnonzero(areas >= opts.min_area_frac * mask.size) + 1
+    big = np.flatnonzero(areas >= opts.min_area_frac * frame_px) + 1
     if big.size == 0:
         return np.zeros(mask.shape, bool)
     if opts.keep == "walker":
@@ -417,6 +423,21 @@ def _fill_holes(mask: np.ndarray, max_area: float) -> np.ndarray:
 
 
 def _clean(raw: np.ndarray, opts: MatteOptions) -> np.ndarray:
+    box = _box_of(raw)
+    if box is None:
+        return np.zeros(raw.shape, bool)
+    # Cleaned in the box around the pixels, wide enough that the closing's
+    # dilation and erosion never reach its edge: the same result.
+    m = opts.open_px + 2 * opts.close_px + 2
+    rows, cols = raw.shape
+    y0, x0 = max(0, box[0] - m - m % 2), max(0, box[2] - m - m % 2)
+    y1, x1 = min(rows, box[1] + m), min(cols, box[3] + m)
+    out = np.zeros(raw.shape, bool)
+    out[y0:y1, x0:x1] = _clean_box(raw[y0:y1, x0:x1], opts, raw.size)
+    return out
+
+
+def _clean_box(raw: np.ndarray, opts: MatteOptions, frame_px: int) -> np.ndarray:
     mask = raw.astype(np.uint8)
     # A square opening removes whatever is thinner than 2r+1 pixels and
     # keeps corners (feet, shoulders); a round closing mends cracks without
@@ -426,7 +447,7 @@ def _clean(raw: np.ndarray, opts: MatteOptions) -> np.ndarray:
     if opts.close_px:
         mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE,
                                 _kernel(cv2.MORPH_ELLIPSE, opts.close_px))
-    kept = _keep_components(mask, opts)
+    kept = _keep_components(mask, opts, frame_px)
     if opts.fill_holes_frac > 0 and kept.any():
         kept = _fill_holes(kept, opts.fill_holes_frac * np.count_nonzero(kept))
     return kept
@@ -587,14 +608,24 @@ def _box(img: np.ndarray, r: int) -> np.ndarray:
     return cv2.blur(img, (2 * r + 1, 2 * r + 1), borderType=cv2.BORDER_REFLECT)
 
 
+def _gain_step(h: int, w: int) -> int:
+    """The sampling step of :func:`_fit_gain` on an ``h`` x ``w`` frame."""
+    return max(1, int(np.ceil(np.sqrt(h * w / _GAIN_SAMPLES))))
+
+
 def _fit_gain(frame, plate, sigma_lin, valid):
     """Per-channel ``frame ~ a * plate + b`` on likely-background pixels; (a, b) float32 (3,)."""
-    h, w, _ = frame.shape
-    step = max(1, int(np.ceil(np.sqrt(h * w / _GAIN_SAMPLES))))
-    f = frame[::step, ::step].reshape(-1, 3).astype(np.float64)
-    p = plate[::step, ::step].reshape(-1, 3).astype(np.float64)
-    s = sigma_lin[::step, ::step].reshape(-1, 3).astype(np.float64)
-    ok = valid[::step, ::step].reshape(-1) & np.all(np.isfinite(f), axis=1)
+    step = _gain_step(*frame.shape[:2])
+    return _fit_gain_samples(frame[::step, ::step], plate[::step, ::step],
+                             sigma_lin[::step, ::step], valid[::step, ::step])
+
+
+def _fit_gain_samples(frame, plate, sigma_lin, valid):
+    """:func:`_fit_gain` on the sampled pixels (every ``_gain_step``-th row and column)."""
+    f = frame.reshape(-1, 3).astype(np.float64)
+    p = plate.reshape(-1, 3).astype(np.float64)
+    s = sigma_lin.reshape(-1, 3).astype(np.float64)
+    ok = valid.reshape(-1) & np.all(np.isfinite(f), axis=1)
     a = np.ones(3)
     b = np.zeros(3)
     # Start from the median ratio (a large exposure change puts every pixel
@@ -622,27 +653,48 @@ def _fit_gain(frame, plate, sigma_lin, valid):
     return a.astype(np.float32), b.astype(np.float32)
 
 
+def _box_of(mask: np.ndarray):
+    """``(y0, y1, x0, x1)`` around ``mask``'s pixels, its start rounded down to even
+    (OpenCV labels 2x2 blocks: the crop keeps their alignment); None if empty."""
+    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
+    if w == 0 or h == 0:
+        return None
+    return y - y % 2, y + h, x - x % 2, x + w
+
+
 def _hysteresis(strong: np.ndarray, weak: np.ndarray, min_seed: int) -> np.ndarray:
     """Connected regions of ``weak | strong`` holding at least ``min_seed`` strong pixels."""
-    region = (weak | strong).astype(np.uint8)
-    n, labels = cv2.connectedComponents(region, connectivity=8)
+    region = weak | strong
+    out = np.zeros(strong.shape, bool)
+    box = _box_of(region)
+    if box is None:
+        return out
+    # Labelled in the box around the region only: the same components.
+    y0, y1, x0, x1 = box
+    n, labels = cv2.connectedComponents(region[y0:y1, x0:x1].view(np.uint8), connectivity=8)
     if n <= 1:
-        return np.zeros(strong.shape, bool)
-    counts = np.bincount(labels[strong], minlength=n)
+        return out
+    counts = np.bincount(labels[strong[y0:y1, x0:x1]], minlength=n)
     keep = counts >= max(1, min_seed)
     keep[0] = False
-    return keep[labels]
+    out[y0:y1, x0:x1] = keep[labels]
+    return out
 
 
 def _main_box(mask: np.ndarray):
     """Rows and columns (y0, y1, x0, x1) of the largest component of ``mask``; None if empty."""
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    box = _box_of(mask)
+    if box is None:
+        return None
+    by, _, bx, _ = box
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(
+        np.ascontiguousarray(mask[box[0]:box[1], box[2]:box[3]]).view(np.uint8), connectivity=8)
     if n <= 1:
         return None
     i = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     x, y, w, h = (int(stats[i, k]) for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP,
                                               cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
-    return y, y + h, x, x + w
+    return by + y, by + y + h, bx + x, bx + x + w
 
 
 def _shadow_pixels(frame, plate, sigma_lin, opts, r):
@@ -665,11 +717,13 @@ def _shadow_pixels(frame, plate, sigma_lin, opts, r):
     return shade, shade & (ratio <= _SHADOW_CORE), shade & (ratio >= _SHADOW_FAINT)
 
 
-def _reflection_pixels(frame, plate, sigma_lin, mask, r, neutral=None, shadow_lo=0.3):
+def _reflection_pixels(region, mask, r, neutral=None, shadow_lo=0.3):
     """Pixels of ``mask`` below the contact line that mirror the matte above it, dimmer.
 
-    Returns ``(removed, contact_row)``; ``removed`` is all False (and the row
-    None) where no line explains a reflection.
+    ``region(y0, y1, x0, x1)`` gives the frame, the (gain-corrected) plate and
+    the linear noise there (:meth:`_Front.region`).  Returns ``(removed,
+    contact_row)``; ``removed`` is all False (and the row None) where no line
+    explains a reflection.
     """
     box = _main_box(mask)
     removed = np.zeros(mask.shape, bool)
@@ -680,12 +734,13 @@ def _reflection_pixels(frame, plate, sigma_lin, mask, r, neutral=None, shadow_lo
     if height < 12:
         return removed, None
     m = mask[y0:y1, x0:x1]
+    frame, plate, sigma_lin = region(y0, y1, x0, x1)
     # Averaged over the smoothing square: a low-contrast leg's noisy
     # difference must not pass for a dimmer copy of itself.
-    f = _box(frame[y0:y1, x0:x1].astype(np.float32), r)
-    p = _box(plate[y0:y1, x0:x1].astype(np.float32), r)
+    f = _box(frame.astype(np.float32), r)
+    p = _box(plate.astype(np.float32), r)
     d = f - p
-    s = np.sqrt(np.sum(sigma_lin[y0:y1, x0:x1] ** 2, axis=2)) / np.float32(2 * r + 1)
+    s = np.sqrt(np.sum(sigma_lin ** 2, axis=2)) / np.float32(2 * r + 1)
     dn = np.sqrt(np.sum(d * d, axis=2))
     lo_rho, hi_rho = _REFLECT_RHO
 
@@ -781,6 +836,185 @@ def _refine_edge(mask, frame, plate, sigma_lin):
     return out
 
 
+# Rows/columns around the matte's box that _refine_edge reads: the ring one
+# pixel outside it, the 7x7 average (3) around that, and one to spare.
+_EDGE_MARGIN = 6
+
+
+def _bounds(mask: np.ndarray, margin: int):
+    """``(y0, y1, x0, x1)`` of the box around ``mask``'s pixels, ``margin`` wider, clipped."""
+    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
+    rows, cols = mask.shape
+    return (max(0, y - margin), min(rows, y + h + margin),
+            max(0, x - margin), min(cols, x + w + margin))
+
+
+@dataclass
+class _Front:
+    """What :meth:`MatteState.matte` decides on, per pixel, and where it looks closer.
+
+    ``z`` is the difference from the gain-corrected plate in units of its
+    noise (H, W, 3), ``zr`` and ``absz`` its root mean square and largest
+    magnitude over the channels, ``adelta`` the largest perceptual
+    difference, ``finite`` the pixels where frame and plate are finite
+    (``z`` is (3, H, W) where ``planar``).
+    ``region(y0, y1, x0, x1)`` gives the frame (NaN as 0), the gain-corrected
+    plate and the linear noise in a box: whole-frame arrays sliced on the
+    numpy path, computed for the box alone on the compiled one (the same
+    values).
+    """
+
+    z: np.ndarray
+    zr: np.ndarray
+    absz: np.ndarray
+    adelta: np.ndarray
+    finite: np.ndarray
+    gain: np.ndarray
+    offset: np.ndarray
+    region: object
+    planar: bool = False  # z (3, H, W) rather than (H, W, 3)
+
+
+def _front_numpy(frame, plate, valid, noise, opts) -> _Front:
+    """The front end in numpy (the reference; also where no noise model is given)."""
+    f = np.nan_to_num(frame.astype(np.float32, copy=False), nan=0.0, posinf=0.0)
+    finite = np.all(np.isfinite(frame), axis=2) & valid
+    pp = perceptual(plate)
+    pf = perceptual(f)
+    slope = _slope(plate)
+    if noise is not None:
+        sigma_p = noise * slope
+    else:
+        # One level per channel: the median |difference| of a normal is 0.674 s.
+        med = np.median(np.abs(pf - pp)[::2, ::2].reshape(-1, 3), axis=0) / 0.6745
+        sigma_p = np.broadcast_to(med.astype(np.float32), plate.shape)
+    sigma_p = np.maximum(sigma_p, np.float32(opts.noise_floor))
+    sigma_lin = sigma_p / slope
+    gain, offset = np.ones(3, np.float32), np.zeros(3, np.float32)
+    if opts.gain:
+        gain, offset = _fit_gain(f, plate, sigma_lin, finite)
+        plate = plate * gain + offset
+        pp = perceptual(plate)
+        sigma_p = sigma_p * gain * _slope(plate) / slope
+        sigma_p = np.maximum(sigma_p, np.float32(opts.noise_floor))
+        sigma_lin = sigma_p / _slope(plate)
+    delta = pf - pp
+    delta[~finite] = 0.0
+    z = delta / sigma_p
+    zr = _rms3(z)
+
+    def region(y0, y1, x0, x1):
+        return f[y0:y1, x0:x1], plate[y0:y1, x0:x1], sigma_lin[y0:y1, x0:x1]
+
+    return _Front(z=z, zr=zr, absz=_max3(np.abs(z)), adelta=_max3(np.abs(delta)),
+                  finite=finite, gain=gain, offset=offset, region=region)
+
+
+class _ShotArrays:
+    """A shot's per-pixel constants for the compiled front end (made once per state).
+
+    Channel planes, (3, H*W) each: the compiled loops read one plane at a time.
+    """
+
+    def __init__(self, plate, noise, noise_floor):
+        self.plate = np.ascontiguousarray(plate, dtype=np.float32)
+        self.slope = _slope(self.plate)
+        self.sigma_p = np.maximum(noise * self.slope, np.float32(noise_floor))
+        self.sigma_lin = self.sigma_p / self.slope
+        self.floor = np.float32(noise_floor)
+        h, w, _ = self.plate.shape
+
+        def planes(x):
+            return np.ascontiguousarray(np.moveaxis(x, 2, 0)).reshape(3, h * w)
+
+        self.plate_planes = planes(self.plate)
+        self.slope_planes = planes(self.slope)
+        self.sigma_planes = planes(self.sigma_p)
+
+
+_F32 = {name: np.float32(v) for name, v in
+        (("toe", _TOE), ("toe_root", _TOE_ROOT), ("scale", _SCALE))}
+_F32["half_scale"] = _F32["scale"] * np.float32(0.5)
+_NO_FLOOR = np.float32(-np.inf)
+
+
+def _front_jit(jit, frame, shot: _ShotArrays, valid, opts) -> _Front:
+    """:func:`_front_numpy` (with a noise model) in compiled loops; the same bits."""
+    frame = np.ascontiguousarray(frame, dtype=np.float32)
+    h, w, _ = frame.shape
+    n = h * w
+    gain, offset = np.ones(3, np.float32), np.zeros(3, np.float32)
+    if opts.gain:
+        step = _gain_step(h, w)
+        sample = frame[::step, ::step]
+        ok = np.all(np.isfinite(sample), axis=2) & valid[::step, ::step]
+        sample = np.nan_to_num(sample, nan=0.0, posinf=0.0)
+        gain, offset = _fit_gain_samples(sample, shot.plate[::step, ::step],
+                                         shot.sigma_lin[::step, ::step], ok)
+    k = _F32
+    d = np.empty((3, h, w), np.float32)
+    z = np.empty((3, h, w), np.float32)
+    sigma = np.empty((3, n), np.float32) if opts.gain else shot.sigma_planes
+    num = np.empty(n, np.float32)
+    for c, plane in enumerate(cv2.split(frame)):
+        dc = d[c].reshape(-1)
+        jit.difference(plane.reshape(-1), shot.plate_planes[c], gain[c], offset[c],
+                       k["toe"], k["toe_root"], k["scale"], dc)
+        if opts.gain:
+            # sigma_p * gain * slope(plate') / slope(plate), at least the floor.
+            jit.noise(shot.sigma_planes[c], shot.plate_planes[c], gain[c], offset[c],
+                      k["toe"], k["half_scale"], num)
+            jit.ratio(num, shot.slope_planes[c], shot.floor, sigma[c])
+        jit.ratio(dc, sigma[c], _NO_FLOOR, z[c].reshape(-1))
+    # A finite sum means finite values (a NaN or inf would carry through it;
+    # an overflow only sends a finite frame down the exact test).
+    with np.errstate(invalid="ignore", over="ignore"):
+        total = frame.sum(dtype=np.float32)
+    if np.isfinite(total):
+        finite = valid.copy()
+    else:
+        finite = np.all(np.isfinite(frame), axis=2) & valid
+    bad = ~finite
+    if bad.any():
+        # delta = 0 there: z = 0 / sigma_p (NaN where the plate is NaN).
+        d[:, bad] = 0.0
+        z[:, bad] = np.float32(0.0) / sigma.reshape(3, h, w)[:, bad]
+    zr = _rms3(z, planar=True)
+
+    def region(y0, y1, x0, x1):
+        # The numpy path's operations on the box alone.
+        f = np.nan_to_num(frame[y0:y1, x0:x1], nan=0.0, posinf=0.0)
+        plate = shot.plate[y0:y1, x0:x1]
+        if not opts.gain:
+            return f, plate, shot.sigma_lin[y0:y1, x0:x1]
+        slope = shot.slope[y0:y1, x0:x1]
+        plate = plate * gain + offset
+        slope_g = _slope(plate)
+        sigma_p = shot.sigma_p[y0:y1, x0:x1] * gain * slope_g / slope
+        sigma_p = np.maximum(sigma_p, shot.floor)
+        return f, plate, sigma_p / slope_g
+
+    return _Front(z=z, zr=zr, absz=_max3(np.abs(z), planar=True),
+                  adelta=_max3(np.abs(d), planar=True), finite=finite, gain=gain,
+                  offset=offset, region=region, planar=True)
+
+
+@functools.lru_cache(maxsize=1)
+def _load_jit():
+    """The compiled front end (:mod:`walkswap._matte_jit`), or None.
+
+    None where numba is missing or fails to load, or where ``WALKSWAP_NO_JIT=1``
+    (as for the background models); the matte then runs its numpy path.
+    """
+    if os.environ.get("WALKSWAP_NO_JIT", "") not in ("", "0"):
+        return None
+    try:
+        from walkswap import _matte_jit  # noqa: PLC0415
+    except Exception:  # noqa: BLE001 - any failure to import or cache means: no JIT
+        return None
+    return _matte_jit
+
+
 class MatteState:
     """The adaptive matte of a shot, frame after frame (see :class:`MatteOptions`).
 
@@ -820,10 +1054,21 @@ class MatteState:
         self.prev = None
         self.last = {}
         self._roots = None
+        self._shot = None
 
     def reset(self) -> None:
         """Forget the previous frame (at a cut, or before re-running)."""
         self.prev = None
+
+    def _front(self, frame) -> "_Front":
+        """The per-pixel front end of :meth:`matte` (compiled where it can be)."""
+        opts = self.options
+        jit = _load_jit() if self.noise is not None and frame.dtype == np.float32 else None
+        if jit is None:
+            return _front_numpy(frame, self.plate, self.valid, self.noise, opts)
+        if self._shot is None:
+            self._shot = _ShotArrays(self.plate, self.noise, opts.noise_floor)
+        return _front_jit(jit, frame, self._shot, self.valid, opts)
 
     def matte(self, frame: np.ndarray) -> np.ndarray:
         """The matte of the next frame, (H, W) bool (``method="difference"``: the plain one)."""
@@ -836,46 +1081,27 @@ class MatteState:
             if self._roots is None:
                 self._roots = _roots(self.plate)
             return _matte(frame, self._roots, opts, False)
-        f = np.nan_to_num(frame.astype(np.float32, copy=False), nan=0.0, posinf=0.0)
-        finite = np.all(np.isfinite(frame), axis=2) & self.valid
-        plate = self.plate
-        pp = perceptual(plate)
-        pf = perceptual(f)
-        slope = _slope(plate)
-        if self.noise is not None:
-            sigma_p = self.noise * slope
-        else:
-            # One level per channel: the median |difference| of a normal is 0.674 s.
-            med = np.median(np.abs(pf - pp)[::2, ::2].reshape(-1, 3), axis=0) / 0.6745
-            sigma_p = np.broadcast_to(med.astype(np.float32), plate.shape)
-        sigma_p = np.maximum(sigma_p, np.float32(opts.noise_floor))
-        sigma_lin = sigma_p / slope
-        gain, offset = np.ones(3, np.float32), np.zeros(3, np.float32)
-        if opts.gain:
-            gain, offset = _fit_gain(f, plate, sigma_lin, finite)
-            plate = plate * gain + offset
-            pp = perceptual(plate)
-            sigma_p = sigma_p * gain * _slope(plate) / slope
-            sigma_p = np.maximum(sigma_p, np.float32(opts.noise_floor))
-            sigma_lin = sigma_p / _slope(plate)
-        delta = pf - pp
-        delta[~finite] = 0.0
-        z = delta / sigma_p
-        zr = _rms3(z)
+        fr = self._front(frame)
+        z, zr, finite = fr.z, fr.zr, fr.finite
+        gain, offset = fr.gain, fr.offset
         # The noise model may be too optimistic for this frame (a compressed
         # frame, a model without noise): never below what the frame shows.
         zr_scale = max(1.0, float(np.median(zr[::2, ::2])) / _RMS3_MEDIAN)
         z /= zr_scale
         zr /= zr_scale
         r = opts.smooth_px
-        zs = _box(z, r)
-        zsr = _rms3(zs)
+        if fr.planar:
+            # cv2's box filter treats channels apart: a plane at a time, the same values.
+            zsr = _rms3([_box(plane, r) for plane in z], planar=True)
+        else:
+            zsr = _rms3(_box(z, r))
         zs_scale = max(float(np.median(zsr[::2, ::2])) / _RMS3_MEDIAN, 1.0 / (2 * r + 1))
         zsr /= zs_scale
-        adelta = _max3(np.abs(delta))
         t = opts.threshold
         floor = _SEED_FLOOR if t is None or t == "auto" else float(t)
-        strong = (_max3(np.abs(z)) > opts.noise_k) & (adelta > floor) & finite
+        # max |z / s| over the channels is max |z| / s, bit for bit (division
+        # by a positive number is monotone in every rounding).
+        strong = (fr.absz / np.float32(zr_scale) > opts.noise_k) & (fr.adelta > floor) & finite
         if opts.open_px:
             strong = cv2.morphologyEx(strong.astype(np.uint8), cv2.MORPH_OPEN,
                                       _kernel(cv2.MORPH_RECT, opts.open_px)) > 0
@@ -897,12 +1123,20 @@ class MatteState:
                 "shadow_px": 0, "reflection_px": 0}
         shade = core = None
         if opts.shadows and cand.any():
-            shade, core, faint = _shadow_pixels(f, plate, sigma_lin, opts, max(2, r))
+            # Only the candidate's pixels are tested: the box around them,
+            # with the averaging radius around it (the same values as over
+            # the whole frame: a box filter reads no further).
+            rs = max(2, r)
+            y0, y1, x0, x1 = _bounds(cand, rs)
+            shade, core, faint = (np.zeros(cand.shape, bool) for _ in range(3))
+            tests = _shadow_pixels(*fr.region(y0, y1, x0, x1), opts, rs)
+            for full, part in zip((shade, core, faint), tests):
+                full[y0:y1, x0:x1] = part
         contact = None
         if opts.reflections and cand.any():
             # Shadow-like pixels below the line neither explain nor refute a
             # reflection (the floor under the walker is often both).
-            refl, contact = _reflection_pixels(f, plate, sigma_lin, cand, max(1, r),
+            refl, contact = _reflection_pixels(fr.region, cand, max(1, r),
                                                neutral=shade, shadow_lo=opts.shadow_range[0])
             if contact is not None:
                 info["reflection_px"] = int(np.count_nonzero(refl))
@@ -940,7 +1174,10 @@ class MatteState:
                 cand = _hysteresis(strong & cand & ~shadow, cand & ~shadow, min_seed)
         matte = _clean(cand, opts)
         if matte.any():
-            matte = _refine_edge(matte, f, plate, sigma_lin)
+            # Only the edge moves: the matte's box and the 7x7 average's reach around it.
+            y0, y1, x0, x1 = _bounds(matte, _EDGE_MARGIN)
+            matte[y0:y1, x0:x1] = _refine_edge(matte[y0:y1, x0:x1],
+                                               *fr.region(y0, y1, x0, x1))
         self.prev = matte
         self.last = info
         return matte
