@@ -742,6 +742,11 @@ def _reflection_pixels(region, mask, r, neutral=None, shadow_lo=0.3):
     d = f - p
     s = np.sqrt(np.sum(sigma_lin ** 2, axis=2)) / np.float32(2 * r + 1)
     dn = np.sqrt(np.sum(d * d, axis=2))
+    # The per-pixel sums that do not depend on the line (the same values as
+    # summed for the rows each line takes).
+    p_p = np.sum(p * p, axis=2)
+    f_f = np.sum(f * f, axis=2)
+    f_p = np.sum(f * p, axis=2)
     lo_rho, hi_rho = _REFLECT_RHO
 
     def explain(c):
@@ -756,11 +761,11 @@ def _reflection_pixels(region, mask, r, neutral=None, shadow_lo=0.3):
         # The floor here, dimmed by a shadow (a), plus the mirrored colour
         # (rho): f = a p + rho m, fitted per pixel by least squares.
         pm, mm = p[rows], f[src]
-        spp = np.sum(pm * pm, axis=2)
-        smm = np.maximum(np.sum(mm * mm, axis=2), 1e-10)
+        spp = p_p[rows]
+        smm = np.maximum(f_f[src], 1e-10)
         spm = np.sum(pm * mm, axis=2)
         fr = f[rows]
-        sfp = np.sum(fr * pm, axis=2)
+        sfp = f_p[rows]
         sfm = np.sum(fr * mm, axis=2)
         det = spp * smm - spm * spm
         ok_det = det > 1e-6 * spp * smm
