@@ -91,29 +91,42 @@ def refine_matte(frame: np.ndarray, matte: np.ndarray, model: np.ndarray, *,
     r_core = max(1, int(round(core * height_px)))
     r_band = max(2, int(round(band * height_px)))
 
-    m8 = model.astype(np.uint8)
+    # Everything below happens within the model's box grown by the widest
+    # band (the furthest any of the masks reaches; the image's edges clip
+    # it as they clip the full frame's masks): the same masks as over the
+    # whole frame, for the cost of the box.
+    cols = np.flatnonzero(model[rows[0]:rows[-1] + 1].any(axis=0))
+    reach = 2 * r_band + 2
+    H, W = matte.shape
+    by0, by1 = max(0, rows[0] - reach), min(H, rows[-1] + 1 + reach)
+    bx0, bx1 = max(0, cols[0] - reach), min(W, cols[-1] + 1 + reach)
+    box = (slice(by0, by1), slice(bx0, bx1))
+    m8 = np.ascontiguousarray(model[box], dtype=np.uint8)
+    mat = matte[box]
     inner = cv2.erode(m8, _disk(r_core)).astype(bool)
     near = cv2.dilate(m8, _disk(r_band)).astype(bool)
     ring = cv2.dilate(m8, _disk(2 * r_band)).astype(bool)
     hull = cv2.dilate(m8, _disk(r_core)).astype(bool)
-    sure = inner & matte
+    sure = inner & mat
     if not sure.any():                       # model and matte disagree entirely: keep the matte
         return matte.copy()
 
-    gc = np.full(matte.shape, cv2.GC_BGD, np.uint8)
+    gc = np.full(mat.shape, cv2.GC_BGD, np.uint8)
     gc[ring] = cv2.GC_PR_BGD
-    gc[(matte & near) | model] = cv2.GC_PR_FGD
+    gc[(mat & near) | model[box]] = cv2.GC_PR_FGD
     gc[sure] = cv2.GC_FGD
 
     # GrabCut on the crop around the outer band (its colour models stay
     # local), scaled so the model is about ``work_px`` tall: GrabCut's cost
     # grows with the pixel count, and the colour models need no more.
-    ys, xs = np.nonzero(ring)
-    y0, y1 = max(0, ys.min() - 1), min(matte.shape[0], ys.max() + 2)
-    x0, x1 = max(0, xs.min() - 1), min(matte.shape[1], xs.max() + 2)
+    rr = np.flatnonzero(ring.any(axis=1))
+    rc = np.flatnonzero(ring.any(axis=0))
+    y0, y1 = max(0, rr[0] - 1), min(mat.shape[0], rr[-1] + 2)
+    x0, x1 = max(0, rc[0] - 1), min(mat.shape[1], rc[-1] + 2)
     scale = min(1.0, work_px / height_px)
     size = (max(1, int(round((x1 - x0) * scale))), max(1, int(round((y1 - y0) * scale))))
-    img = linear_to_srgb_codes(frame[y0:y1, x0:x1, :3], 8).astype(np.uint8)[:, :, ::-1]
+    img = linear_to_srgb_codes(frame[by0 + y0:by0 + y1, bx0 + x0:bx0 + x1, :3], 8) \
+        .astype(np.uint8)[:, :, ::-1]
     sub = np.ascontiguousarray(gc[y0:y1, x0:x1])
     if scale < 1.0:
         img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
@@ -128,7 +141,9 @@ def refine_matte(frame: np.ndarray, matte: np.ndarray, model: np.ndarray, *,
         cv2.grabCut(np.ascontiguousarray(img), sub, None, bgd, fgd,
                     int(iterations), cv2.GC_INIT_WITH_MASK)
     except cv2.error:                        # a degenerate colour model (one colour only)
-        return matte & near
+        out = np.zeros_like(matte)
+        out[box] = mat & near
+        return out
     grown = ((sub == cv2.GC_FGD) | (sub == cv2.GC_PR_FGD)).astype(np.uint8)
     if scale < 1.0:
         step = max(1, int(np.ceil(1.0 / scale)))
@@ -142,22 +157,24 @@ def refine_matte(frame: np.ndarray, matte: np.ndarray, model: np.ndarray, *,
     # model, not the colour, says which is which).
     keep = cv2.dilate(up, _disk(step)).astype(bool)
     fill = cv2.erode(up, _disk(step)).astype(bool) if step > 1 else up.astype(bool)
-    local = (matte[y0:y1, x0:x1] & keep & near[y0:y1, x0:x1]) | (fill & hull[y0:y1, x0:x1])
-    out = np.zeros_like(matte)
-    out[y0:y1, x0:x1] = local
+    local = np.zeros_like(mat)
+    local[y0:y1, x0:x1] = (mat[y0:y1, x0:x1] & keep & near[y0:y1, x0:x1]) \
+        | (fill & hull[y0:y1, x0:x1])
     # keep only what is connected to the sure core
-    n, labels = cv2.connectedComponents(out.astype(np.uint8), connectivity=8)
+    n, labels = cv2.connectedComponents(local.view(np.uint8), connectivity=8)
     if n > 2:
         keep = np.zeros(n, dtype=bool)
         keep[np.unique(labels[sure])] = True
         keep[0] = False
-        out = keep[labels]
+        local = keep[labels]
+    out = np.zeros_like(matte)
+    out[box] = local
     # the matte's pieces nowhere near this body are not its business (another
     # walker not fitted in this frame, entering the picture): kept as they are
     n, labels = cv2.connectedComponents(matte.astype(np.uint8), connectivity=8)
     if n > 2:
         apart = np.ones(n, dtype=bool)
-        apart[np.unique(labels[ring])] = False
+        apart[np.unique(labels[box][ring])] = False
         apart[0] = False
         out |= apart[labels]
     return out
