@@ -483,6 +483,35 @@ def test_srgb_codes_match_reference_exactly(rng):
         assert_array_equal(codes, np.rint(srgb_encode_reference(clean) * top))
 
 
+def test_srgb8_codes_exact_at_every_code_boundary():
+    """The 8-bit encoder's table: the floats on both sides of every code
+    boundary (where a table off by one ulp would show), -0.0, the largest
+    floats and NaNs of either sign, in odd shapes and strides."""
+    from walkswap.io.color import linear_to_srgb_codes
+
+    top = float(np.nextafter(np.float32(1.0), np.float32(0.0)))
+    codes = np.arange(256)
+    # the boundaries from the reference curve's inverse, bisected in float64
+    lo, hi = np.zeros(255), np.full(255, top)
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        above = np.rint(srgb_encode_reference(mid) * 255) >= codes[1:]
+        hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
+    b = hi.astype(np.float32).view(np.uint32).astype(np.int64)
+    near = (b[:, None] + np.arange(-4, 5)).ravel().astype(np.uint32).view(np.float32)
+    special = np.array([-0.0, 0.0, 1e-45, 1.0, np.nextafter(np.float32(1), np.float32(2)),
+                        3.4e38, np.inf, -np.inf, np.nan, -np.nan, -1e-45], np.float32)
+    x = np.concatenate([near, special])
+    want = np.rint(srgb_encode_reference(np.clip(np.nan_to_num(x.astype(np.float64), nan=0.0),
+                                                 0, 1)) * 255)
+    assert_array_equal(linear_to_srgb_codes(x, 8), want)
+    assert_array_equal(linear_to_srgb_codes(x[::-3], 8), want[::-3])
+    assert_array_equal(linear_to_srgb_codes(x[:2300].reshape(-1, 4, 5)[..., ::2], 8),
+                       want[:2300].reshape(-1, 4, 5)[..., ::2])
+    assert linear_to_srgb_codes(np.float32(0.5), 8) == 188
+    assert linear_to_srgb_codes(np.float64(0.5), 8).shape == ()
+
+
 def test_half_conversion_has_numpys_bits(rng):
     from walkswap.io.images import _to_half
 

@@ -11,6 +11,7 @@ approximation).
 from __future__ import annotations
 
 import functools
+import sys
 
 import numpy as np
 
@@ -112,25 +113,70 @@ def gamma_decode_lut(bits: int, gamma: float) -> np.ndarray:
     return lut
 
 
-_ENCODE_BINS = 1 << 16
+#: The 8-bit encoder's table is indexed by the upper 16 bits of a float32
+#: in 0..1 (sign, exponent and 7 mantissa bits: a bin of 65536 consecutive
+#: floats); no bin holds more than one code boundary (checked when built).
+_ENCODE_SHIFT = 16
+_LITTLE_ENDIAN = sys.byteorder == "little"
+
+
+def _srgb8_code(bits: np.ndarray) -> np.ndarray:
+    """The exact 8-bit code of float32 values given by their bit patterns."""
+    v = np.asarray(bits, np.uint32).view(np.float32).astype(np.float64)
+    return np.rint(linear_to_srgb(v) * 255.0).astype(np.int64)
 
 
 @functools.lru_cache(maxsize=1)
 def _srgb8_encode_tables() -> tuple[np.ndarray, np.ndarray]:
-    """8-bit codes at the two ends of each of ``_ENCODE_BINS`` bins of [0, 1]."""
-    edges = np.arange(_ENCODE_BINS + 1, dtype=np.float64) / _ENCODE_BINS
-    codes = np.rint(linear_to_srgb(edges) * 255.0).astype(np.uint8)
-    return codes[:-1], codes[1:]
+    """The bins' first codes and their boundaries: ``(codes, thresholds)``.
+
+    A float32 ``v >= 0`` (or -0.0) with bit pattern ``u`` and bin ``b = u >>
+    16`` has the code ``codes[b] + (u >= thresholds[b])``: ``thresholds[b]``
+    is the bit pattern of the smallest float of the bin with the next code
+    (found by bisection over the float32 bit patterns, which are ordered as
+    the non-negative values are), or ``0xFFFFFFFF`` where the whole bin has
+    one code.
+    """
+    one = int(np.float32(1.0).view(np.uint32))
+    ks = np.arange(1, 256)
+    # bisection, all codes at once: the smallest pattern whose code is >= k
+    lo = np.zeros(ks.size, np.int64)
+    hi = np.full(ks.size, one, np.int64)
+    while np.any(lo < hi):
+        mid = (lo + hi) // 2
+        ge = _srgb8_code(mid.astype(np.uint32)) >= ks
+        hi = np.where(ge, mid, hi)
+        lo = np.where(ge, lo, mid + 1)
+    first = lo.astype(np.uint32)                 # first[k - 1]: where code k starts
+    last = one >> _ENCODE_SHIFT                  # the bin of 1.0
+    starts = np.arange(last + 1, dtype=np.int64) << _ENCODE_SHIFT
+    ends = np.minimum(starts + (1 << _ENCODE_SHIFT) - 1, one)
+    start_codes = np.searchsorted(first, starts, side="right")
+    end_codes = np.searchsorted(first, ends, side="right")
+    if np.any(end_codes - start_codes > 1):      # pragma: no cover - a property of sRGB
+        raise AssertionError("an sRGB encoding bin holds two code boundaries")
+    # every upper half-word has an entry: above 1 (to +inf) code 255, and
+    # the sign bit (-0.0, which fmax may return) code 0
+    codes = np.zeros(1 << 16, np.int64)
+    codes[:last + 1] = start_codes
+    codes[last + 1:0x8000] = 255
+    thresholds = np.full(1 << 16, 0xFFFFFFFF, np.uint32)
+    split = np.flatnonzero(end_codes > start_codes)
+    thresholds[split] = first[start_codes[split]]
+    codes = codes.astype(np.uint8)
+    codes.setflags(write=False)
+    thresholds.setflags(write=False)
+    return codes, thresholds
 
 
 def linear_to_srgb_codes(x: np.ndarray, bits: int) -> np.ndarray:
     """Quantise linear values to ``bits``-bit sRGB code values.
 
     Exactly ``rint(linear_to_srgb(clip(x, 0, 1)) * (2**bits - 1))`` (NaN to
-    0), computed in float64.  For 8 bits a bin table settles almost every
-    pixel without a power function; only pixels in the bins a code boundary
-    falls into (about 0.4 %) are evaluated exactly, which makes writing a PNG
-    frame about ten times faster.
+    0), computed in float64.  For 8 bits no power function is evaluated per
+    pixel: the float32 value's bit pattern is looked up in a table of code
+    boundaries (:func:`_srgb8_encode_tables`), the same codes for about a
+    fifth of the time of the curve.
 
     Parameters
     ----------
@@ -144,14 +190,20 @@ def linear_to_srgb_codes(x: np.ndarray, bits: int) -> np.ndarray:
     """
     if bits not in (8, 16):
         raise ValueError(f"bits must be 8 or 16, got {bits!r}")
-    v = np.clip(np.nan_to_num(np.asarray(x, dtype=np.float32), nan=0.0), 0.0, 1.0)
+    x = np.asarray(x, dtype=np.float32)
     if bits == 16:
+        v = np.clip(np.nan_to_num(x, nan=0.0), 0.0, 1.0)
         return np.rint(linear_to_srgb(v.astype(np.float64)) * 65535.0).astype(np.uint16)
-    lo, hi = _srgb8_encode_tables()
-    idx = np.minimum((v * np.float32(_ENCODE_BINS)).astype(np.int32), _ENCODE_BINS - 1)
-    codes = lo[idx]
-    ambiguous = lo[idx] != hi[idx]
-    if ambiguous.any():
-        exact = linear_to_srgb(v[ambiguous].astype(np.float64)) * 255.0
-        codes[ambiguous] = np.rint(exact).astype(np.uint8)
-    return codes
+    # fmax takes the number where the other operand is NaN: NaN -> 0 (as
+    # nan_to_num), negative -> 0; above 1 and +inf are code 255 in the table
+    v = np.fmax(x, np.float32(0.0)).reshape(-1)
+    u = v.view(np.uint32)
+    if _LITTLE_ENDIAN:
+        high = v.view(np.uint16)[1::2]           # the upper half of each float: no shift
+    else:                                        # pragma: no cover
+        high = (u >> _ENCODE_SHIFT).astype(np.uint16)
+    codes, thresholds = _srgb8_encode_tables()
+    out = np.take(codes, high)
+    out += u >= np.take(thresholds, high)
+    out = out.reshape(x.shape)
+    return out
