@@ -11,6 +11,7 @@ removed.  See docs/compositing.md.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 __all__ = ["composite_frame", "pass_layers", "merge_by_depth", "merge_shadows", "to_window"]
@@ -40,18 +41,48 @@ def composite_frame(clean_plate, avatar_rgba, occlusion=None, *, shadow=None) ->
     av = np.asarray(avatar_rgba, np.float32)
     if plate.shape[:2] != av.shape[:2] or av.shape[2] != 4:
         raise ValueError(f"plate {plate.shape} and avatar {av.shape} do not match")
+    # the plate with an opaque alpha (cv2.merge: a quarter of the time of
+    # numpy's strided copies)
+    out = cv2.merge([np.ascontiguousarray(plate), np.ones(plate.shape[:2], np.float32)])
+    # Outside the box of the avatar's and the shadow's nonzero pixels the
+    # composite is the plate itself (no avatar to lay over it, nothing to
+    # darken, the occluder shows the plate too): the arithmetic is done in
+    # that box only.
+    box = _nonzero_box(av, shadow)
+    if box is None:
+        return out
+    plate = plate[box]
     base = plate
     if shadow is not None:
-        base = base * (1.0 - np.clip(np.asarray(shadow, np.float32), 0, 1))[..., None]
+        base = base * (1.0 - np.clip(np.asarray(shadow)[box].astype(np.float32), 0, 1))[..., None]
+    av = av[box]
     a = av[..., 3:4]
     rgb = av[..., :3] + base * (1.0 - a)
     if occlusion is not None:
-        o = np.clip(np.asarray(occlusion, np.float32), 0, 1)[..., None]
+        o = np.clip(np.asarray(occlusion)[box].astype(np.float32), 0, 1)[..., None]
         rgb = plate * o + rgb * (1.0 - o)
-    out = np.empty(plate.shape[:2] + (4,), np.float32)
-    out[..., :3] = rgb
-    out[..., 3] = 1.0
+    out[box + (slice(0, 3),)] = rgb
     return out
+
+
+def _nonzero_box(image, plane=None):
+    """The ``(rows, cols)`` slices of the box around the nonzero pixels of an
+    (H, W, C) ``image`` and an (H, W) ``plane`` (optional), or None if none."""
+    rows = np.any(image != 0, axis=(1, 2))
+    if plane is not None:
+        plane = np.asarray(plane)
+        rows |= np.any(plane != 0, axis=1)
+    r = np.flatnonzero(rows)
+    if r.size == 0:
+        return None
+    y0, y1 = int(r[0]), int(r[-1]) + 1
+    h, w, c = image.shape
+    # over the rows' columns as one axis: numpy reduces a leading axis fast
+    cols = np.any(image[y0:y1].reshape(-1, w * c) != 0, axis=0).reshape(w, c).any(axis=1)
+    if plane is not None:
+        cols |= np.any(plane[y0:y1] != 0, axis=0)
+    c = np.flatnonzero(cols)
+    return slice(y0, y1), slice(int(c[0]), int(c[-1]) + 1)
 
 
 def pass_layers(*, composite, cleanplate=None, matte=None, avatar_rgba=None, avatar_z=None,
