@@ -1016,11 +1016,10 @@ def _as_render_file(rgba):
     """
     import numpy as np
 
-    from walkswap.io.images import _to_half
+    from walkswap.io.images import _from_half, _to_half
 
     h, w, c = rgba.shape
-    return _to_half(np.ascontiguousarray(rgba).reshape(h, w * c)).reshape(h, w, c) \
-        .astype(np.float32)
+    return _from_half(_to_half(np.ascontiguousarray(rgba).reshape(h, w * c))).reshape(h, w, c)
 
 
 def _composite_run(run) -> None:

@@ -512,6 +512,18 @@ def test_srgb8_codes_exact_at_every_code_boundary():
     assert linear_to_srgb_codes(np.float64(0.5), 8).shape == ()
 
 
+def test_half_to_float_has_numpys_values():
+    from walkswap.io.images import _from_half
+
+    every = np.arange(1 << 16, dtype=np.uint32).astype(np.uint16).view(np.float16)
+    for plane in (every.reshape(256, 256), every.reshape(256, 256)[::3, 1::2], every[:0]):
+        want, got = plane.astype(np.float32), _from_half(plane)
+        assert got.dtype == np.float32 and got.shape == plane.shape
+        nan = np.isnan(want)
+        assert np.array_equal(np.isnan(got), nan)
+        assert np.array_equal(got[~nan].view(np.uint32), want[~nan].view(np.uint32))
+
+
 def test_half_conversion_has_numpys_bits(rng):
     from walkswap.io.images import _to_half
 

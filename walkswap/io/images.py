@@ -796,6 +796,18 @@ def _to_half(plane: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(plane, dtype=np.float16)
 
 
+def _from_half(plane: np.ndarray) -> np.ndarray:
+    """A float16 (H, W) plane as float32: numpy's values (the conversion is
+    exact; only a NaN's payload may differ), about five times faster than
+    numpy's cast."""
+    import cv2  # noqa: PLC0415
+
+    plane = np.asarray(plane, dtype=np.float16)
+    if plane.ndim == 2 and plane.shape[0] and plane.shape[1]:
+        return cv2.multiply(plane, 1.0, dtype=cv2.CV_32F)
+    return plane.astype(np.float32)
+
+
 def _write_openexr(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
                    compression: str, half: bool, float_channels: Sequence[bool],
                    colorspace: str, chromaticities: tuple | None = None, windows=None,
