@@ -95,3 +95,36 @@ def test_a_matte_piece_far_from_the_body_is_left_alone(shot):
     out = refine_matte(img, t | other, _imperfect_model(t))
     assert np.array_equal(out & other, other)
     assert _f(out & ~other, t)[2] >= 0.97
+
+
+def test_wide_disk_dilation_is_opencvs():
+    from walkswap.matte_refine import _dilate_disk, _disk
+
+    rng = np.random.default_rng(11)
+    for _ in range(25):
+        h, w = rng.integers(1, 90, 2)
+        mask = (rng.random((h, w)) < rng.choice([0.002, 0.02, 0.3])).astype(np.uint8)
+        for radius in (3, 12, 13, 29, 44, 100):
+            assert np.array_equal(_dilate_disk(mask, radius), cv2.dilate(mask, _disk(radius)))
+
+
+def test_the_result_does_not_depend_on_the_frame_around_the_body(shot):
+    """The refinement works in a box around the model: the same walker in a
+    larger frame (more of the same floor around it) gets the same matte, and
+    one cut off at the frame's edge still gets a good one."""
+    frames, truth = shot
+    f, img = list(frames.items())[6]
+    t = truth[f]
+    bad = _degrade(t)
+    model = _imperfect_model(t)
+    out = refine_matte(img, bad, model)
+    pad = ((40, 30), (50, 70))
+    big = refine_matte(np.pad(img, pad + ((0, 0),), mode="edge"), np.pad(bad, pad),
+                       np.pad(model, pad))
+    assert np.array_equal(big[40:-30, 50:-70], out) and not big[:40].any()
+    # the frame cut just inside the walker's box: half a band of it beyond the edge
+    cols = np.flatnonzero(t.any(axis=0))
+    cut = (cols[0] + cols[-1]) // 2 + 5
+    part = refine_matte(img[:, :cut], bad[:, :cut], model[:, :cut])
+    p, r, _ = _f(part, t[:, :cut])
+    assert p >= 0.9 and r >= 0.9

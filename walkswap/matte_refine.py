@@ -46,6 +46,35 @@ def _disk(radius: int) -> np.ndarray:
 _GRABCUT_SEED = 12345
 
 
+def _dilate_disk(mask: np.ndarray, radius: int) -> np.ndarray:
+    """``cv2.dilate(mask, _disk(radius))``, the same pixels, faster for a wide disk.
+
+    The disk is a stack of centred rows of pixels: the dilation is the
+    union, over the disk's rows, of the mask dilated along the row
+    (OpenCV's fast rectangular case) and shifted by the row's offset.
+    """
+    disk = _disk(radius)
+    if radius < 12:
+        return cv2.dilate(mask, disk)
+    r = disk.shape[0] // 2
+    half = disk.sum(axis=1) // 2                 # each row: centred, 2 * half + 1 wide
+    h = mask.shape[0]
+    out = np.zeros_like(mask)
+    along = {}
+    for i, w in enumerate(half):
+        d = along.get(int(w))
+        if d is None:
+            d = along[int(w)] = cv2.dilate(mask, np.ones((1, 2 * int(w) + 1), np.uint8))
+        dy = i - r
+        if abs(dy) >= h:
+            continue
+        if dy >= 0:
+            np.bitwise_or(out[:h - dy], d[dy:], out=out[:h - dy])
+        else:
+            np.bitwise_or(out[-dy:], d[:h + dy], out=out[-dy:])
+    return out
+
+
 def refine_matte(frame: np.ndarray, matte: np.ndarray, model: np.ndarray, *,
                  core: float = 0.03, band: float = 0.06, iterations: int = 3,
                  work_px: int = 160) -> np.ndarray:
@@ -104,8 +133,8 @@ def refine_matte(frame: np.ndarray, matte: np.ndarray, model: np.ndarray, *,
     m8 = np.ascontiguousarray(model[box], dtype=np.uint8)
     mat = matte[box]
     inner = cv2.erode(m8, _disk(r_core)).astype(bool)
-    near = cv2.dilate(m8, _disk(r_band)).astype(bool)
-    ring = cv2.dilate(m8, _disk(2 * r_band)).astype(bool)
+    near = _dilate_disk(m8, r_band).astype(bool)
+    ring = _dilate_disk(m8, 2 * r_band).astype(bool)
     hull = cv2.dilate(m8, _disk(r_core)).astype(bool)
     sure = inner & mat
     if not sure.any():                       # model and matte disagree entirely: keep the matte
