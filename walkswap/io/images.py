@@ -232,7 +232,14 @@ def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *,
         else:
             lut = gamma_decode_lut(bits, transfer[1])
         if len(colour) == len(names):
-            out = lut[data]
+            if bits == 8 and data.shape[2] <= 4:
+                import cv2  # noqa: PLC0415
+
+                # OpenCV's table look-up: numpy's values, in half the time
+                out = cv2.LUT(np.ascontiguousarray(data), lut)
+                out = out.reshape(data.shape)
+            else:
+                out = lut[data]
         else:
             out = data.astype(np.float32) * np.float32(1.0 / top)
             for i in colour:
