@@ -1033,6 +1033,8 @@ def _composite_run(run) -> None:
         to_window,
     )
     from walkswap.io import frame_path, read_layers, write_image, write_layers
+    from walkswap.io.color import linear_to_srgb_codes
+    from walkswap.io.images import write_srgb_png
 
     job, frames = run.job, run.frames
     o = job.output
@@ -1072,6 +1074,9 @@ def _composite_run(run) -> None:
     # the passes keep the input's windows: its overscan is the clean plate's
     window, display = run.seq.full_window, run.seq.windows[1]
     full = run.plate_full if "exr" in o.formats else None
+    # the PNG's sRGB codes encoded once, for the PNG and the movie, where no
+    # colour management changes them
+    png_codes = "png" in o.formats and job.colour.is_default
     writer = _Writer()
     try:
         with run.bar("composite", len(frames)) as bar:
@@ -1119,12 +1124,17 @@ def _composite_run(run) -> None:
                                       colorspace=o.colorspace, working=job.color.working,
                                       origin=window[:2], display_window=display,
                                       attributes=run.frame_attributes(frame))
-                if "png" in o.formats:
+                codes = None
+                if png_codes:
+                    codes = linear_to_srgb_codes(comp[..., :3], 8)
+                    writer.submit(write_srgb_png,
+                                  run.path(frame_path(COMPOSITE_PATTERN, frame)), codes)
+                elif "png" in o.formats:
                     writer.submit(write_image, run.path(frame_path(COMPOSITE_PATTERN, frame)),
                                   comp[..., :3], working=working, display=o.display,
                                   view=o.view)
                 if movie is not None:
-                    movie.write(comp)
+                    movie.write(comp if codes is None else codes)
                 bar(i + 1, len(frames))
             writer.finish()
     except BaseException:

@@ -540,3 +540,18 @@ def test_half_conversion_has_numpys_bits(rng):
         nan = np.isnan(values)
         assert np.array_equal(np.isnan(got), nan)
         assert_array_equal(got.view(np.uint16)[~nan], want.view(np.uint16)[~nan])
+
+
+def test_srgb_png_of_codes_is_write_images_file(tmp_path, rng):
+    from walkswap.io.color import linear_to_srgb_codes
+    from walkswap.io.images import write_srgb_png
+
+    img = rng.random((21, 34, 3), dtype=np.float32) * 1.1
+    write_image(tmp_path / "linear.png", img)
+    write_srgb_png(tmp_path / "codes.png", linear_to_srgb_codes(img, 8))
+    assert (tmp_path / "codes.png").read_bytes() == (tmp_path / "linear.png").read_bytes()
+    back, names = read_image(tmp_path / "codes.png")
+    assert names == ["R", "G", "B"]
+    assert_allclose(back, np.clip(img, 0, 1), atol=0.006)
+    with pytest.raises(ValueError, match="uint8"):
+        write_srgb_png(tmp_path / "bad.png", img)

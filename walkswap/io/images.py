@@ -993,6 +993,21 @@ def _write_png_codes(path, codes: np.ndarray, names: list[str], *, tag: str) -> 
     _write_atomic(path, spec, codes)
 
 
+def write_srgb_png(path, codes: np.ndarray) -> None:
+    """Write (H, W, 3) uint8 sRGB codes as an 8-bit RGB PNG, atomically.
+
+    The file :func:`write_image` writes of linear RGB whose codes
+    (:func:`walkswap.io.color.linear_to_srgb_codes`) these are, byte for
+    byte: for a caller that needs the codes anyway (the composite's
+    preview movie) and so encodes once.
+    """
+    codes = np.asarray(codes)
+    if codes.dtype != np.uint8 or codes.ndim != 3 or codes.shape[2] != 3:
+        raise ValueError(f"codes: expected (H, W, 3) uint8, got {codes.dtype} {codes.shape}")
+    _write_png_codes(os.fspath(path), np.ascontiguousarray(codes), ["R", "G", "B"],
+                     tag=SRGB_COLORSPACE)
+
+
 def write_image(path, image: np.ndarray, *, channels: Sequence[str] | None = None,
                 bit_depth: int = 8, compression: str = "zip", half: bool = True,
                 colorspace: str | None = None, working: str | None = None,
