@@ -938,6 +938,14 @@ def write_exr(path, pixels: np.ndarray, names: Sequence[str], *, compression: st
                      display_window=display_window, attributes=attributes)
 
 
+def _unit(values: np.ndarray) -> np.ndarray:
+    """float32 values clipped to 0..1 with NaN as 0: ``clip(nan_to_num(v, nan=0,
+    posinf=1, neginf=0), 0, 1)`` in two passes (fmax/fmin take the number
+    where the other operand is NaN) instead of nan_to_num's six."""
+    out = np.fmax(values, np.float32(0.0))
+    return np.fmin(out, np.float32(1.0), out=out)
+
+
 def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
                colorspace: str | None, working: str | None = None, display: str | None = None,
                view: str | None = None) -> None:
@@ -951,8 +959,7 @@ def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
     if managed and rgb == [0, 1, 2]:
         # through OCIO: the working space to the display/view or colour space
         top = (1 << bit_depth) - 1
-        vals = np.nan_to_num(pixels, nan=0.0, posinf=1.0, neginf=0.0)
-        codes = np.rint(np.clip(vals, 0.0, 1.0) * np.float32(top)).astype(
+        codes = np.rint(_unit(pixels) * np.float32(top)).astype(
             np.uint8 if bit_depth == 8 else np.uint16)
         codes[..., :3] = cm.encode_codes(pixels[..., :3], working or LINEAR_COLORSPACE,
                                          colorspace=colorspace, display=display, view=view,
@@ -973,8 +980,7 @@ def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
     if len(colour) == c:
         codes = linear_to_srgb_codes(pixels, bit_depth)
     else:
-        vals = np.nan_to_num(pixels, nan=0.0, posinf=1.0, neginf=0.0)
-        codes = np.rint(np.clip(vals, 0.0, 1.0) * np.float32(top)).astype(dtype)
+        codes = np.rint(_unit(pixels) * np.float32(top)).astype(dtype)
         for i in colour:
             codes[:, :, i] = linear_to_srgb_codes(pixels[:, :, i], bit_depth)
     _write_png_codes(path, codes, names, tag=tag)
