@@ -483,6 +483,47 @@ def test_srgb_codes_match_reference_exactly(rng):
         assert_array_equal(codes, np.rint(srgb_encode_reference(clean) * top))
 
 
+def test_srgb8_codes_exact_at_every_code_boundary():
+    """The 8-bit encoder's table: the floats on both sides of every code
+    boundary (where a table off by one ulp would show), -0.0, the largest
+    floats and NaNs of either sign, in odd shapes and strides."""
+    from walkswap.io.color import linear_to_srgb_codes
+
+    top = float(np.nextafter(np.float32(1.0), np.float32(0.0)))
+    codes = np.arange(256)
+    # the boundaries from the reference curve's inverse, bisected in float64
+    lo, hi = np.zeros(255), np.full(255, top)
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        above = np.rint(srgb_encode_reference(mid) * 255) >= codes[1:]
+        hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
+    b = hi.astype(np.float32).view(np.uint32).astype(np.int64)
+    near = (b[:, None] + np.arange(-4, 5)).ravel().astype(np.uint32).view(np.float32)
+    special = np.array([-0.0, 0.0, 1e-45, 1.0, np.nextafter(np.float32(1), np.float32(2)),
+                        3.4e38, np.inf, -np.inf, np.nan, -np.nan, -1e-45], np.float32)
+    x = np.concatenate([near, special])
+    want = np.rint(srgb_encode_reference(np.clip(np.nan_to_num(x.astype(np.float64), nan=0.0),
+                                                 0, 1)) * 255)
+    assert_array_equal(linear_to_srgb_codes(x, 8), want)
+    assert_array_equal(linear_to_srgb_codes(x[::-3], 8), want[::-3])
+    assert_array_equal(linear_to_srgb_codes(x[:2300].reshape(-1, 4, 5)[..., ::2], 8),
+                       want[:2300].reshape(-1, 4, 5)[..., ::2])
+    assert linear_to_srgb_codes(np.float32(0.5), 8) == 188
+    assert linear_to_srgb_codes(np.float64(0.5), 8).shape == ()
+
+
+def test_half_to_float_has_numpys_values():
+    from walkswap.io.images import _from_half
+
+    every = np.arange(1 << 16, dtype=np.uint32).astype(np.uint16).view(np.float16)
+    for plane in (every.reshape(256, 256), every.reshape(256, 256)[::3, 1::2], every[:0]):
+        want, got = plane.astype(np.float32), _from_half(plane)
+        assert got.dtype == np.float32 and got.shape == plane.shape
+        nan = np.isnan(want)
+        assert np.array_equal(np.isnan(got), nan)
+        assert np.array_equal(got[~nan].view(np.uint32), want[~nan].view(np.uint32))
+
+
 def test_half_conversion_has_numpys_bits(rng):
     from walkswap.io.images import _to_half
 
@@ -499,3 +540,18 @@ def test_half_conversion_has_numpys_bits(rng):
         nan = np.isnan(values)
         assert np.array_equal(np.isnan(got), nan)
         assert_array_equal(got.view(np.uint16)[~nan], want.view(np.uint16)[~nan])
+
+
+def test_srgb_png_of_codes_is_write_images_file(tmp_path, rng):
+    from walkswap.io.color import linear_to_srgb_codes
+    from walkswap.io.images import write_srgb_png
+
+    img = rng.random((21, 34, 3), dtype=np.float32) * 1.1
+    write_image(tmp_path / "linear.png", img)
+    write_srgb_png(tmp_path / "codes.png", linear_to_srgb_codes(img, 8))
+    assert (tmp_path / "codes.png").read_bytes() == (tmp_path / "linear.png").read_bytes()
+    back, names = read_image(tmp_path / "codes.png")
+    assert names == ["R", "G", "B"]
+    assert_allclose(back, np.clip(img, 0, 1), atol=0.006)
+    with pytest.raises(ValueError, match="uint8"):
+        write_srgb_png(tmp_path / "bad.png", img)

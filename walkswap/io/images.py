@@ -232,7 +232,14 @@ def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *,
         else:
             lut = gamma_decode_lut(bits, transfer[1])
         if len(colour) == len(names):
-            out = lut[data]
+            if bits == 8 and data.shape[2] <= 4:
+                import cv2  # noqa: PLC0415
+
+                # OpenCV's table look-up: numpy's values, in half the time
+                out = cv2.LUT(np.ascontiguousarray(data), lut)
+                out = out.reshape(data.shape)
+            else:
+                out = lut[data]
         else:
             out = data.astype(np.float32) * np.float32(1.0 / top)
             for i in colour:
@@ -796,6 +803,18 @@ def _to_half(plane: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(plane, dtype=np.float16)
 
 
+def _from_half(plane: np.ndarray) -> np.ndarray:
+    """A float16 (H, W) plane as float32: numpy's values (the conversion is
+    exact; only a NaN's payload may differ), about five times faster than
+    numpy's cast."""
+    import cv2  # noqa: PLC0415
+
+    plane = np.asarray(plane, dtype=np.float16)
+    if plane.ndim == 2 and plane.shape[0] and plane.shape[1]:
+        return cv2.multiply(plane, 1.0, dtype=cv2.CV_32F)
+    return plane.astype(np.float32)
+
+
 def _write_openexr(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
                    compression: str, half: bool, float_channels: Sequence[bool],
                    colorspace: str, chromaticities: tuple | None = None, windows=None,
@@ -919,6 +938,14 @@ def write_exr(path, pixels: np.ndarray, names: Sequence[str], *, compression: st
                      display_window=display_window, attributes=attributes)
 
 
+def _unit(values: np.ndarray) -> np.ndarray:
+    """float32 values clipped to 0..1 with NaN as 0: ``clip(nan_to_num(v, nan=0,
+    posinf=1, neginf=0), 0, 1)`` in two passes (fmax/fmin take the number
+    where the other operand is NaN) instead of nan_to_num's six."""
+    out = np.fmax(values, np.float32(0.0))
+    return np.fmin(out, np.float32(1.0), out=out)
+
+
 def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
                colorspace: str | None, working: str | None = None, display: str | None = None,
                view: str | None = None) -> None:
@@ -932,8 +959,7 @@ def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
     if managed and rgb == [0, 1, 2]:
         # through OCIO: the working space to the display/view or colour space
         top = (1 << bit_depth) - 1
-        vals = np.nan_to_num(pixels, nan=0.0, posinf=1.0, neginf=0.0)
-        codes = np.rint(np.clip(vals, 0.0, 1.0) * np.float32(top)).astype(
+        codes = np.rint(_unit(pixels) * np.float32(top)).astype(
             np.uint8 if bit_depth == 8 else np.uint16)
         codes[..., :3] = cm.encode_codes(pixels[..., :3], working or LINEAR_COLORSPACE,
                                          colorspace=colorspace, display=display, view=view,
@@ -954,8 +980,7 @@ def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
     if len(colour) == c:
         codes = linear_to_srgb_codes(pixels, bit_depth)
     else:
-        vals = np.nan_to_num(pixels, nan=0.0, posinf=1.0, neginf=0.0)
-        codes = np.rint(np.clip(vals, 0.0, 1.0) * np.float32(top)).astype(dtype)
+        codes = np.rint(_unit(pixels) * np.float32(top)).astype(dtype)
         for i in colour:
             codes[:, :, i] = linear_to_srgb_codes(pixels[:, :, i], bit_depth)
     _write_png_codes(path, codes, names, tag=tag)
@@ -972,6 +997,21 @@ def _write_png_codes(path, codes: np.ndarray, names: list[str], *, tag: str) -> 
     spec.attribute("png:compressionLevel", PNG_COMPRESSION_LEVEL)
     spec.attribute("png:filter", _PNG_FILTER_SUB)
     _write_atomic(path, spec, codes)
+
+
+def write_srgb_png(path, codes: np.ndarray) -> None:
+    """Write (H, W, 3) uint8 sRGB codes as an 8-bit RGB PNG, atomically.
+
+    The file :func:`write_image` writes of linear RGB whose codes
+    (:func:`walkswap.io.color.linear_to_srgb_codes`) these are, byte for
+    byte: for a caller that needs the codes anyway (the composite's
+    preview movie) and so encodes once.
+    """
+    codes = np.asarray(codes)
+    if codes.dtype != np.uint8 or codes.ndim != 3 or codes.shape[2] != 3:
+        raise ValueError(f"codes: expected (H, W, 3) uint8, got {codes.dtype} {codes.shape}")
+    _write_png_codes(os.fspath(path), np.ascontiguousarray(codes), ["R", "G", "B"],
+                     tag=SRGB_COLORSPACE)
 
 
 def write_image(path, image: np.ndarray, *, channels: Sequence[str] | None = None,
