@@ -1199,7 +1199,7 @@ from walkswap.background.plate import noise_path, read_noise, write_noise  # noq
 #
 # (Below the matte algorithm: these run a MatteState over a shot.)
 
-__all__ += ["write_mattes", "read_mattes", "compute_mattes", "matte_frames"]
+__all__ += ["write_mattes", "read_mattes", "stream_mattes", "compute_mattes", "matte_frames"]
 
 
 def write_mattes(seq, plate, pattern, *, threshold=None, options=None, noise=None,
@@ -1331,6 +1331,34 @@ def matte_frames(seq, state, *, frames=None):
             yield frame, matte
 
 
+def stream_mattes(seq, pattern):
+    """The matte of every frame of ``seq``, one frame at a time (see :func:`read_mattes`).
+
+    Yields
+    ------
+    (H, W) bool ndarray
+        In the order of ``seq.frames``; every one the size of the first.
+
+    Raises
+    ------
+    InputError
+        A missing matte frame, or one of another size than the first,
+        naming file and frame.
+    """
+    from walkswap.io import open_sequence
+
+    mseq = open_sequence(pattern, frames=list(seq.frames))
+    shape = None
+    for frame in mseq.frames:
+        mask = mseq.read_mask(frame)
+        if shape is None:
+            shape = mask.shape
+        if mask.shape != shape:
+            raise InputError(f"matte is {mask.shape[1]}x{mask.shape[0]}, expected "
+                             f"{shape[1]}x{shape[0]}", path=mseq.path(frame), frame=frame)
+        yield mask
+
+
 def read_mattes(seq, pattern, *, progress=None) -> np.ndarray:
     """Read the matte of every frame of ``seq`` from a matte sequence.
 
@@ -1353,17 +1381,10 @@ def read_mattes(seq, pattern, *, progress=None) -> np.ndarray:
         A missing matte frame, or one of another size than the first,
         naming file and frame.
     """
-    from walkswap.io import open_sequence
-
-    mseq = open_sequence(pattern, frames=list(seq.frames))
     out = None
-    for i, frame in enumerate(mseq.frames):
-        mask = mseq.read_mask(frame)
+    for i, mask in enumerate(stream_mattes(seq, pattern)):
         if out is None:
             out = np.zeros((len(seq),) + mask.shape, dtype=bool)
-        if mask.shape != out.shape[1:]:
-            raise InputError(f"matte is {mask.shape[1]}x{mask.shape[0]}, expected "
-                             f"{out.shape[2]}x{out.shape[1]}", path=mseq.path(frame), frame=frame)
         out[i] = mask
         if progress is not None:
             progress(i + 1, len(seq))

@@ -295,17 +295,32 @@ class _Run:
                                 walkers=[(t, int(np.searchsorted(t.frames, int(frame))))
                                          for t in tracks])
 
-    def mattes_of(self, frames=None, *, refined=False):
-        """The mattes (or the refined ones) of ``frames`` (default the shot), (N, H, W) bool."""
+    def _matte_source(self, frames, refined):
+        """(cache key, shot sequence of ``frames``, matte path) of the mattes wanted."""
         from walkswap.io.sequence import FrameSequence
-        from walkswap.matte import read_mattes
 
         pattern = REFINED_PATTERN if refined else MATTE_PATTERN
         frames = tuple(self.shot_frames if frames is None else frames)
         seq = self.seq if frames == tuple(self.seq.frames) else \
             FrameSequence(pattern=self.seq.pattern, frames=frames, is_movie=self.seq.is_movie)
-        return self.cached(("mattes", pattern, frames),
-                           lambda: read_mattes(seq, self.path(pattern)))
+        return ("mattes", pattern, frames), seq, self.path(pattern)
+
+    def mattes_of(self, frames=None, *, refined=False):
+        """The mattes (or the refined ones) of ``frames`` (default the shot), (N, H, W) bool."""
+        from walkswap.matte import read_mattes
+
+        key, seq, path = self._matte_source(frames, refined)
+        return self.cached(key, lambda: read_mattes(seq, path))
+
+    def stream_mattes(self, frames=None, *, refined=False):
+        """:meth:`mattes_of`, one frame at a time: from the run's cache where it holds
+        them, else read as they are used (a long 4K shot's mattes are gigabytes)."""
+        from walkswap.matte import stream_mattes
+
+        key, seq, path = self._matte_source(frames, refined)
+        if key in self._cache:
+            return iter(self._cache[key])
+        return stream_mattes(seq, path)
 
     def forget_mattes(self, *, refined=False) -> None:
         pattern = REFINED_PATTERN if refined else MATTE_PATTERN
@@ -316,10 +331,6 @@ class _Run:
     @property
     def mattes(self):
         return self.mattes_of()
-
-    def final_mattes_of(self, frames):
-        """The mattes the passes carry: refined after tracking, where the job refines."""
-        return self.mattes_of(frames, refined=bool(self.job.matte.refine))
 
     @property
     def chunk_seq(self):
@@ -855,11 +866,12 @@ def _refine_run(run) -> None:
     from walkswap.matte_refine import refine_matte
 
     os.makedirs(run.path("matte"), exist_ok=True)
-    mattes = run.mattes_of(run.frames)
+    mattes = run.stream_mattes(run.frames)
     models = [model_silhouettes(t, rows=_rows(t, run.frames)) for t in run.tracks]
     with run.bar("refine", len(run.frames)) as bar:
-        for i, ((frame, image), *bodies) in enumerate(zip(run.chunk_seq, *models)):
-            refined = refine_matte(image, mattes[i], np.logical_or.reduce(bodies))
+        for i, ((frame, image), matte, *bodies) in enumerate(zip(run.chunk_seq, mattes,
+                                                                   *models)):
+            refined = refine_matte(image, matte, np.logical_or.reduce(bodies))
             write_image(run.path(frame_path(REFINED_PATTERN, frame)),
                         refined.astype(np.float32), bit_depth=8)
             bar(i + 1, len(run.frames))
@@ -909,9 +921,10 @@ def _occlusion_run(run) -> None:
     if occ.mode == "none":
         mask = np.zeros((h, w), bool)
     elif occ.mode == "estimated":
-        models = [list(model_silhouettes(t)) for t in run.tracks]
-        union = [np.logical_or.reduce(per_frame) for per_frame in zip(*models)]
-        mask = estimate_occlusion(run.plate, run.mattes, union)
+        # Frame by frame: the models' union and the matte of one frame at a time.
+        models = [model_silhouettes(t) for t in run.tracks]
+        union = (np.logical_or.reduce(per_frame) for per_frame in zip(*models))
+        mask = estimate_occlusion(run.plate, run.stream_mattes(), union)
     elif occ.mask is not None:
         img, _names = read_image(occ.mask)
         if img.shape[:2] != (h, w):
@@ -1047,7 +1060,9 @@ def _composite_run(run) -> None:
                                                        and "png" in o.formats):
             os.makedirs(run.path(sub), exist_ok=True)
     plate = run.plate
-    final = run.final_mattes_of(frames) if "matte" in o.passes else None
+    # the final mattes read as the frames go (a long 4K shot's would be gigabytes)
+    final = run.stream_mattes(frames, refined=bool(job.matte.refine)) \
+        if "matte" in o.passes and "exr" in o.formats else None
     occ = run.occlusion if job.occlusion.mode != "none" else None
     shadows = None
     if job.shadow.enabled:
@@ -1081,6 +1096,7 @@ def _composite_run(run) -> None:
     try:
         with run.bar("composite", len(frames)) as bar:
             for i, frame in enumerate(frames):
+                matte = next(final) if final is not None else None
                 avatars = []
                 if renders is None:
                     for renderer, rows in renderers:
@@ -1102,7 +1118,7 @@ def _composite_run(run) -> None:
                     ch = pass_layers(
                         composite=comp,
                         cleanplate=plate if "cleanplate" in o.passes else None,
-                        matte=final[i] if "matte" in o.passes else None,
+                        matte=matte,
                         avatar_rgba=rgba if "avatar" in o.passes else None,
                         avatar_z=depth if "avatar" in o.passes else None,
                         occlusion=(run.occlusion if "occlusion" in o.passes else None),
