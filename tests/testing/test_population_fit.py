@@ -30,11 +30,11 @@ N_SHOTS = 12
 
 #: (median, p90) RMSE limits per group (degrees): what stepwise reaches today
 #: on these twelve shots with a margin (measured, docs/matching.md: hips
-#: 5.0 / 7.7, knees 7.9 / 12.0, shoulders 8.5 / 14.9, elbows 14.8 / 26.6).
+#: 5.0 / 7.7, knees 7.9 / 12.0, shoulders 8.5 / 14.9, elbows 12.2 / 17.6).
 #: The issue's targets (hips and knees 3 / 5, shoulders and elbows 5 / 8)
 #: are not met yet.
 LIMITS = {"hips": (6.0, 9.5), "knees": (9.5, 14.5), "shoulders": (10.0, 17.5),
-          "elbows": (17.5, 30.0)}
+          "elbows": (14.0, 20.5)}
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +121,7 @@ def test_legs_beat_the_frozen_mean_by_about_half(population_results):
 @pytest.mark.slow
 def test_arms_against_the_frozen_mean(population_results):
     # Shoulders beat freezing on the median shot (measured 0.74x), not by
-    # half; the elbows do not beat it yet (median 1.15x: on the analytic
+    # half; the elbows do not beat it yet (median 1.16x: on the analytic
     # walkers the true elbow moves little, frozen-mean 6-7 deg) -- a guard
     # against them getting worse, not a claim that they are good.
     for group, median_limit in (("shoulders", 0.85), ("elbows", 1.35)):

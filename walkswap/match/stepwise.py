@@ -59,6 +59,13 @@ ELBOW_MIN_DEG = 8.0
 #: Elbow flexions tried per frame by the refinement's whole-sequence elbow
 #: paths (degrees): walking elbows stay within the minimum and about 90°.
 ELBOW_PATH_VALUES = np.arange(ELBOW_MIN_DEG, 88.0 + 1e-9, 4.0)
+#: Pull of the elbow paths towards the elbow walking function (step 4):
+#: energy (units of the matte's area) per squared degree away from it, per
+#: frame (30° off costs 0.027).  Where the forearm shows, the energy changes
+#: by about 0.05-0.1 over the flexions and outweighs it; where the forearm
+#: lies inside the torso's silhouette the energy is flat and the pull
+#: decides (docs/matching.md).
+ELBOW_PATH_PULL = 3.0e-5
 FOOT_NAMES = ("left", "right")
 #: The proportions step 2a fits (walkswap.body.model.PROPORTION_NAMES).
 FITTED_PROPORTIONS = ("leg", "thigh_share", "torso", "shoulder_width", "hip_width", "arm",
@@ -1034,9 +1041,9 @@ class StepwiseMatcher:
                         sm = np.maximum(sm, ELBOW_MIN_DEG)
                     st.params[:, var] = np.where(st.out, sm, np.nan)
                 self._apply_legs(st)
-        self._elbow_paths(st, lam)
+        self._elbow_paths(st, lam, walk={c: prior[c] for c in (P["elbow_l"], P["elbow_r"])})
 
-    def _elbow_paths(self, st: _State, lam: float) -> None:
+    def _elbow_paths(self, st: _State, lam: float, walk: dict | None = None) -> None:
         """Each elbow's flexion over the sequence as one best path.
 
         The elbow is the worst-determined angle: where the forearm lies
@@ -1071,7 +1078,8 @@ class StepwiseMatcher:
             cand = np.repeat(st.params[None, idx], len(vals), axis=0)
             cand[:, :, c] = vals[:, None]
             e = self._energies(st, cand, idx)                       # (V, len(idx))
-
+            if walk is not None and ELBOW_PATH_PULL > 0:
+                e = e - ELBOW_PATH_PULL * (vals[:, None] - walk[c][idx][None, :]) ** 2
             path = np.empty(idx.size)
             for run in runs:
                 path[run] = best_path(e[:, run], vals, weight=weight)
