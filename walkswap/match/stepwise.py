@@ -30,7 +30,8 @@ parameters determine each other:
    small ranges, with the full energy (matching term plus the smoothness
    term of docs/design.md §4), the planted foot kept on its foothold; then each
    elbow's path over the sequence: the exact optimum of the same two terms
-   over all flexions, by dynamic programming.
+   over all flexions, by dynamic programming, pulled towards the elbow
+   walking function (which decides where the forearm is hidden).
 
 Every step counts its silhouette evaluations (:attr:`MatchResult.evaluations`).
 """
