@@ -90,3 +90,13 @@ def test_trunk_lean_shears_the_shoulders_forward():
     assert BodyModel.from_dict(b.to_dict()) == b
     with pytest.raises(ValueError, match="lean_deg"):
         BodyModel(1.7, lean_deg=20.0)
+
+
+@pytest.mark.parametrize("girth", [0.7, 1.0, 1.4, 1.9])
+def test_a_planted_foot_stands_on_the_floor_at_any_girth(girth):
+    # the foot capsule's underside: ankle height - axis drop - radius
+    body = BodyModel(1.7, girth=girth)
+    assert body.ankle_height - body.foot_drop - body.foot_radius == pytest.approx(0.0, abs=1e-12)
+    assert body.foot_radius == pytest.approx(0.020 * 1.7 * girth)
+    # the standard body's foot is the one the table gives
+    assert BodyModel(1.7).foot_drop == pytest.approx(0.019 * 1.7)

@@ -312,3 +312,21 @@ def test_visible_fraction_of_a_pose_behind_the_camera_is_nan():
     raster = SilhouetteRasterizer(PLATE, BODY, WalkLine([-3.0, 0.0, 8.0], [1.0, 0.0, 0.0]),
                                   scale=0.5)
     assert np.isnan(raster.visible_fraction(POSES[0])[0])
+
+
+@pytest.mark.parametrize("girth", [1.0, 1.5])
+def test_standing_silhouette_ends_at_the_floor_whatever_the_girth(girth):
+    # level camera at 0.5 H looking along -z at a walker 8 m away: the soles'
+    # row is the floor's row below the feet, a wider body does not sink into it
+    cam = Camera(1280, 720, 1000.0, [639.5, 359.5], [0.0, 0.875, 8.0], [0.0, 0.875, 0.0])
+    walk = WalkLine([-2.0, 0.0, 0.0], [1.0, 0.0, 0.0])
+    body = BodyModel(BODY.height_m, girth=girth)
+    ras = SilhouetteRasterizer(cam, body, walk, scale=1.0)
+    q = np.r_[2.0, np.zeros(8)]
+    rows = np.nonzero(ras.render(q).any(axis=1))[0]
+    jt = forward_kinematics(body, walk, q).joints[0]
+    # the nearer foot's sole (the foot capsule's radius nearer than its ankle)
+    soles = np.array([jt[joint_index(a)] * [1, 0, 1] + body.foot_radius * np.array([0, 0, 1])
+                      for a in ("ankle_l", "ankle_r")])
+    floor_v = cam.project(soles)[:, 1].max()
+    assert abs((rows[-1] + 1.0) - floor_v) <= 0.6

@@ -63,9 +63,9 @@ _FRACTIONS = {
     "thigh_radius": 0.050,
     "shank_radius": 0.035,
     # the flat foot: a capsule from behind the ankle to the toe, its underside
-    # on the floor when the foot is planted
+    # on the floor when the foot is planted (its axis ankle_height −
+    # foot_radius below the ankle: BodyModel.foot_drop)
     "foot_radius": 0.020,
-    "foot_drop": 0.019,
     "heel_back": 0.030,
     "toe_reach": 0.100,
     # the hand: the forearm capsule continues this far past the wrist
@@ -281,7 +281,16 @@ class BodyModel:
     thigh_radius = _fraction_property("thigh_radius", "Thigh capsule radius")
     shank_radius = _fraction_property("shank_radius", "Shank capsule radius")
     foot_radius = _fraction_property("foot_radius", "Foot capsule radius")
-    foot_drop = _fraction_property("foot_drop", "Ankle to the foot capsule's axis, downwards")
+
+    @property
+    def foot_drop(self) -> float:
+        """Ankle to the foot capsule's axis, downwards (m): ``ankle_height −
+        foot_radius``, so that a planted foot's sole is on the floor whatever
+        the girth (0.019 H at girth 1; a girth that widened the foot
+        capsule about a fixed axis pushed its underside below the floor).
+        """
+        return self.ankle_height - self.foot_radius
+
     heel_back = _fraction_property("heel_back", "Ankle to the heel end of the foot axis")
     toe_reach = _fraction_property("toe_reach", "Ankle to the toe end of the foot axis")
     hand_reach = _fraction_property("hand_reach", "Wrist to the hand's centre, along the forearm")
