@@ -86,14 +86,18 @@ def test_track_walking_avi(walking, plate_and_mattes):
 
 
 def test_entering_and_leaving_frames_are_fitted(walking, plate_and_mattes):
-    """Frames 37-115, the walker walking in and out of the picture included."""
-    from walkswap.camera import complete_setup
-    from walkswap.match.track import fit_track, model_silhouettes
+    """Frames 37-115, the walker walking in and out of the picture included.
+
+    The track stage as ``walkswap track`` runs it (:func:`fit_shot`: the
+    camera estimated, and the lens the walk does not show chosen by the
+    body model's fit), scored against the refined matte (issue 12).
+    """
+    from walkswap.match.track import fit_shot, model_silhouettes
+    from walkswap.matte_refine import refine_matte
 
     seq, frames = walking
     _, mattes = plate_and_mattes
-    setup, _notes = complete_setup(None, mattes, width=320, height=240)
-    track = fit_track(mattes, list(frames), setup)
+    track = fit_shot(seq, mattes=mattes)
     numbers = track.frames
     span = (numbers >= 37) & (numbers <= 115)
     assert track.fitted[span].all(), numbers[span & ~track.fitted]
@@ -106,10 +110,18 @@ def test_entering_and_leaving_frames_are_fitted(walking, plate_and_mattes):
     assert all(track.reasons[i] is None for i in partly)
     # frames before the walker comes in are "no person"
     assert all(track.reasons[i] == "no person" for i in np.flatnonzero(numbers <= 30))
-    ious = np.array([(m & s).sum() / max((m | s).sum(), 1)
-                     for m, s in zip(mattes, model_silhouettes(track))])
-    # 0.76 measured with the histogram-mode matte and the estimated camera
-    # (issue 12 asks 0.8: the matte keeps the floor reflection under the feet)
-    assert ious[span].mean() >= 0.74
+    models = list(model_silhouettes(track))
+    refined = [refine_matte(img, m, s) for img, m, s in zip(frames.values(), mattes, models)]
+
+    def ious(against):
+        return np.array([(m & s).sum() / max((m | s).sum(), 1)
+                         for m, s in zip(against, models)])
+
+    # measured 0.810 against the refined matte, 0.805 against the difference
+    # matte (0.775 before the feet stayed on the floor and the lens was
+    # chosen: the assumed 60-degree lens gave the walker the wrong
+    # perspective); entering and leaving frames 0.78 and 0.77
     entering = span & (vis < 0.9)
-    assert ious[entering].mean() >= 0.55
+    assert ious(refined)[span].mean() >= 0.8
+    assert ious(mattes)[span].mean() >= 0.79
+    assert ious(refined)[entering].mean() >= 0.72

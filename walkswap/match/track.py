@@ -29,6 +29,18 @@ __all__ = ["fit_shot", "fit_walkers", "fit_track", "result_to_track", "check_res
 #: part of a step.
 MIN_WALKER_FRAMES = 8
 
+#: Focal lengths tried, as factors of the assumed one, where the camera is
+#: estimated from the walker and the walk does not show the lens (a level
+#: camera, a side-on walk): about 75°, 60°, 45° and 32° along the long side
+#: for the default 60° lens (docs/matching.md, "The lens where the walk does
+#: not show it").
+LENS_FACTORS = (0.8, 1.0, 1.4, 2.0)
+#: How much higher another lens's mean silhouette IoU must be than the
+#: assumed lens's to replace it: the assumed lens is the prior, and set-ups
+#: a pixel apart already change the fit's IoU by up to about 0.01 (the
+#: discrete searches of the fit; docs/matching.md).
+LENS_MARGIN = 0.01
+
 
 def _frame_of(frames, i) -> int:
     return int(frames[i])
@@ -613,6 +625,10 @@ def fit_walkers(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=N
         try:
             setup, notes = complete_setup(base, sub, width=w, height=h, height_m=height_m,
                                           focal_px=focal_px, fps=fps)
+            if base is None and focal_px is None:
+                setup, notes = _choose_lens(setup, notes, sub, frames, width=w, height=h,
+                                            height_m=height_m, fps=fps, matcher=matcher,
+                                            options=options)
         except InputError as exc:
             if exc.path is None and isinstance(camera, (str, os.PathLike)):
                 raise InputError(exc.message, path=camera) from None
@@ -630,3 +646,71 @@ def fit_walkers(seq, *, mattes, camera=None, height_m=None, focal_px=None, fps=N
                           walker=info)
         tracks.append(require_fitted(track, path=seq.pattern))
     return tracks
+
+
+def _choose_lens(setup, notes, mattes, frames, *, width, height, height_m, fps, matcher,
+                 options):
+    """The focal length the walk does not show, chosen by the body model's fit.
+
+    Where the camera estimated from the walker's head and foot points had
+    to assume its lens (``focal_source`` "assumed": a level camera or a
+    side-on walk), the walker's silhouettes still depend on it: the
+    perspective across the picture (how much of the trunk's front or back
+    shows towards the sides, the head and feet seen from the camera's
+    height) differs between a wide and a long lens at the same walker size.
+    The camera is estimated again with each focal length of
+    :data:`LENS_FACTORS` times the assumed one, the stepwise matcher fits
+    each without its refinement step, and the set-up whose fit has the
+    highest mean silhouette IoU over the frames with a person (unfitted
+    frames count 0) is kept, the assumed lens unless another beats it by
+    :data:`LENS_MARGIN`.  Only for the ``stepwise`` matcher; the
+    estimate stays marked unreliable, with the choice in its notes.
+    """
+    from walkswap.camera import complete_setup
+
+    est = (setup.extra or {}).get("camera_estimate") or {}
+    if matcher != "stepwise" or est.get("focal_source") != "assumed":
+        return setup, notes
+    present = np.asarray(mattes).reshape(len(mattes), -1).any(axis=1)
+    quick = {**(options or {}), "refine": False}
+    f0 = float(est["focal_px"])
+    best = None
+    for k in LENS_FACTORS:
+        try:
+            cand, cand_notes = (setup, notes) if k == 1.0 else complete_setup(
+                None, mattes, width=width, height=height, height_m=height_m,
+                focal_px=f0 * k, fps=fps)
+            track = fit_track(mattes, frames, cand, matcher=matcher, options=quick)
+        except (InputError, MatchError):
+            continue
+        score = float(np.sum(np.where(track.fitted, track.scores, 0.0)) / max(present.sum(), 1))
+        if k == 1.0:
+            score += LENS_MARGIN
+        if best is None or score > best[0]:
+            best = (score, k, cand, cand_notes)
+    if best is None or best[1] == 1.0:
+        return setup, notes
+    _score, k, cand, cand_notes = best
+    f = f0 * k
+    hfov = 2.0 * np.degrees(np.arctan(0.5 * max(width, height) / f))
+    chosen = (f"the walk does not show the focal length: {f:.0f} px ({hfov:.0f} deg along the "
+              f"long side) chosen by the body model's fit among {LENS_FACTORS[0]:g}-"
+              f"{LENS_FACTORS[-1]:g} x the assumed {f0:.0f} px; give --focal-px if known")
+    extra = dict(cand.extra)
+    ce = dict(extra.get("camera_estimate") or {})
+    reasons = [r for r in ce.get("reasons", ()) if "focal" not in r]
+    ce.update({"focal_source": "silhouette fit", "focal_std_px": float(est.get(
+        "focal_std_px", 0.0)) * k, "reliable": False, "reasons": [chosen] + reasons})
+    extra["camera_estimate"] = ce
+    cand = dataclasses.replace(cand, extra=extra)
+    out = []
+    for line in cand_notes:
+        if line.startswith("camera estimated from the walker: focal"):
+            line = line.replace("(given)", "(silhouette fit)")
+            if "(UNRELIABLE)" not in line:
+                line = line.replace("; give --camera", " (UNRELIABLE); give --camera")
+            out.append(line)
+            out.append("camera estimate unreliable: " + chosen)
+        else:
+            out.append(line)
+    return cand, out
