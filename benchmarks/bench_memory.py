@@ -112,18 +112,31 @@ def markdown(args, rows, compare) -> str:
         "`ru_maxrss`.",
         "",
     ]
+    target = 300
     head = f"| stage | wall s | peak RSS (MiB), {args.frames} frames |"
     rule = "|---|---:|---:|"
     if compare:
-        head += f" peak RSS (MiB), {args.compare_frames} frames | ratio |"
-        rule += "---:|---:|"
+        head += (f" peak RSS (MiB), {args.compare_frames} frames | ratio | "
+                 f"straight line to {target} frames (MiB) |")
+        rule += "---:|---:|---:|"
     lines += [head, rule]
     for stage, r in rows.items():
         line = f"| {stage} | {r['wall']:.1f} | {r['rss_mib']:.0f} |"
         if compare:
             c = compare[stage]["rss_mib"]
-            line += f" {c:.0f} | {r['rss_mib'] / c:.2f} |"
+            slope = (r["rss_mib"] - c) / (args.frames - args.compare_frames)
+            line += (f" {c:.0f} | {r['rss_mib'] / c:.2f} | "
+                     f"{r['rss_mib'] + max(0.0, slope) * (target - args.frames):.0f} |")
         lines.append(line)
+    if compare:
+        lines += ["", f"The last column draws a straight line through the two runs' peaks "
+                  f"out to {target} frames: the estimate for a stage that holds the whole "
+                  "shot (track: every frame's matte, one byte a pixel, 8.8 MB a frame at "
+                  "4096x2160), an upper bound for one whose growth stops. The preview's "
+                  "peak is ffmpeg's (a stage's `ru_maxrss` counts the children it waited "
+                  "for): libx264 with preset `fast` buffers a look-ahead of about 30 "
+                  "frames, so its peak should stop growing past the first few dozen "
+                  "frames; that is not measured here."]
     peak = max(r["rss_mib"] for r in rows.values())
     worst = max(rows, key=lambda s: rows[s]["rss_mib"])
     verdict = "met" if peak <= GOAL_MIB and args.frames >= 300 and args.width >= 4096 else (
