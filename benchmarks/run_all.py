@@ -86,11 +86,29 @@ def run(script: Path, quick: bool) -> dict:
             "stdout": "".join(lines), "wrote": wrote}
 
 
+def _written(path: Path) -> str:
+    """When a results file was written: its last commit's date where the file is
+    as committed (a checkout sets every file's mtime), else its mtime."""
+    try:
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", str(path)], cwd=ROOT,
+                               capture_output=True, text=True, check=True).stdout.strip()
+        if not dirty:
+            date = subprocess.run(["git", "log", "-1", "--format=%cd",
+                                   "--date=format:%Y-%m-%d %H:%M", "--", str(path)],
+                                  cwd=ROOT, capture_output=True, text=True,
+                                  check=True).stdout.strip()
+            if date:
+                return date
+    except (OSError, subprocess.CalledProcessError):
+        pass
+    return datetime.datetime.fromtimestamp(path.stat().st_mtime).strftime("%Y-%m-%d %H:%M")
+
+
 def section(entry: dict) -> str:
     script = entry["script"]
     out = results_file(script)
     if entry.get("reused"):
-        stamp = datetime.datetime.fromtimestamp(out.stat().st_mtime).strftime("%Y-%m-%d %H:%M")
+        stamp = _written(out)
         body = out.read_text().rstrip()
         return f"{body}\n\n*(reused from an earlier run, {out.name} of {stamp})*\n"
     if entry["rc"] != 0:
