@@ -423,15 +423,12 @@ def _fill_holes(mask: np.ndarray, max_area: float) -> np.ndarray:
 
 
 def _clean(raw: np.ndarray, opts: MatteOptions) -> np.ndarray:
-    box = _box_of(raw)
-    if box is None:
-        return np.zeros(raw.shape, bool)
     # Cleaned in the box around the pixels, wide enough that the closing's
     # dilation and erosion never reach its edge: the same result.
-    m = opts.open_px + 2 * opts.close_px + 2
-    rows, cols = raw.shape
-    y0, x0 = max(0, box[0] - m - m % 2), max(0, box[2] - m - m % 2)
-    y1, x1 = min(rows, box[1] + m), min(cols, box[3] + m)
+    box = _box_of(raw, opts.open_px + 2 * opts.close_px + 2)
+    if box is None:
+        return np.zeros(raw.shape, bool)
+    y0, y1, x0, x1 = box
     out = np.zeros(raw.shape, bool)
     out[y0:y1, x0:x1] = _clean_box(raw[y0:y1, x0:x1], opts, raw.size)
     return out
@@ -653,13 +650,17 @@ def _fit_gain_samples(frame, plate, sigma_lin, valid):
     return a.astype(np.float32), b.astype(np.float32)
 
 
-def _box_of(mask: np.ndarray):
-    """``(y0, y1, x0, x1)`` around ``mask``'s pixels, its start rounded down to even
-    (OpenCV labels 2x2 blocks: the crop keeps their alignment); None if empty."""
+def _box_of(mask: np.ndarray, margin: int = 0):
+    """``(y0, y1, x0, x1)`` around ``mask``'s pixels, ``margin`` wider and clipped to
+    the image, its start rounded down to even (OpenCV labels 2x2 blocks: a crop
+    keeps their alignment); None if empty."""
     x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
     if w == 0 or h == 0:
         return None
-    return y - y % 2, y + h, x - x % 2, x + w
+    rows, cols = mask.shape
+    y0, x0 = max(0, y - margin), max(0, x - margin)
+    return (y0 - y0 % 2, min(rows, y + h + margin), x0 - x0 % 2,
+            min(cols, x + w + margin))
 
 
 def _hysteresis(strong: np.ndarray, weak: np.ndarray, min_seed: int) -> np.ndarray:
@@ -846,14 +847,6 @@ def _refine_edge(mask, frame, plate, sigma_lin):
 _EDGE_MARGIN = 6
 
 
-def _bounds(mask: np.ndarray, margin: int):
-    """``(y0, y1, x0, x1)`` of the box around ``mask``'s pixels, ``margin`` wider, clipped."""
-    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
-    rows, cols = mask.shape
-    return (max(0, y - margin), min(rows, y + h + margin),
-            max(0, x - margin), min(cols, x + w + margin))
-
-
 @dataclass
 class _Front:
     """What :meth:`MatteState.matte` decides on, per pixel, and where it looks closer.
@@ -918,23 +911,30 @@ def _front_numpy(frame, plate, valid, noise, opts) -> _Front:
 class _ShotArrays:
     """A shot's per-pixel constants for the compiled front end (made once per state).
 
-    Channel planes, (3, H*W) each: the compiled loops read one plane at a time.
+    Channel planes, (3, H*W) each: the compiled loops read one plane at a time;
+    :meth:`box` gives a part of them as (rows, cols, 3) for the numpy steps.
     """
 
     def __init__(self, plate, noise, noise_floor):
         self.plate = np.ascontiguousarray(plate, dtype=np.float32)
-        self.slope = _slope(self.plate)
-        self.sigma_p = np.maximum(noise * self.slope, np.float32(noise_floor))
-        self.sigma_lin = self.sigma_p / self.slope
         self.floor = np.float32(noise_floor)
-        h, w, _ = self.plate.shape
+        self.shape = self.plate.shape[:2]
+        slope = _slope(self.plate)
 
         def planes(x):
-            return np.ascontiguousarray(np.moveaxis(x, 2, 0)).reshape(3, h * w)
+            return np.ascontiguousarray(np.moveaxis(x, 2, 0)).reshape(3, -1)
 
         self.plate_planes = planes(self.plate)
-        self.slope_planes = planes(self.slope)
-        self.sigma_planes = planes(self.sigma_p)
+        self.slope_planes = planes(slope)
+        self.sigma_planes = planes(np.maximum(noise * slope, self.floor))
+
+    def box(self, planes, rows, cols):
+        """``planes`` (3, H*W) at ``[rows, cols]`` as an (h, w, 3) view: the same values."""
+        return np.moveaxis(planes.reshape(3, *self.shape)[:, rows, cols], 0, 2)
+
+    def sigma_lin(self, rows, cols):
+        """The linear noise before the gain, ``sigma_p / slope``, at ``[rows, cols]``."""
+        return self.box(self.sigma_planes, rows, cols) / self.box(self.slope_planes, rows, cols)
 
 
 _F32 = {name: np.float32(v) for name, v in
@@ -954,8 +954,9 @@ def _front_jit(jit, frame, shot: _ShotArrays, valid, opts) -> _Front:
         sample = frame[::step, ::step]
         ok = np.all(np.isfinite(sample), axis=2) & valid[::step, ::step]
         sample = np.nan_to_num(sample, nan=0.0, posinf=0.0)
-        gain, offset = _fit_gain_samples(sample, shot.plate[::step, ::step],
-                                         shot.sigma_lin[::step, ::step], ok)
+        every = slice(None, None, step)
+        gain, offset = _fit_gain_samples(sample, shot.plate[every, every],
+                                         shot.sigma_lin(every, every), ok)
     k = _F32
     d = np.empty((3, h, w), np.float32)
     z = np.empty((3, h, w), np.float32)
@@ -988,14 +989,15 @@ def _front_jit(jit, frame, shot: _ShotArrays, valid, opts) -> _Front:
 
     def region(y0, y1, x0, x1):
         # The numpy path's operations on the box alone.
-        f = np.nan_to_num(frame[y0:y1, x0:x1], nan=0.0, posinf=0.0)
-        plate = shot.plate[y0:y1, x0:x1]
+        rows, cols = slice(y0, y1), slice(x0, x1)
+        f = np.nan_to_num(frame[rows, cols], nan=0.0, posinf=0.0)
+        plate = shot.plate[rows, cols]
         if not opts.gain:
-            return f, plate, shot.sigma_lin[y0:y1, x0:x1]
-        slope = shot.slope[y0:y1, x0:x1]
+            return f, plate, shot.sigma_lin(rows, cols)
         plate = plate * gain + offset
         slope_g = _slope(plate)
-        sigma_p = shot.sigma_p[y0:y1, x0:x1] * gain * slope_g / slope
+        sigma_p = (shot.box(shot.sigma_planes, rows, cols) * gain * slope_g
+                   / shot.box(shot.slope_planes, rows, cols))
         sigma_p = np.maximum(sigma_p, shot.floor)
         return f, plate, sigma_p / slope_g
 
@@ -1132,7 +1134,7 @@ class MatteState:
             # with the averaging radius around it (the same values as over
             # the whole frame: a box filter reads no further).
             rs = max(2, r)
-            y0, y1, x0, x1 = _bounds(cand, rs)
+            y0, y1, x0, x1 = _box_of(cand, rs)
             shade, core, faint = (np.zeros(cand.shape, bool) for _ in range(3))
             tests = _shadow_pixels(*fr.region(y0, y1, x0, x1), opts, rs)
             for full, part in zip((shade, core, faint), tests):
@@ -1180,7 +1182,7 @@ class MatteState:
         matte = _clean(cand, opts)
         if matte.any():
             # Only the edge moves: the matte's box and the 7x7 average's reach around it.
-            y0, y1, x0, x1 = _bounds(matte, _EDGE_MARGIN)
+            y0, y1, x0, x1 = _box_of(matte, _EDGE_MARGIN)
             matte[y0:y1, x0:x1] = _refine_edge(matte[y0:y1, x0:x1],
                                                *fr.region(y0, y1, x0, x1))
         self.prev = matte
