@@ -1316,17 +1316,12 @@ def run_job(job, *, stages=None, frames=None, force: bool = False, progress: boo
                          path=job.input.spec)
     last = None if selected is None else selected[-1]
     for stage in PIPELINE:
-        run.frames = run.shot_frames
-        if not stage.when(run):
-            run.absent.add(stage.name)
-            if stage.name in _KEYED_WHEN_ABSENT:
-                run.keys[stage.name] = _hash(stage.key(run))
+        if not _key_stage(run, stage):
             if selected is not None and stage.name in selected:
                 run.log(f"{stage.name}: not part of this job")
             continue
         if selected is not None and stage.name in selected:
             _check_upstream(run, stage, selected, frames)
-        run.keys[stage.name] = _hash(stage.key(run))
         if selected is None:
             run.stage(stage)
         elif stage.name in selected:
@@ -1387,15 +1382,23 @@ def up_to_date(job) -> bool:
     run.silent = True
     run.frames = run.shot_frames = list(run.seq.frames)
     for stage in PIPELINE:
-        run.frames = run.shot_frames
-        if not stage.when(run):
-            run.absent.add(stage.name)
-            if stage.name in _KEYED_WHEN_ABSENT:
-                run.keys[stage.name] = _hash(stage.key(run))
+        if not _key_stage(run, stage):
             continue
-        run.keys[stage.name] = _hash(stage.key(run))
         if not run.done(stage):
             return False
+    return True
+
+
+def _key_stage(run, stage) -> bool:
+    """Record ``stage``'s key (the hash of its settings) in ``run``; False, and the
+    stage marked absent, where the job leaves it out."""
+    run.frames = run.shot_frames
+    if not stage.when(run):
+        run.absent.add(stage.name)
+        if stage.name in _KEYED_WHEN_ABSENT:
+            run.keys[stage.name] = _hash(stage.key(run))
+        return False
+    run.keys[stage.name] = _hash(stage.key(run))
     return True
 
 
