@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from run_helpers import output_files
+from run_helpers import cli, output_files, write_shot
 from run_helpers import write_job as _write_job
 
 from walkswap.cli import main
@@ -45,12 +45,7 @@ output:
 
 @pytest.fixture(scope="module")
 def shot(tmp_path_factory):
-    from walkswap.testing import synthetic_walker
-
-    root = tmp_path_factory.mktemp("chunks")
-    synthetic_walker(n_frames=N_FRAMES, width=160, height=90, occluder=True,
-                     seed=3).write(root / "shot", fmt="png")
-    return root
+    return write_shot(tmp_path_factory.mktemp("chunks"), n_frames=N_FRAMES, seed=3)
 
 
 def write_job(root: Path, name: str) -> Path:
@@ -65,14 +60,6 @@ def reference(shot):
     files = output_files(job.parent / "out")
     assert len(files) > 5 * N_FRAMES
     return files
-
-
-def cli(*args, check=True) -> subprocess.CompletedProcess:
-    proc = subprocess.run([sys.executable, "-m", "walkswap.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=600)
-    if check:
-        assert proc.returncode == 0, proc.stderr
-    return proc
 
 
 def at_once(argvs) -> list:

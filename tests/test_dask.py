@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from run_helpers import output_files
+from run_helpers import cli, output_files, write_shot
 from run_helpers import write_job as _write_job
 
 from walkswap.errors import InputError
@@ -31,12 +31,7 @@ output:
 
 @pytest.fixture(scope="module")
 def shot(tmp_path_factory):
-    from walkswap.testing import synthetic_walker
-
-    root = tmp_path_factory.mktemp("dask")
-    synthetic_walker(n_frames=N_FRAMES, width=160, height=90, occluder=True,
-                     seed=5).write(root / "shot", fmt="png")
-    return root
+    return write_shot(tmp_path_factory.mktemp("dask"), n_frames=N_FRAMES, seed=5)
 
 
 def write_job(root: Path, name: str) -> Path:
@@ -51,8 +46,7 @@ def reference(shot):
 
 
 def walkswap(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "walkswap.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=900)
+    return cli(*args, check=False, timeout=900)
 
 
 def test_a_clear_line_where_dask_is_missing(shot, monkeypatch, capsys):
