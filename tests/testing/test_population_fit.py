@@ -2,9 +2,10 @@
 
 Twelve quick shots (640x360 or 800x450, 32 frames) of the seeded
 population (:mod:`walkswap.testing.population`): walkers that are not the
-matcher's body model, analytic and (where the CMU take is present)
-motion-capture gait, cameras given or estimated from the mattes, true or
-stage mattes, a pillar in some.  Asserted over the shots, per joint group:
+matcher's body model, analytic and motion-capture gait (the tests skip
+where the CMU take in ../shared is absent: its shots are part of the
+population), cameras given or estimated from the mattes, true or stage
+mattes, a pillar in some.  Asserted over the shots, per joint group:
 the median and the 90th percentile of the RMSE, and each shot's RMSE
 against the predictor that freezes every angle at its true mean; and the
 fitted trunk lean (step 2a) against the true one.
@@ -22,7 +23,6 @@ import numpy as np
 import pytest
 
 from walkswap.match.track import fit_track
-from walkswap.testing import default_mocap_path
 from walkswap.testing.population import frozen_mean_rmse, population_shot, population_specs
 from walkswap.testing.scoring import GROUPS, score_motion
 
@@ -38,11 +38,12 @@ LIMITS = {"hips": (6.0, 9.5), "knees": (9.5, 14.5), "shoulders": (10.0, 17.5),
 
 
 @pytest.fixture(scope="module")
-def population_results():
-    bvh = default_mocap_path()
-    sources = ("curves", "mocap") if bvh.is_file() else ("curves",)
+def population_results(shared):
+    # The population and its limits include the motion-capture shots: without
+    # the take the seed draws other shots, which these limits were not measured on.
+    bvh = shared("realdata", "mocap", "cmu_02_01_walk.bvh")
     out = []
-    for spec in population_specs(N_SHOTS, seed=0, quick=True, sources=sources):
+    for spec in population_specs(N_SHOTS, seed=0, quick=True, sources=("curves", "mocap")):
         with population_shot(spec, bvh_path=bvh) as shot:
             mattes = shot.input_mattes()
             setup, _ = shot.matcher_setup(mattes)
