@@ -616,9 +616,14 @@ class _WalkerModel:
     ``(0, r, 0)`` tilted down by ``theta`` about its x axis, looking along
     -z (the conventions of :class:`Camera`).  The walker's ground point at
     normalised time ``tau`` is ``o + s(tau) d`` with a cubic ``s`` and a
-    horizontal unit ``d`` at heading ``phi``; the head is 1 above it and
+    horizontal unit ``d`` at heading ``phi``; the head top is 1 above it and
     ``lam`` ahead along the travel (the upper body leans forward about
-    the pelvis at height ``_PELVIS``); the foot point is ``e_i`` along ``d``
+    the pelvis at height ``_PELVIS``).  The matte's head point is the top of
+    the head's round outline, the image of the head's centre (``_HEAD_R``
+    below the top) raised by the head's radius: a tilted camera sees the
+    crown itself off the body's line, by up to a few pixels that vary
+    across the picture and would bend the vertical vanishing point.  The
+    foot point is ``e_i`` along ``d``
     from it (which foot is lowest in the picture: zero mean, spread
     ``_E_STD``).  The axis point (:func:`matte_walker_points`) lies on the
     image of the upper body's line, pelvis to head top; only its column
@@ -629,6 +634,7 @@ class _WalkerModel:
     _LAM_STD = 0.06
     _LOGR_STD = 1.5
     _PELVIS = 0.53
+    _HEAD_R = 0.067  # half the head's height: a seventh and a half of the stature
     _EBAR_STD = 0.15
     _CBAR_STD = 0.06
     NG = 12  # logf, theta, logr, x0, z0, phi, a1, a2, a3, lam, ebar, cbar
@@ -650,30 +656,37 @@ class _WalkerModel:
         d = np.array([math.cos(phi), 0.0, math.sin(phi)])
         g = np.stack([x0 + s * d[0], np.zeros_like(s), z0 + s * d[2]], axis=1)
         travel = 1.0 if a1 >= 0 else -1.0
-        head = g + np.array([0.0, 1.0, 0.0]) + (lam * travel) * d
+        # the head's centre, on the upper body's line (pelvis to head top)
+        k = (1.0 - self._HEAD_R - self._PELVIS) / (1.0 - self._PELVIS)
+        head = g + np.array([0.0, 1.0 - self._HEAD_R, 0.0]) + (k * lam * travel) * d
         side = np.array([-d[2], 0.0, d[0]])
         foot = g + (ebar + e)[:, None] * d + cbar * side
         self._pelvis = g + np.array([0.0, self._PELVIS, 0.0])
         return head, foot
 
-    def project(self, p, pts):
+    def project(self, p, pts, radius=0.0):
+        """Image points of ``pts``; with ``radius``, the top of a ball's outline."""
         f, th, r = math.exp(p[0]), p[1], math.exp(p[2])
         x, y, z = pts[:, 0], pts[:, 1] - r, pts[:, 2]
         c, s = math.cos(th), math.sin(th)
         yc = -y * c + z * s
         zc = -y * s - z * c
         zc = np.where(zc > 1e-3, zc, 1e-3)
-        return np.stack([self.cx + f * x / zc, self.cy + f * yc / zc], axis=1)
+        return np.stack([self.cx + f * x / zc, self.cy + f * (yc - radius) / zc], axis=1)
 
     def residuals(self, p):
         head, foot = self.points(p)
-        rh = (self.project(p, head) - self.head) / self.sigma[0]
+        # the matte's head top is the top of the head's round outline: above
+        # the centre's image, not the image of the point on the crown (which
+        # a tilted camera sees off the body's line)
+        uh = self.project(p, head, self._HEAD_R)
+        rh = (uh - self.head) / self.sigma[0]
         rf = (self.project(p, foot) - self.foot) / self.sigma[1]
-        uh = self.project(p, head)
+        hc = self.project(p, head)
         up = self.project(p, self._pelvis)
-        dv = uh[:, 1] - up[:, 1]
+        dv = hc[:, 1] - up[:, 1]
         dv = np.where(np.abs(dv) > 1e-6, dv, 1e-6)
-        ua = up[:, 0] + (uh[:, 0] - up[:, 0]) * (self.axis[:, 1] - up[:, 1]) / dv
+        ua = up[:, 0] + (hc[:, 0] - up[:, 0]) * (self.axis[:, 1] - up[:, 1]) / dv
         ra = np.where(self.axis_ok, (ua - self.axis[:, 0]) / self.sigma_axis, 0.0)
         re = p[self.NG:] / self._E_STD
         prior = [p[9] / self._LAM_STD, (p[2] - math.log(0.9)) / self._LOGR_STD,
@@ -836,7 +849,7 @@ def _fit_walker(fp, hp, ap, frames, width, height, *, focal_px):
         info[0, 0] += 1e12
     cov = np.linalg.pinv(info)[:3, :3]
     head, _ = model.points(p)
-    g = head - np.array([0.0, 1.0, 0.0])
+    g = head - np.array([0.0, 1.0 - model._HEAD_R, 0.0])
     dist = float(np.median(np.hypot(g[:, 0], g[:, 2])))
     return p, cov, {"sigma": sigma, "s2": s2, "infl": infl, "walker_px": L,
                     "residual_px": float(math.sqrt(np.mean((mad * model.sigma[0]) ** 2))),
