@@ -117,16 +117,15 @@ def test_entering_and_leaving_frames_are_fitted(walking, plate_and_mattes):
         return np.array([(m & s).sum() / max((m | s).sum(), 1)
                          for m, s in zip(against, models)])
 
-    # measured 0.796 against the refined matte, 0.793 against the difference
-    # matte, entering and leaving frames 0.74 (issue 12 asks 0.8 against the
-    # refined matte).  0.775 before the feet stayed on the floor and the lens
-    # was chosen; 0.810 before the camera estimate modelled the head top as
-    # the top of the head's outline.  That fix moves this shot's camera 6 %
-    # in height, well inside the estimate's own +-20 %, and the fit's mean
-    # IoU with it: small changes of the camera give 0.784-0.810 here (the
-    # per-frame fit falls into another leg phase in a few frames), so the
-    # bound sits below that band's middle, not at its top.
+    # measured 0.809 against the refined matte, 0.806 against the difference
+    # matte, entering and leaving frames 0.77.  0.775 (difference matte)
+    # before the feet stayed on the floor and the lens was chosen; with the
+    # lens chosen among 0.8-2 x the assumed one, 0.810, then 0.796 once the
+    # camera estimate modelled the head top as the top of the head's outline
+    # (the camera moved 6 % in height, inside its own +-20 %): the fit's
+    # quick IoU still rose at 2 x, the edge of that range.  This clip's lens
+    # is about 23 degrees wide (3 x): 0.809.
     entering = span & (vis < 0.9)
-    assert ious(refined)[span].mean() >= 0.79
-    assert ious(mattes)[span].mean() >= 0.79
-    assert ious(refined)[entering].mean() >= 0.72
+    assert ious(refined)[span].mean() >= 0.8
+    assert ious(mattes)[span].mean() >= 0.795
+    assert ious(refined)[entering].mean() >= 0.74

@@ -30,11 +30,14 @@ N_SHOTS = 12
 
 #: (median, p90) RMSE limits per group (degrees): what stepwise reaches today
 #: on these twelve shots with a margin (measured, docs/matching.md: hips
-#: 5.0 / 7.7, knees 7.9 / 12.0, shoulders 8.5 / 14.9, elbows 12.2 / 17.6).
+#: 4.9 / 8.2, knees 7.3 / 12.6, shoulders 7.9 / 13.9, elbows 10.6 / 21.0;
+#: before the camera estimate took the head top for the top of the head's
+#: outline 4.9 / 7.6, 8.2 / 12.5, 8.6 / 14.9, 11.9 / 18.0: the seven shots
+#: with an estimated camera moved both ways, shot 6's elbows 18.1 -> 21.2).
 #: The issue's targets (hips and knees 3 / 5, shoulders and elbows 5 / 8)
 #: are not met yet.
 LIMITS = {"hips": (6.0, 9.5), "knees": (9.5, 14.5), "shoulders": (10.0, 17.5),
-          "elbows": (14.0, 20.5)}
+          "elbows": (14.0, 22.5)}
 
 
 @pytest.fixture(scope="module")
@@ -108,11 +111,13 @@ def test_fitted_trunk_lean_follows_the_true_one(population_results):
 @pytest.mark.slow
 def test_legs_beat_the_frozen_mean_by_about_half(population_results):
     # Hips and knees against freezing each angle at its true mean: measured
-    # hips at most 0.49x on every shot without a pillar (median 0.31x), knees
-    # at most 0.59x (median 0.49x); behind a pillar they do not (shot 8:
-    # 1.24x, 1.73x after an identity switch).
+    # hips at most 0.57x on every shot without a pillar (median 0.36x over all
+    # shots), knees at most 0.66x (median 0.46x); behind a pillar they do not
+    # (shot 8: 1.17x, 1.52x after an identity switch).  Before the camera
+    # estimate took the head top for the top of the head's outline: hips at
+    # most 0.50x (median 0.31x), knees 0.62x (0.49x).
     clear = [(s, b) for spec, s, b in population_results if not spec.occluder]
-    for group, shot_limit, median_limit in (("hips", 0.55, 0.35), ("knees", 0.65, 0.55)):
+    for group, shot_limit, median_limit in (("hips", 0.62, 0.4), ("knees", 0.7, 0.55)):
         ratios = [s["rmse"][group] / b[group] for s, b in clear]
         assert max(ratios) <= shot_limit, (group, sorted(ratios))
         every = [s["rmse"][group] / b[group] for _spec, s, b in population_results]

@@ -31,10 +31,11 @@ MIN_WALKER_FRAMES = 8
 
 #: Focal lengths tried, as factors of the assumed one, where the camera is
 #: estimated from the walker and the walk does not show the lens (a level
-#: camera, a side-on walk): about 75°, 60°, 45° and 32° along the long side
-#: for the default 60° lens (docs/matching.md, "The lens where the walk does
-#: not show it").
-LENS_FACTORS = (0.8, 1.0, 1.4, 2.0)
+#: camera, a side-on walk): about 75°, 60°, 45°, 32° and 22° along the long
+#: side for the default 60° lens, a phone's wide camera to a camcorder or
+#: surveillance camera zoomed in (docs/matching.md, "The lens where the walk
+#: does not show it").
+LENS_FACTORS = (0.8, 1.0, 1.4, 2.0, 3.0)
 #: How much higher another lens's mean silhouette IoU must be than the
 #: assumed lens's to replace it: the assumed lens is the prior, and set-ups
 #: a pixel apart already change the fit's IoU by up to about 0.01 (the
