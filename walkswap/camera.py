@@ -634,7 +634,7 @@ class _WalkerModel:
     _LAM_STD = 0.06
     _LOGR_STD = 1.5
     _PELVIS = 0.53
-    _HEAD_R = 0.067  # half the head's height: a seventh and a half of the stature
+    _HEAD_R = 0.067  # half the head's height (a head is about 1/7.5 of the stature)
     _EBAR_STD = 0.15
     _CBAR_STD = 0.06
     NG = 12  # logf, theta, logr, x0, z0, phi, a1, a2, a3, lam, ebar, cbar
