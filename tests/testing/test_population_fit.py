@@ -32,7 +32,7 @@ N_SHOTS = 12
 #: on these twelve shots with a margin (measured, docs/matching.md: hips
 #: 4.9 / 8.2, knees 7.3 / 12.6, shoulders 7.9 / 13.9, elbows 10.6 / 21.0;
 #: before the camera estimate took the head top for the top of the head's
-#: outline 4.9 / 7.6, 8.2 / 12.5, 8.6 / 14.9, 11.9 / 18.0: the seven shots
+#: outline 4.9 / 7.6, 8.2 / 12.5, 8.6 / 14.9, 11.9 / 18.0: the eight shots
 #: with an estimated camera moved both ways, shot 6's elbows 18.1 -> 21.2).
 #: The issue's targets (hips and knees 3 / 5, shoulders and elbows 5 / 8)
 #: are not met yet.
