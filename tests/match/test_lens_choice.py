@@ -6,14 +6,12 @@ The silhouettes still show the perspective; the track stage tries
 ``LENS_FACTORS`` times the assumed focal length and keeps the best fit.
 """
 
+import math
 from types import SimpleNamespace
 
-import math
-
-import numpy as np
 import pytest
 
-from walkswap.camera import Camera
+from walkswap.camera import Camera, default_focal_px
 
 pytestmark = pytest.mark.slow
 
@@ -31,19 +29,19 @@ def _shot(make_case, hfov_deg, distance, seed):
                      seed=seed, camera=cam)
     seq = SimpleNamespace(frames=[int(x) for x in case.frames], pattern="lens.####.exr",
                           fps=25.0)
-    return case, seq, f
+    return case, seq
 
 
 @pytest.mark.parametrize("hfov_deg, distance", [(24.0, 12.0), (60.0, 4.8)])
 def test_the_fit_chooses_the_lens_the_walk_does_not_show(make_case, hfov_deg, distance):
     from walkswap.match.track import LENS_FACTORS, fit_walkers
 
-    case, seq, _f_true = _shot(make_case, hfov_deg, distance, seed=7)
+    case, seq = _shot(make_case, hfov_deg, distance, seed=7)
     (track,) = fit_walkers(seq, mattes=case.mattes)
     est = track.setup.extra["camera_estimate"]
-    f0 = 0.5 * W / math.tan(math.radians(30.0))  # the assumed 60 degrees
+    f0 = default_focal_px(W, H)  # the assumed 60 degrees
     f = track.setup.camera.focal_px
-    assert max(LENS_FACTORS) * f0 > 2.5 * f0 > min(LENS_FACTORS) * f0
+    assert min(LENS_FACTORS) < 2.5 < max(LENS_FACTORS)
     if hfov_deg < 30:
         # 24 degrees is 2.7 x the assumed focal length: the fit leaves the
         # assumed lens for a long one (measured: quick-fit IoU 0.784 at 1 x,
