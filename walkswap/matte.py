@@ -34,13 +34,13 @@ EXR) is the caller's business (see :mod:`walkswap.io`).
 from __future__ import annotations
 
 import functools
-import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
+from walkswap import _jit
 from walkswap.errors import InputError
 
 __all__ = [
@@ -1011,15 +1011,9 @@ def _load_jit():
     """The compiled front end (:mod:`walkswap._matte_jit`), or None.
 
     None where numba is missing or fails to load, or where ``WALKSWAP_NO_JIT=1``
-    (as for the background models); the matte then runs its numpy path.
+    (see :mod:`walkswap._jit`); the matte then runs its numpy path.
     """
-    if os.environ.get("WALKSWAP_NO_JIT", "") not in ("", "0"):
-        return None
-    try:
-        from walkswap import _matte_jit  # noqa: PLC0415
-    except Exception:  # noqa: BLE001 - any failure to import or cache means: no JIT
-        return None
-    return _matte_jit
+    return _jit.load("walkswap._matte_jit")
 
 
 class MatteState:

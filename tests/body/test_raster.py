@@ -4,6 +4,8 @@ from numpy.testing import assert_allclose
 
 from walkswap.body import (PART_NAMES, BodyModel, SilhouetteRasterizer, forward_kinematics,
                            joint_index)
+from walkswap.body import raster as raster_mod
+from walkswap.body.raster import row_spans, span_counts
 from walkswap.camera import Camera, WalkLine
 
 BODY = BodyModel(1.75)
@@ -204,8 +206,64 @@ def test_score_counts_equal_numpy_recomputation():
             assert counts[i, 0] == np.count_nonzero(m & matte)
             assert counts[i, 1] == np.count_nonzero(matte)
             assert counts[i, 2] == np.count_nonzero(m)
-    # the reused buffer is left clean
-    assert not ras._buf.any()
+
+
+def _random_candidates(rng, k):
+    """Poses from well inside the picture to past its borders and behind the camera."""
+    params = np.tile(POSES[1], (k, 1))
+    params[:, 0] = rng.uniform(-4.0, 9.5, k)
+    params[:, 1:] += rng.normal(0, 30, (k, 8))
+    return params
+
+
+@pytest.mark.parametrize("parts", [None, ("torso", "head"), ("arm_l", "leg_r")])
+def test_compiled_and_numpy_counts_are_equal(monkeypatch, parts):
+    if raster_mod._load_jit() is None:
+        pytest.skip("numba is not available: only the numpy path runs here")
+    rng = np.random.default_rng(11)
+    for walk, scale in ((DIAG, 0.25), (SIDE, 0.5)):
+        ras = SilhouetteRasterizer(PLATE, BODY, walk, scale=scale)
+        params = _random_candidates(rng, 300)
+        mattes = rng.random((4,) + ras.shape) < 0.4
+        which = rng.integers(0, 4, len(params))
+        compiled = ras.score_frames(params, which, mattes, parts=parts)
+        with monkeypatch.context() as m:
+            m.setattr(raster_mod, "_load_jit", lambda: None)
+            numpy_path = ras.score_frames(params, which, mattes, parts=parts)
+        assert np.array_equal(compiled, numpy_path)
+        # the sample reaches past the borders and draws nothing for some
+        assert (compiled[:, 2] == 0).any() and (compiled[:, 2] > 500).any()
+
+
+def test_row_spans_take_the_pixels_whose_centres_are_inside():
+    # a rectangle from (0.5, 0.5) to (3.5, 2.5): centres x in 1..3, y in 1..2
+    rect = np.array([[0.5, 0.5], [3.5, 0.5], [3.5, 2.5], [0.5, 2.5]])
+    c0, c1 = row_spans(rect, 4, 6)
+    assert c0.tolist()[1:3] == [1, 1] and c1.tolist()[1:3] == [3, 3]
+    assert (c1[[0, 3]] < c0[[0, 3]]).all()
+    # a centre on the left or top edge is in, on the right or bottom edge out
+    square = np.array([[1.0, 1.0], [3.0, 1.0], [3.0, 3.0], [1.0, 3.0]])
+    img = SilhouetteRasterizer._paint(square[None], (5, 5))
+    expected = np.zeros((5, 5), np.uint8)
+    expected[1:3, 1:3] = 1
+    assert np.array_equal(img, expected)
+    # clipped at the image: columns past the border are not counted
+    c0, c1 = row_spans(rect - [2.0, 0.0], 4, 6)
+    assert c0[1] == 0 and c1[1] == 1
+    # a triangle: row y covers x in [y, 4) for y = 0..3
+    tri = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0]])
+    c0, c1 = row_spans(tri, 4, 8)
+    assert c0.tolist() == [0, 1, 2, 3] and c1.tolist() == [3, 3, 3, 3]
+
+
+def test_span_counts_count_the_union_once():
+    # three spans on one row: 2..5, 4..8 overlap, 10..10 apart; one empty
+    c0 = np.array([[[2], [4], [10], [7]]])
+    c1 = np.array([[[5], [8], [10], [6]]])
+    row = np.zeros((1, 1, 12), np.uint8)
+    row[0, 0, [0, 3, 8, 9, 10]] = 1
+    area, overlap = span_counts(c0, c1, 12, row)
+    assert area.tolist() == [8] and overlap.tolist() == [3]
 
 
 def test_score_with_parts_draws_only_those_parts():
@@ -274,6 +332,8 @@ def test_arguments_are_checked():
         ras.score(POSES, np.zeros((720, 1280), bool))
     with pytest.raises(ValueError, match="params_row"):
         ras.render(POSES)
+    with pytest.raises(ValueError, match="which"):
+        ras.score_frames(POSES, [0, 1, 0, 0], np.zeros((1,) + ras.shape, bool))
     assert_allclose(ras.camera.focal_px, 275.0)
 
 

@@ -76,12 +76,12 @@ same; its scalar loop, for the last few values of a frame, the top bin).
 from __future__ import annotations
 
 import functools
-import os
 from typing import ClassVar
 
 import cv2
 import numpy as np
 
+from walkswap import _jit
 from walkswap.background.base import API_VERSION, Option, validate_options
 from walkswap.errors import InputError, PluginError
 
@@ -100,24 +100,18 @@ _MAX_FRAMES = int(np.iinfo(np.uint16).max)
 # Histogram bytes per stripe of the compiled counter (about the L2 of a core).
 _JIT_STRIPE_BYTES = 256 << 10
 #: Environment variable that, set to 1, keeps the models on their numpy path.
-NO_JIT_ENV = "WALKSWAP_NO_JIT"
+NO_JIT_ENV = _jit.NO_JIT_ENV
 
 
 @functools.lru_cache(maxsize=1)
 def _load_jit():
     """The compiled kernels (:mod:`walkswap.background._histogram_jit`), or None.
 
-    Imported on the first plate, not with the package: numba takes a few
-    tenths of a second to import.  None where numba is missing, fails to
-    load, or ``WALKSWAP_NO_JIT=1``; the models then run their numpy path.
+    Imported on the first plate, not with the package (see :mod:`walkswap._jit`);
+    None where numba is missing, fails to load, or ``WALKSWAP_NO_JIT=1``: the
+    models then run their numpy path.
     """
-    if os.environ.get(NO_JIT_ENV, "") not in ("", "0"):
-        return None
-    try:
-        from walkswap.background import _histogram_jit  # noqa: PLC0415
-    except Exception:  # noqa: BLE001 - any failure to import or cache means: no JIT
-        return None
-    return _histogram_jit
+    return _jit.load("walkswap.background._histogram_jit")
 
 
 # Half-width, in bins, of the window whose samples give a pixel's noise.

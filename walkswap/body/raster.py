@@ -5,10 +5,13 @@ matte.  :class:`SilhouetteRasterizer` does it in two stages:
 
 1. numpy, vectorised over all K candidates and all primitives at once:
    forward kinematics, projection, and one convex outline polygon per
-   primitive (fixed-point pixel coordinates);
-2. a Python loop over candidates that only calls OpenCV:
-   ``cv2.fillConvexPoly`` per primitive into one reused buffer, then counts
-   inside the silhouette's bounding box and clears that box again.
+   primitive (pixel coordinates);
+2. counting, without drawing an image: on every pixel row each outline
+   covers one span of columns; the union of a candidate's spans is counted
+   row by row, against the matte's pixels in it.  A compiled loop does this
+   (:mod:`walkswap.body._raster_jit`, numba); the numpy path
+   (:func:`row_spans`, :func:`span_counts`) gives the same counts, where
+   numba is missing or ``WALKSWAP_NO_JIT=1``.
 
 Outlines (the projection of each convex primitive is convex):
 
@@ -24,10 +27,12 @@ Outlines (the projection of each convex primitive is convex):
 
 Pixel convention: pixel ``(row, col)`` covers ``[col − ½, col + ½]`` at the
 processing scale (OpenCV's, and that of :meth:`walkswap.camera.Camera.scaled`),
-so a model pixel is set where its centre lies inside the outline.  OpenCV
-also paints every pixel its polygon edges pass through, which grows shapes by
-about half a pixel; the outlines are shrunk by that amount first (measured:
-unbiased areas from a radius of 2 px up).
+so a model pixel is set where its centre lies inside the outline: on row
+``y``, the pixels ``x`` with ``left ≤ x < right``, where ``left`` and
+``right`` are the outline's crossings of the line through the row's centres
+(an edge from ``ya`` to ``yb`` crosses the rows ``min ≤ y < max``).  Shapes
+are neither grown nor shrunk: the silhouette's area is the outline's, within
+pixel quantisation.
 
 Notation (docs/design.md §4): S is the person region (the matte), M the model
 silhouette.  :meth:`SilhouetteRasterizer.score` returns the columns
@@ -39,14 +44,19 @@ from __future__ import annotations
 
 import math
 
+import functools
+
 import cv2
 import numpy as np
+
+from walkswap import _jit
 
 from walkswap.body.kinematics import _as_params, forward_kinematics, joint_index
 from walkswap.body.model import JOINT_NAMES, PART_NAMES, BodyModel
 from walkswap.camera import WORLD_UP, Camera, WalkLine
 
-__all__ = ["SilhouetteRasterizer", "PRIMITIVE_NAMES", "PART_PRIMITIVES"]
+__all__ = ["SilhouetteRasterizer", "PRIMITIVE_NAMES", "PART_PRIMITIVES", "row_spans",
+           "span_counts"]
 
 #: Primitive order inside the rasterizer.
 PRIMITIVE_NAMES = ("head", "neck", "torso", "upper_arm_l", "forearm_l", "upper_arm_r",
@@ -87,12 +97,97 @@ def _point_index(name: str) -> int:
         return len(JOINT_NAMES) + _FOOT_POINTS.index(name)
     return joint_index(name)
 
-_SHIFT = 8                       # fixed-point fraction bits for OpenCV
-_ONE = float(1 << _SHIFT)
-_DILATION_PX = 0.5               # OpenCV's polygon growth, see module docstring
-_COORD_LIMIT = 1.0e5             # keeps fixed-point coordinates inside int32
+_COORD_LIMIT = 1.0e5             # px; outlines are clipped to this (points near the camera)
 _MIN_DEPTH = 1e-3                # m; closer points count as behind the camera
 _CHUNK = 4096                    # candidates projected per numpy batch
+_NUMPY_CHUNK = 32                # candidates counted per batch on the numpy path
+
+
+@functools.lru_cache(maxsize=1)
+def _load_jit():
+    """The compiled scoring loop (:mod:`walkswap.body._raster_jit`), or None
+    (numba missing or failing, or ``WALKSWAP_NO_JIT=1``: see :mod:`walkswap._jit`)."""
+    return _jit.load("walkswap.body._raster_jit")
+
+
+def row_spans(polys, h: int, w: int):
+    """Column spans of convex outlines on the pixel rows of an ``h × w`` image.
+
+    Parameters
+    ----------
+    polys : (..., V, 2) float ndarray
+        Convex outlines, vertices in order, pixel coordinates (pixel centres
+        on integers), finite.
+    h, w : int
+        The image's rows and columns.
+
+    Returns
+    -------
+    c0, c1 : (..., h) int64 ndarrays
+        On row ``y`` the outline covers the pixels ``c0[..., y]`` to
+        ``c1[..., y]`` inclusive (their centres lie in ``[left, right)``),
+        clipped to the image; ``c1 < c0`` where it covers none.
+    """
+    p = np.asarray(polys, dtype=float)
+    x, y = p[..., 0, None], p[..., 1, None]
+    xb, yb = np.roll(x, -1, axis=-2), np.roll(y, -1, axis=-2)
+    rows = np.arange(h, dtype=float)
+    active = (np.minimum(y, yb) <= rows) & (rows < np.maximum(y, yb))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = x + (rows - y) * (xb - x) / (yb - y)
+    left = np.where(active, cross, np.inf).min(axis=-2)
+    right = np.where(active, cross, -np.inf).max(axis=-2)
+    c0 = np.maximum(np.ceil(np.clip(left, -1.0, w + 1.0)).astype(np.int64), 0)
+    c1 = np.minimum(np.ceil(np.clip(right, -1.0, w + 1.0)).astype(np.int64) - 1, w - 1)
+    return c0, c1
+
+
+def span_counts(c0, c1, w: int, rows=None):
+    """Area of the union of each candidate's spans, and its overlap with a mask.
+
+    Parameters
+    ----------
+    c0, c1 : (K, P, R) int ndarrays
+        P spans per candidate on each of R rows (as :func:`row_spans` gives
+        them: inclusive, ``c1 < c0`` for none), columns within ``[0, w)``.
+    w : int
+        The image's columns.
+    rows : (K, R, w) bool or uint8 ndarray, optional
+        Each candidate's mask on the same rows; without it only the area is
+        counted.
+
+    Returns
+    -------
+    area, overlap : (K,) int64 ndarrays
+        Pixels in the union, and those of them set in ``rows`` (zeros
+        without it).
+    """
+    c0 = np.asarray(c0, np.int64)
+    c1 = np.asarray(c1, np.int64)
+    empty = c1 < c0
+    a = np.where(empty, w + 1, c0)
+    b = np.where(empty, -1, c1)          # an empty span covers nothing, ends nothing
+    order = np.argsort(a, axis=1, kind="stable")
+    a = np.take_along_axis(a, order, axis=1)
+    b = np.take_along_axis(b, order, axis=1)
+    # sorted by first column, a span adds only what lies past every earlier end
+    ends = np.maximum.accumulate(b, axis=1)
+    prev = np.concatenate([np.full_like(ends[:, :1], -1), ends[:, :-1]], axis=1)
+    start = np.maximum(a, prev + 1)
+    length = np.maximum(b - start + 1, 0)
+    area = length.sum(axis=(1, 2))
+    if rows is None:
+        return area, np.zeros_like(area)
+    cum = np.zeros(rows.shape[:2] + (w + 1,), np.int64)
+    np.cumsum(rows, axis=2, dtype=np.int64, out=cum[:, :, 1:])
+    k, _p, r = c0.shape
+    kk = np.arange(k)[:, None, None]
+    rr = np.arange(r)[None, None, :]
+    hit = length > 0
+    s = np.where(hit, start, 0)
+    e = np.where(hit, b + 1, 0)
+    overlap = (cum[kk, rr, e] - cum[kk, rr, s]).sum(axis=(1, 2))
+    return area, overlap
 
 
 def _chord_scale(step):
@@ -154,7 +249,6 @@ class SilhouetteRasterizer:
         self.walk = walk
         self.shape = (self.camera.height, self.camera.width)
         self.evaluations = 0
-        self._buf = np.zeros(self.shape, np.uint8)
         self._R = self.camera.R
         self._C = self.camera.position
         self._f = self.camera.focal_px
@@ -231,8 +325,8 @@ class SilhouetteRasterizer:
         rad = self._cap_radius[idx]
         tap = self._cap_taper[idx]
         with np.errstate(divide="ignore", invalid="ignore"):
-            ra = np.maximum(self._f * rad * tap[:, 0] / za - _DILATION_PX, 0.0)
-            rb = np.maximum(self._f * rad * tap[:, 1] / zb - _DILATION_PX, 0.0)
+            ra = np.maximum(self._f * rad * tap[:, 0] / za, 0.0)
+            rb = np.maximum(self._f * rad * tap[:, 1] / zb, 0.0)
         vec = ub - ua
         dist = np.hypot(vec[..., 0], vec[..., 1])
         safe = dist > 1e-9
@@ -270,9 +364,7 @@ class SilhouetteRasterizer:
         centre = c - (r * r / d)[:, None] * wn
         rho = r * np.sqrt(1.0 - (r / d) ** 2)
         depth = (w @ self._R[2])
-        # shrink by OpenCV's growth, converted to metres at the head's depth
-        rho = np.maximum(rho * _chord_scale(2.0 * np.pi / self._head_n)
-                         - _DILATION_PX * np.maximum(depth, _MIN_DEPTH) / self._f, 0.0)
+        rho = rho * _chord_scale(2.0 * np.pi / self._head_n)
         e1 = np.cross(wn, WORLD_UP)
         e1 /= np.maximum(np.linalg.norm(e1, axis=-1, keepdims=True), 1e-12)
         e2 = np.cross(wn, e1)
@@ -288,16 +380,14 @@ class SilhouetteRasterizer:
         pelvis = joints[:, joint_index("pelvis")]
         base = pelvis.copy()
         base[:, 1] = 0.0
-        # shrink the cylinder by OpenCV's growth, in metres at the torso's depth
         mid = pelvis + (0.5 * body.torso_length) * WORLD_UP + (0.5 * body.torso_shear) * f
         depth = (mid - self._C) @ self._R[2]
-        eps = _DILATION_PX * np.maximum(depth, _MIN_DEPTH) / self._f
-        a = np.maximum(body.torso_half_width - eps, 1e-4)
-        b = np.maximum(body.torso_half_depth - eps, 1e-4)
-        y_bot = pelvis_height + eps
-        y_top = pelvis_height + body.torso_length - eps
+        a = np.full(depth.shape, body.torso_half_width)
+        b = np.full(depth.shape, body.torso_half_depth)
+        y_bot = pelvis_height
+        y_top = pelvis_height + body.torso_length
         # a leaning trunk is the sheared cylinder: the top cap moved forward
-        shear = body.torso_shear * (y_top - pelvis_height) / max(body.torso_length, 1e-9)
+        shear = np.full(depth.shape, body.torso_shear)
         cam_y = self._C[1]
         m = self._torso_arc
         t = self._t
@@ -347,8 +437,8 @@ class SilhouetteRasterizer:
         -------
         polys : (K, P, V, 2) float ndarray
             One convex polygon of V vertices per selected primitive (P of
-            them, in :data:`PRIMITIVE_NAMES` order).  Already shrunk by OpenCV's half-pixel
-            growth, i.e. meant for ``cv2.fillConvexPoly``.
+            them, in :data:`PRIMITIVE_NAMES` order), the primitive's exact
+            outline (arcs sampled with the chord-area correction).
         valid : (K,) bool ndarray
             False where part of the model is behind the camera (such a
             candidate draws nothing).
@@ -377,30 +467,14 @@ class SilhouetteRasterizer:
         valid &= np.all(np.isfinite(polys), axis=(1, 2, 3))
         return polys, valid, names
 
-    def _fixed_point(self, polys, valid):
-        """Fixed-point int32 polygons and (x0, y0, x1, y1) bounding boxes."""
-        h, w = self.shape
-        k = polys.shape[0]
-        flat = np.array(polys, dtype=float, order="C").reshape(k, -1, 2)
+    def _clipped(self, polys, valid):
+        """C-contiguous float64 outlines, invalid candidates zeroed, coordinates
+        clipped to ±_COORD_LIMIT (both counting paths get the same numbers)."""
+        flat = np.array(polys, dtype=float, order="C")
         if not valid.all():
             flat[~valid] = 0.0
         np.clip(flat, -_COORD_LIMIT, _COORD_LIMIT, out=flat)
-        # OpenCV may paint up to a pixel beyond the vertices (edge lines)
-        # (reducing over a middle axis with an inner axis of 2 is ten times slower)
-        planar = np.ascontiguousarray(flat.transpose(0, 2, 1))
-        lo = np.floor(planar.min(axis=2)).astype(int) - 2
-        hi = np.ceil(planar.max(axis=2)).astype(int) + 3
-        np.multiply(flat, _ONE, out=flat)
-        np.rint(flat, out=flat)
-        fixed = flat.astype(np.int32).reshape(polys.shape)
-        box = np.empty((k, 4), int)
-        box[:, 0] = np.clip(lo[:, 0], 0, w)
-        box[:, 1] = np.clip(lo[:, 1], 0, h)
-        box[:, 2] = np.clip(hi[:, 0], 0, w)
-        box[:, 3] = np.clip(hi[:, 1], 0, h)
-        empty = (box[:, 2] <= box[:, 0]) | (box[:, 3] <= box[:, 1]) | ~valid
-        box[empty] = 0
-        return fixed, box, empty
+        return flat
 
     # -- drawing -------------------------------------------------------------
     def render(self, params_row, *, parts=None, degrees: bool = True) -> np.ndarray:
@@ -421,13 +495,22 @@ class SilhouetteRasterizer:
         if q.shape != (9,):
             raise ValueError(f"params_row: expected shape (9,), got {q.shape}")
         polys, valid, _names = self.polygons(q, parts=parts, degrees=degrees)
-        fixed, _box, empty = self._fixed_point(polys, valid)
-        out = np.zeros(self.shape, np.uint8)
         self.evaluations += 1
-        if not empty[0]:
-            for poly in fixed[0]:
-                cv2.fillConvexPoly(out, poly, 1, cv2.LINE_8, _SHIFT)
-        return out
+        return self._paint(self._clipped(polys, valid)[0], self.shape) if valid[0] else \
+            np.zeros(self.shape, np.uint8)
+
+    @staticmethod
+    def _paint(polys, shape) -> np.ndarray:
+        """The union of P outlines ``(P, V, 2)`` as a uint8 image of ``shape``."""
+        h, w = shape
+        c0, c1 = row_spans(polys, h, w)
+        # +1 at each span's first column, -1 past its last, summed along the row
+        edges = np.zeros((h, w + 1), np.int32)
+        rows = np.broadcast_to(np.arange(h), c0.shape)
+        hit = c1 >= c0
+        np.add.at(edges, (rows[hit], c0[hit]), 1)
+        np.add.at(edges, (rows[hit], c1[hit] + 1), -1)
+        return (np.cumsum(edges[:, :w], axis=1) > 0).astype(np.uint8)
 
     def render_parts(self, params_row, *, degrees: bool = True) -> dict:
         """Silhouette of each part group of one pose.
@@ -502,31 +585,31 @@ class SilhouetteRasterizer:
         k = q.shape[0]
         if which.shape != (k,):
             raise ValueError(f"which: expected {k} matte indices, got shape {which.shape}")
-        areas = np.array([cv2.countNonZero(m) for m in m8], np.int64)
+        if k and (which.min() < 0 or which.max() >= len(m8)):
+            raise ValueError(f"which: expected indices into the {len(m8)} mattes, got "
+                             f"{which.min()}..{which.max()}")
+        areas = np.zeros(len(m8), np.int64)
+        for i in np.unique(which).tolist():
+            areas[i] = cv2.countNonZero(m8[i])
         out = np.zeros((k, 3), np.int64)
         out[:, 1] = areas[which]
-        buf = self._buf
-        fcp = cv2.fillConvexPoly
-        cnz = cv2.countNonZero
-        line8 = cv2.LINE_8
-        wl = which.tolist()
+        jit = _load_jit()
+        h, w = self.shape
         for start in range(0, k, _CHUNK):
-            polys, valid, _names = self.polygons(q[start:start + _CHUNK], parts=parts,
+            stop = min(start + _CHUNK, k)
+            polys, valid, _names = self.polygons(q[start:stop], parts=parts,
                                                  degrees=degrees)
-            fixed, box, empty = self._fixed_point(polys, valid)
-            boxes = box.tolist()
-            skip = empty.tolist()
-            for i in range(fixed.shape[0]):
-                if skip[i]:
-                    continue
-                for poly in fixed[i]:
-                    fcp(buf, poly, 1, line8, _SHIFT)
-                x0, y0, x1, y1 = boxes[i]
-                roi = buf[y0:y1, x0:x1]
-                row = out[start + i]
-                row[2] = cnz(roi)
-                row[0] = cnz(roi & m8[wl[start + i], y0:y1, x0:x1])
-                roi.fill(0)
+            flat = self._clipped(polys, valid)
+            if jit is not None:
+                jit.score(flat, ~valid, which[start:stop], m8, out[start:stop])
+                continue
+            for s0 in range(0, stop - start, _NUMPY_CHUNK):
+                s1 = min(s0 + _NUMPY_CHUNK, stop - start)
+                c0, c1 = row_spans(flat[s0:s1], h, w)
+                c1[~valid[s0:s1]] = -1
+                area, overlap = span_counts(c0, c1, w, m8[which[start + s0:start + s1]])
+                out[start + s0:start + s1, 2] = area
+                out[start + s0:start + s1, 0] = overlap
         self.evaluations += k
         return out
 
@@ -561,13 +644,13 @@ class SilhouetteRasterizer:
                 y0 = int(math.floor(min(pts[:, 1].min(), 0.0))) - 2
                 x1 = int(math.ceil(max(pts[:, 0].max(), w - 1.0))) + 3
                 y1 = int(math.ceil(max(pts[:, 1].max(), h - 1.0))) + 3
-                buf = np.zeros((y1 - y0, x1 - x0), np.uint8)
-                shifted = np.rint((polys[i] - [x0, y0]) * _ONE).astype(np.int32)
-                for poly in shifted:
-                    cv2.fillConvexPoly(buf, poly, 1, cv2.LINE_8, _SHIFT)
-                total = cv2.countNonZero(buf)
+                # the spans on a canvas holding the whole body, then clipped to the picture
+                c0, c1 = row_spans((polys[i] - [x0, y0])[None], y1 - y0, x1 - x0)
+                total = span_counts(c0, c1, x1 - x0)[0][0]
                 if total:
-                    inside = cv2.countNonZero(buf[-y0:-y0 + h, -x0:-x0 + w])
+                    rows = slice(-y0, -y0 + h)
+                    inside = span_counts(np.maximum(c0[..., rows], -x0),
+                                         np.minimum(c1[..., rows], -x0 + w - 1), x1 - x0)[0][0]
                     out[start + i] = inside / total
         self.evaluations += q.shape[0]
         return out
