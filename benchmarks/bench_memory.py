@@ -136,7 +136,9 @@ def markdown(args, rows, compare) -> str:
                   "peak is ffmpeg's (a stage's `ru_maxrss` counts the children it waited "
                   "for): libx264 with preset `fast` buffers a look-ahead of about 30 "
                   "frames, so its peak should stop growing past the first few dozen "
-                  "frames; that is not measured here."]
+                  f"frames (measured: {rows['preview']['rss_mib']:.0f} MiB at "
+                  f"{args.frames} frames, {compare['preview']['rss_mib']:.0f} MiB at "
+                  f"{args.compare_frames})."]
     peak = max(r["rss_mib"] for r in rows.values())
     worst = max(rows, key=lambda s: rows[s]["rss_mib"])
     verdict = "met" if peak <= GOAL_MIB and args.frames >= 300 and args.width >= 4096 else (
