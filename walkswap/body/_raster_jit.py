@@ -59,12 +59,11 @@ def score(polys, skip, which, mattes, out):
     """
     k_all, p_all, v_all = polys.shape[0], polys.shape[1], polys.shape[2]
     h, w = mattes.shape[1], mattes.shape[2]
-    left = np.empty((p_all, h))
-    right = np.empty((p_all, h))
-    r_lo = np.empty(p_all, np.int64)
-    r_hi = np.empty(p_all, np.int64)
-    a = np.empty(p_all, np.int64)
-    b = np.empty(p_all, np.int64)
+    left = np.empty(h)
+    right = np.empty(h)
+    count = np.zeros(h, np.int64)        # spans on each row so far
+    a = np.empty((h, p_all), np.int64)   # their first and last columns, sorted by the first
+    b = np.empty((h, p_all), np.int64)
     for k in range(k_all):
         if skip[k]:
             out[k, 0] = 0
@@ -82,14 +81,21 @@ def score(polys, skip, which, mattes, out):
             lo = max(np.ceil(ymin), 0.0)
             hi = min(np.ceil(ymax) - 1.0, h - 1.0)
             if hi < lo:
-                r_lo[p], r_hi[p] = 0, -1
                 continue
-            r_lo[p], r_hi[p] = int(lo), int(hi)
-            y_first = min(y_first, r_lo[p])
-            y_last = max(y_last, r_hi[p])
-            for y in range(r_lo[p], r_hi[p] + 1):
-                left[p, y] = np.inf
-                right[p, y] = -np.inf
+            r_lo, r_hi = int(lo), int(hi)
+            for y in range(r_lo, r_hi + 1):
+                left[y] = np.inf
+                right[y] = -np.inf
+            # rows new to this candidate start with no spans (a gap between
+            # outlines included)
+            if y_last < 0:
+                y_first, y_last = r_lo, r_lo - 1
+            for y in range(r_lo, y_first):
+                count[y] = 0
+            for y in range(y_last + 1, r_hi + 1):
+                count[y] = 0
+            y_first = min(y_first, r_lo)
+            y_last = max(y_last, r_hi)
             for v in range(v_all):
                 xa, ya = polys[k, p, v, 0], polys[k, p, v, 1]
                 u = v + 1 if v + 1 < v_all else 0
@@ -98,33 +104,31 @@ def score(polys, skip, which, mattes, out):
                 e_hi = min(np.ceil(max(ya, yb)) - 1.0, hi)
                 for y in range(int(e_lo), int(e_hi) + 1):
                     x = xa + (y - ya) * (xb - xa) / (yb - ya)
-                    if x < left[p, y]:
-                        left[p, y] = x
-                    if x > right[p, y]:
-                        right[p, y] = x
+                    if x < left[y]:
+                        left[y] = x
+                    if x > right[y]:
+                        right[y] = x
+            for y in range(r_lo, r_hi + 1):
+                c0 = max(_column(left[y], w), 0)
+                c1 = min(_column(right[y], w) - 1, w - 1)
+                if c1 >= c0:
+                    # insertion sort by the first column
+                    j = count[y]
+                    while j > 0 and a[y, j - 1] > c0:
+                        a[y, j] = a[y, j - 1]
+                        b[y, j] = b[y, j - 1]
+                        j -= 1
+                    a[y, j] = c0
+                    b[y, j] = c1
+                    count[y] += 1
         area = 0
         overlap = 0
         for y in range(y_first, y_last + 1):
-            n = 0
-            for p in range(p_all):
-                if r_lo[p] <= y <= r_hi[p]:
-                    c0 = max(_column(left[p, y], w), 0)
-                    c1 = min(_column(right[p, y], w) - 1, w - 1)
-                    if c1 >= c0:
-                        # insertion sort by the first column
-                        j = n
-                        while j > 0 and a[j - 1] > c0:
-                            a[j] = a[j - 1]
-                            b[j] = b[j - 1]
-                            j -= 1
-                        a[j] = c0
-                        b[j] = c1
-                        n += 1
             end = -1
             row = m[y]
-            for j in range(n):
-                c0 = max(a[j], end + 1)
-                c1 = b[j]
+            for j in range(count[y]):
+                c0 = max(a[y, j], end + 1)
+                c1 = b[y, j]
                 if c1 >= c0:
                     area += c1 - c0 + 1
                     for x in range(c0, c1 + 1):
