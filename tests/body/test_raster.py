@@ -216,7 +216,8 @@ def _random_candidates(rng, k):
     return params
 
 
-@pytest.mark.parametrize("parts", [None, ("torso", "head"), ("arm_l", "leg_r")])
+# ("head", "leg_l"): rows without any outline between the two
+@pytest.mark.parametrize("parts", [None, ("torso", "head"), ("arm_l", "leg_r"), ("head", "leg_l")])
 def test_compiled_and_numpy_counts_are_equal(monkeypatch, parts):
     if raster_mod._load_jit() is None:
         pytest.skip("numba is not available: only the numpy path runs here")
