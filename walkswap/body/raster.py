@@ -42,15 +42,13 @@ silhouette.  :meth:`SilhouetteRasterizer.score` returns the columns
 
 from __future__ import annotations
 
-import math
-
 import functools
+import math
 
 import cv2
 import numpy as np
 
 from walkswap import _jit
-
 from walkswap.body.kinematics import _as_params, forward_kinematics, joint_index
 from walkswap.body.model import JOINT_NAMES, PART_NAMES, BodyModel
 from walkswap.camera import WORLD_UP, Camera, WalkLine
