@@ -385,7 +385,7 @@ class SilhouetteRasterizer:
         y_bot = pelvis_height
         y_top = pelvis_height + body.torso_length
         # a leaning trunk is the sheared cylinder: the top cap moved forward
-        shear = np.full(depth.shape, body.torso_shear)
+        shear = body.torso_shear
         cam_y = self._C[1]
         m = self._torso_arc
         t = self._t
@@ -494,8 +494,9 @@ class SilhouetteRasterizer:
             raise ValueError(f"params_row: expected shape (9,), got {q.shape}")
         polys, valid, _names = self.polygons(q, parts=parts, degrees=degrees)
         self.evaluations += 1
-        return self._paint(self._clipped(polys, valid)[0], self.shape) if valid[0] else \
-            np.zeros(self.shape, np.uint8)
+        if not valid[0]:
+            return np.zeros(self.shape, np.uint8)
+        return self._paint(self._clipped(polys, valid)[0], self.shape)
 
     @staticmethod
     def _paint(polys, shape) -> np.ndarray:
