@@ -337,7 +337,6 @@ def _cmd_track(args) -> int:
     from walkswap.match.walkers import walker_path
     from walkswap.matte import compute_mattes, read_mattes
     from walkswap.plugins import create_plugin, parse_option_strings
-    from walkswap.qc import write_track_qc
     from walkswap.tracks import write_tracks
 
     seq = _open(args)
@@ -377,6 +376,8 @@ def _cmd_track(args) -> int:
             _say(args, f"note: {w}")
         _say(args, f"wrote {out}: {track.summary.get('message', '')}")
         if args.qc:
+            from walkswap.qc import write_track_qc
+
             qc_dir = args.qc if shown == 1 else os.path.join(args.qc, f"w{k}")
             files = write_track_qc(qc_dir, seq, track, mattes)
             _say(args, f"wrote {len(files)} QC images to {qc_dir}")

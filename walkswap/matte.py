@@ -1342,17 +1342,22 @@ def stream_mattes(seq, pattern):
         naming file and frame.
     """
     from walkswap.io import open_sequence
+    from walkswap.io.prefetch import read_ahead
 
     mseq = open_sequence(pattern, frames=list(seq.frames))
     shape = None
-    for frame in mseq.frames:
-        mask = mseq.read_mask(frame)
-        if shape is None:
-            shape = mask.shape
-        if mask.shape != shape:
-            raise InputError(f"matte is {mask.shape[1]}x{mask.shape[0]}, expected "
-                             f"{shape[1]}x{shape[0]}", path=mseq.path(frame), frame=frame)
-        yield mask
+    # a movie decodes in order on one thread; files are read a few frames ahead
+    masks = read_ahead(mseq.read_mask, mseq.frames, workers=1 if mseq.is_movie else None)
+    try:
+        for frame, mask in zip(mseq.frames, masks):
+            if shape is None:
+                shape = mask.shape
+            if mask.shape != shape:
+                raise InputError(f"matte is {mask.shape[1]}x{mask.shape[0]}, expected "
+                                 f"{shape[1]}x{shape[0]}", path=mseq.path(frame), frame=frame)
+            yield mask
+    finally:
+        masks.close()           # no reads left running behind an error or an early stop
 
 
 def read_mattes(seq, pattern, *, progress=None) -> np.ndarray:

@@ -786,3 +786,34 @@ def test_unwritable_target_is_an_input_error(tmp_path):
     p = tmp_path / "no" / "such" / "dir" / "t.json"
     with pytest.raises(InputError, match=r"t\.json: cannot write tracks file"):
         write_tracks(p, make_track(2))
+
+
+def test_checked_text_checks_once_and_never_a_changed_mapping(monkeypatch):
+    import walkswap.tracks.io as tio
+
+    calls = []
+    real = tio.validate_tracks_dict
+    monkeypatch.setattr(tio, "validate_tracks_dict", lambda d, **k: (calls.append(1),
+                                                                     real(d, **k)))
+    monkeypatch.setattr(tio, "_CHECKED", [])
+    d = track_to_dict(make_track(6))
+    text = tio.checked_text(d)
+    assert text == tio.dumps_tracks(d) and len(calls) == 1
+    # an equal mapping (a fresh one, as write_tracks builds) is not checked again
+    assert tio.checked_text(track_to_dict(make_track(6))) == text and len(calls) == 1
+    # the caller's mapping changed after the check: checked again, and refused
+    d["frames"][2]["frame"] = d["frames"][1]["frame"]
+    with pytest.raises(InputError, match="frames must increase"):
+        tio.checked_text(d)
+    assert len(calls) == 2
+
+
+def test_write_tracks_after_fit_track_writes_what_it_would_alone(tmp_path, monkeypatch):
+    import walkswap.tracks.io as tio
+
+    track = make_track(8, unfitted=(3,))
+    monkeypatch.setattr(tio, "_CHECKED", [])
+    write_tracks(tmp_path / "a.json", track)
+    tio.checked_text(track_to_dict(track))          # what fit_track does
+    write_tracks(tmp_path / "b.json", track)
+    assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()

@@ -504,12 +504,11 @@ class StepwiseMatcher:
             step_len = 0.3
         bins, hist = self._contact_evidence(st)
         # Smooth the evidence over a few cm and take peaks a step apart.
-        from scipy.ndimage import gaussian_filter1d
-        from scipy.signal import find_peaks
+        from walkswap.match.peaks import find_peaks, gaussian_smooth
 
-        hs = gaussian_filter1d(hist.astype(float), sigma=4)
-        peaks, _ = find_peaks(hs, distance=max(1, int(0.6 * step_len / 0.01)),
-                              height=0.15 * hs.max() if hs.max() > 0 else None)
+        hs = gaussian_smooth(hist.astype(float), sigma=4)
+        peaks = find_peaks(hs, distance=max(1, int(0.6 * step_len / 0.01)),
+                           height=0.15 * hs.max() if hs.max() > 0 else None)
         q_lo, q_hi = np.nanmin(st.q0[idx]), np.nanmax(st.q0[idx])
         sole = bins[peaks] if peaks.size else np.array([])
         # ankle sits behind the sole's centre

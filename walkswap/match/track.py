@@ -404,11 +404,9 @@ def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
                                 walker=walker)
         # What write_tracks will do: a result that passes check_result but
         # cannot be written (a summary JSON cannot hold) is the plugin's fault.
-        from walkswap.tracks.io import dumps_tracks, track_to_dict, validate_tracks_dict
+        from walkswap.tracks.io import checked_text, track_to_dict
 
-        d = track_to_dict(track)
-        validate_tracks_dict(d)
-        dumps_tracks(d)
+        checked_text(track_to_dict(track))
     except (TypeError, ValueError, InputError) as exc:
         raise plugin_fault(instance, f"fit() returned a result that makes no valid tracks "
                                      f"file: {exc}") from exc

@@ -669,6 +669,31 @@ def dumps_tracks(d: dict) -> str:
     return _format(d) + "\n"
 
 
+#: The last few mappings :func:`checked_text` validated, with their text.
+_CHECKED: list = []
+_CHECKED_KEEP = 4
+
+
+def checked_text(d: dict) -> str:
+    """:func:`validate_tracks_dict` and :func:`dumps_tracks` of ``d``, remembered.
+
+    ``fit_track`` checks that its track makes a valid file, and the command
+    then writes that track: the schema check of a long track takes a few
+    tenths of a second, so a mapping equal to one of the last few checked
+    is not checked again (its text is the same too).  Raises what
+    :func:`validate_tracks_dict` raises.
+    """
+    for done, text in _CHECKED:
+        if done == d:
+            return text
+    validate_tracks_dict(d)
+    text = dumps_tracks(d)
+    # a copy: the caller's mapping may change after this
+    _CHECKED.insert(0, (copy.deepcopy(d), text))
+    del _CHECKED[_CHECKED_KEEP:]
+    return text
+
+
 def write_tracks(path, track: PoseTrack) -> None:
     """Write ``track`` to ``path`` as a version-:data:`SCHEMA_VERSION` tracks file.
 
@@ -703,11 +728,10 @@ def write_tracks(path, track: PoseTrack) -> None:
     # A file this walkswap writes must be one it reads back; a track that
     # does not make one is a programming error, not bad input.
     try:
-        validate_tracks_dict(d)
+        text = checked_text(d)
     except InputError as exc:
         raise ValueError(f"{path}: the track does not make a valid tracks file: "
                          f"{exc}") from None
-    text = dumps_tracks(d)
     try:
         atomic_write_text(path, text)
     except OSError as exc:
