@@ -1,4 +1,6 @@
-"""Compiled (numba) scoring loop of :class:`walkswap.body.raster.SilhouetteRasterizer`.
+"""Compiled (numba) loops of :class:`walkswap.body.raster.SilhouetteRasterizer`:
+the counting of the silhouettes (:func:`score`) and the limb capsules'
+outlines (:func:`capsule_polys`).
 
 Imported on the first score, never at ``import walkswap``, and compiled once
 (``cache=True`` keeps the machine code beside this file, or in numba's user
@@ -14,8 +16,11 @@ edges that the row meets (an edge from ``ya`` to ``yb`` meets the rows
 ``min ≤ y < max``).  The crossing is computed with the same float64
 operations in the same order as numpy does (no fused multiply-adds: numba
 without ``fastmath`` rounds each product and sum), and a minimum or maximum
-does not depend on the order it is taken in, so the spans are the same
-integers on both paths.  The union of a candidate's outlines is counted row
+does not depend on the order it is taken in, so from the same outlines the
+spans are the same integers on both paths.  (The compiled capsule outlines
+differ from numpy's by about 1e-12 px, from the trigonometry: a count can
+only change where a pixel centre lies that close to an edge, which the
+tests' 1200 random candidates never hit.)  The union of a candidate's outlines is counted row
 by row: its spans sorted by their first column, each counting only past the
 columns the earlier ones covered.  No image buffer is drawn.
 """
@@ -25,7 +30,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["score"]
+__all__ = ["capsule_polys", "score"]
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -136,3 +141,99 @@ def score(polys, skip, which, mattes, out):
                     end = c1
         out[k, 0] = overlap
         out[k, 2] = area
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _chord_scale(step):
+    # walkswap.body.raster._chord_scale of one step
+    step = abs(step)
+    if step < 1e-9:
+        step = 1e-9
+    return np.sqrt(step / np.sin(min(step, np.pi - 1e-9)))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def capsule_polys(joints, ends, radius, taper, R, C, f, c, t, inner, min_depth, out, valid):
+    """Outlines of the limb capsules, as ``SilhouetteRasterizer._capsule_polys`` draws them.
+
+    The same arithmetic in the same order per vertex as the numpy path
+    (projection, end radii, the tangent angle, the two end arcs with the
+    chord-area fix); the trigonometric functions are the C library's, which
+    may differ from numpy's vectorised ones in the last bit, so the
+    vertices agree to about 1e-12 px, not bit for bit (the counting only
+    changes where a pixel centre lies exactly on an edge).
+
+    Parameters
+    ----------
+    joints : (K, J, 3) float64 ndarray
+        World points of each candidate (joints, feet and hands).
+    ends : (P, 2) int64 ndarray
+        Each capsule's two point indices into ``joints``.
+    radius : (P,) float64 ndarray
+    taper : (P, 2) float64 ndarray
+        The radius factor at each end.
+    R : (3, 3), C : (3,), f : float, c : (2,)
+        Camera rotation (world to camera), centre, focal length and principal
+        point, in processing pixels.
+    t : (m,) float64 ndarray
+        0..1 along an arc; ``inner`` : (m,) 0 at the arc's ends, 1 inside.
+    min_depth : float
+        Camera depth (m) an end must pass to count as in front of the camera.
+    out : (K, P, 2m, 2) float64 ndarray
+        Receives the outlines: the arc round end b, then the one round end a.
+    valid : (K, P) bool ndarray
+        Receives whether both ends lie in front of the camera.
+    """
+    k_all, p_all, m = joints.shape[0], ends.shape[0], t.shape[0]
+    two_pi = 2.0 * np.pi
+    for k in range(k_all):
+        for p in range(p_all):
+            ua0, ua1, za = _project(joints, k, ends[p, 0], R, C, f, c)
+            ub0, ub1, zb = _project(joints, k, ends[p, 1], R, C, f, c)
+            ra = f * radius[p] * taper[p, 0] / za
+            if ra < 0.0:
+                ra = 0.0
+            rb = f * radius[p] * taper[p, 1] / zb
+            if rb < 0.0:
+                rb = 0.0
+            v0, v1 = ub0 - ua0, ub1 - ua1
+            dist = np.hypot(v0, v1)
+            if dist > 1e-9:
+                ux, uy, s = v0 / dist, v1 / dist, (ra - rb) / dist
+            else:
+                ux, uy, s = 1.0, 0.0, np.sign(ra - rb)
+            if s < -1.0:
+                s = -1.0
+            elif s > 1.0:
+                s = 1.0
+            beta = np.arccos(s)
+            # arc on end b: -beta..beta around +u; on end a: beta..2pi-beta around -u
+            for end in range(2):
+                if end == 0:
+                    x0, y0, r, span = ub0, ub1, rb, 2.0 * beta
+                else:
+                    x0, y0, r, span = ua0, ua1, ra, two_pi - 2.0 * beta
+                scale = _chord_scale(span / (m - 1)) - 1.0
+                for i in range(m):
+                    if end == 0:
+                        th = beta * (2.0 * t[i] - 1.0)
+                    else:
+                        th = beta + (two_pi - 2.0 * beta) * t[i]
+                    g = r * (1.0 + inner[i] * scale)
+                    gc = g * np.cos(th)
+                    gs = g * np.sin(th)
+                    out[k, p, end * m + i, 0] = x0 + gc * ux - gs * uy
+                    out[k, p, end * m + i, 1] = y0 + gc * uy + gs * ux
+            valid[k, p] = za > min_depth and zb > min_depth
+
+
+@numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _project(joints, k, j, R, C, f, c):
+    # camera coordinates (p - C) R^T, then the pixel: (x / z) f + c
+    d0 = joints[k, j, 0] - C[0]
+    d1 = joints[k, j, 1] - C[1]
+    d2 = joints[k, j, 2] - C[2]
+    x = d0 * R[0, 0] + d1 * R[0, 1] + d2 * R[0, 2]
+    y = d0 * R[1, 0] + d1 * R[1, 1] + d2 * R[1, 2]
+    z = d0 * R[2, 0] + d1 * R[2, 1] + d2 * R[2, 2]
+    return x / z * f + c[0], y / z * f + c[1], z
