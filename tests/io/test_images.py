@@ -470,7 +470,20 @@ def test_argument_checks(tmp_path):
     assert _listing(tmp_path) == []
 
 
-def test_srgb_codes_match_reference_exactly(rng):
+@pytest.fixture(params=["compiled", "numpy"])
+def srgb_path(request, monkeypatch):
+    """The 8-bit encoder's compiled loop, and its numpy path (the fallback)."""
+    from walkswap.io import color
+
+    if request.param == "compiled":
+        if color._load_jit() is None:
+            pytest.skip("numba is not available: only the numpy path runs here")
+    else:
+        monkeypatch.setattr(color, "_load_jit", lambda: None)
+    return request.param
+
+
+def test_srgb_codes_match_reference_exactly(rng, srgb_path):
     from walkswap.io.color import linear_to_srgb_codes
 
     x = np.concatenate([rng.random(200000, dtype=np.float32),
@@ -483,7 +496,7 @@ def test_srgb_codes_match_reference_exactly(rng):
         assert_array_equal(codes, np.rint(srgb_encode_reference(clean) * top))
 
 
-def test_srgb8_codes_exact_at_every_code_boundary():
+def test_srgb8_codes_exact_at_every_code_boundary(srgb_path):
     """The 8-bit encoder's table: the floats on both sides of every code
     boundary (where a table off by one ulp would show), -0.0, the largest
     floats and NaNs of either sign, in odd shapes and strides."""
