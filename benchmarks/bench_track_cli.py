@@ -161,8 +161,8 @@ def markdown(args, n, times, bare) -> str:
     lines = [
         "## `walkswap track --matte`, process start included (benchmarks/bench_track_cli.py)", "",
         machine_line(machine()) + ". The machine is shared with other jobs; each figure is the "
-        f"median of {len(jit)} fresh processes (fastest in brackets), the two variants "
-        "interleaved.", "",
+        f"median of {len(jit)} fresh processes (fastest in brackets); the numpy fallback "
+        f"ran {len(nojit)} time(s), interleaved with the first ones.", "",
         f"Command: `{shown_command('benchmarks/bench_track_cli.py', sys.argv[1:])}`", "",
         f"Shot: the synthetic walker side-on, {n} frames of {args.width}x{args.height}, its "
         "mattes made by `walkswap plate` and `walkswap matte` (8-bit PNG) and its camera file "
@@ -202,6 +202,8 @@ def main(argv=None) -> int:
     parser.add_argument("--width", type=int, default=None)
     parser.add_argument("--height", type=int, default=None)
     parser.add_argument("--runs", type=int, default=None, help="runs of each variant (default 7)")
+    parser.add_argument("--numpy-runs", type=int, default=1,
+                        help="runs of the WALKSWAP_NO_JIT=1 variant (default 1: it is slow)")
     parser.add_argument("--cache-dir", type=Path,
                         default=Path(tempfile.gettempdir()) / "walkswap-bench-track-cli")
     parser.add_argument("--out", type=Path, default=None,
@@ -226,6 +228,8 @@ def main(argv=None) -> int:
         times = {name: [] for name in envs}
         for i in range(args.runs):
             for name, env in envs.items():
+                if name == "numpy" and i >= args.numpy_runs:
+                    continue            # the fallback takes a minute a run
                 times[name].append(_track(files, out, env))
                 r = times[name][-1]
                 print(f"run {i + 1} {name}: {r['wall']:.2f} s ({n / r['wall']:.1f} frames/s; "

@@ -28,8 +28,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 #: Preferred order in BENCHMARKS.md; other bench_*.py scripts follow by name.
-ORDER = ("bench_plate.py", "bench_raster.py", "bench_track.py", "bench_models.py",
-         "bench_render.py", "bench_exr.py", "bench_run.py", "bench_memory.py")
+ORDER = ("bench_plate.py", "bench_raster.py", "bench_track.py", "bench_track_cli.py",
+         "bench_models.py", "bench_render.py", "bench_exr.py", "bench_run.py", "bench_memory.py")
 
 HEADER = """# walkswap benchmarks
 
