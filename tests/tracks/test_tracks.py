@@ -817,3 +817,26 @@ def test_write_tracks_after_fit_track_writes_what_it_would_alone(tmp_path, monke
     tio.checked_text(track_to_dict(track))          # what fit_track does
     write_tracks(tmp_path / "b.json", track)
     assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()
+
+
+def test_reading_a_file_back_is_checked_once_and_a_changed_one_again(tmp_path, monkeypatch):
+    import walkswap.tracks.io as tio
+
+    calls = []
+    real = tio.validate_tracks_dict
+    monkeypatch.setattr(tio, "validate_tracks_dict", lambda d, **k: (calls.append(1),
+                                                                     real(d, **k)))
+    monkeypatch.setattr(tio, "_CHECKED", [])
+    track = make_track(7, unfitted=(2,))
+    write_tracks(tmp_path / "t.json", track)
+    assert len(calls) == 1
+    back = read_tracks(tmp_path / "t.json")          # what was written: not again
+    assert len(calls) == 1
+    assert_tracks_close(back, track)
+    # the same file edited by hand into an invalid one is checked, and refused
+    d = json.loads((tmp_path / "t.json").read_text())
+    d["frames"][3]["frame"] = d["frames"][2]["frame"]
+    (tmp_path / "t.json").write_text(json.dumps(d))
+    with pytest.raises(InputError, match="frames must increase"):
+        read_tracks(tmp_path / "t.json")
+    assert len(calls) == 2

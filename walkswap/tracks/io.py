@@ -589,7 +589,9 @@ def track_from_dict(d, *, path=None) -> PoseTrack:
     from walkswap.camera import parse_camera_dict
 
     d = upgrade_tracks_dict(d, path=path)
-    validate_tracks_dict(d, path=path)
+    if _checked_entry(d) is None:       # a file this process wrote or read is valid
+        validate_tracks_dict(d, path=path)
+        _remember(d, None)
     rows = d["frames"]
     n = len(rows)
     params = np.full((n, len(PARAM_NAMES)), np.nan)
@@ -669,23 +671,44 @@ def dumps_tracks(d: dict) -> str:
     return _format(d) + "\n"
 
 
-#: The last few mappings :func:`checked_text` validated, with their text.
+#: The last few mappings found valid (:func:`checked_text`, :func:`track_from_dict`),
+#: each with its file text once that was made (else None).
 _CHECKED: list = []
 _CHECKED_KEEP = 4
+
+
+def _checked_entry(d: dict):
+    for entry in _CHECKED:
+        if entry[0] == d:
+            return entry
+    return None
+
+
+def _remember(d: dict, text) -> list:
+    # a copy: the caller's mapping may change after this
+    entry = [copy.deepcopy(d), text]
+    _CHECKED.insert(0, entry)
+    del _CHECKED[_CHECKED_KEEP:]
+    return entry
 
 
 def checked_text(d: dict) -> str:
     """:func:`validate_tracks_dict` and :func:`dumps_tracks` of ``d``, remembered.
 
-    ``fit_track`` checks that its track makes a valid file, and the command
-    then writes that track: the schema check of a long track takes a few
-    tenths of a second, so a mapping equal to one of the last few checked
-    is not checked again (its text is the same too).  Raises what
-    :func:`validate_tracks_dict` raises.
+    ``fit_track`` checks that its track makes a valid file, the command then
+    writes that track, and the pipeline's later stages read it back: the
+    schema check of a long track takes a few tenths of a second, so a
+    mapping equal to one of the last few found valid is not checked again
+    (its text is the same too).  Raises what :func:`validate_tracks_dict`
+    raises.
     """
-    for done, text in _CHECKED:
-        if done == d:
-            return text
+    entry = _checked_entry(d)
+    if entry is None:
+        validate_tracks_dict(d)
+        entry = _remember(d, None)
+    if entry[1] is None:
+        entry[1] = dumps_tracks(d)
+    return entry[1]
     validate_tracks_dict(d)
     text = dumps_tracks(d)
     # a copy: the caller's mapping may change after this
