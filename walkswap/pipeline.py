@@ -576,21 +576,27 @@ def _preview_from_files(run, frames, fps) -> None:
     from walkswap.io import frame_path, read_layers
     from walkswap.preview import PreviewWriter
 
+    from walkswap.io.prefetch import read_ahead
+
     use_png = "png" in run.job.output.formats
     h, w = run.plate.shape[:2]
+
+    def read(frame):
+        if use_png:
+            return _read_png_codes(run.path(frame_path(COMPOSITE_PATTERN, frame)))
+        layers = read_layers(run.path(frame_path(PASSES_PATTERN, frame)))
+        rgb = np.stack([layers[c] for c in "RGB"], axis=-1)
+        if not run.job.colour.is_default:
+            rgb = _display_codes(run, rgb, run.job.colour.exr_colorspace)
+        return rgb
+
     try:
         with run.bar("preview", len(frames)) as bar, \
                 PreviewWriter(run.path(PREVIEW_NAME), width=w, height=h, fps=fps,
                               **_PREVIEW_SETTINGS) as movie:
-            for done, frame in enumerate(frames, 1):
-                if use_png:
-                    movie.write(_read_png_codes(run.path(frame_path(COMPOSITE_PATTERN, frame))))
-                else:
-                    layers = read_layers(run.path(frame_path(PASSES_PATTERN, frame)))
-                    rgb = np.stack([layers[c] for c in "RGB"], axis=-1)
-                    if not run.job.colour.is_default:
-                        rgb = _display_codes(run, rgb, run.job.colour.exr_colorspace)
-                    movie.write(rgb)
+            # the next frames decoded on threads while ffmpeg encodes this one
+            for done, rgb in enumerate(read_ahead(read, frames), 1):
+                movie.write(rgb)
                 bar(done, len(frames))
     except InputError as exc:
         raise InputError(f"{exc.message} (output.preview: false skips the movie)",

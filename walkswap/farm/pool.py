@@ -278,7 +278,11 @@ def run_pool(job, *, jobs=None, force=False, progress=True, log=None) -> dict:
                                     initializer=_init_worker, initargs=(queue,)) as pool:
             while todo or running:
                 if error is None:
-                    for task in [t for t in todo if set(t.deps) <= done]:
+                    # whole-shot tasks first (the track, the occlusion mask): every
+                    # chunk after them waits for them; the rest in stage order
+                    ready = sorted((t for t in todo if set(t.deps) <= done),
+                                   key=lambda t: t.frames is not None)
+                    for task in ready:
                         if len(running) >= jobs:
                             break
                         todo.remove(task)
