@@ -255,6 +255,52 @@ def test_read_and_iterate(tmp_path):
     assert err.value.frame == 999
 
 
+def test_a_fresh_sequence_names_its_files_from_several_threads_at_once(tmp_path, monkeypatch):
+    # the frames are read on threads (Sequence.__iter__, stream_mattes): a
+    # thread must never see the pattern's parser half set up by another
+    import threading
+
+    import walkswap.io.sequence as sequence_mod
+
+    _png_plate(tmp_path, range(1001, 1004))
+    seq = open_sequence(tmp_path / "plate.####.png")
+    inside, release = threading.Event(), threading.Event()
+    real = sequence_mod._fileseq
+
+    calls = []
+
+    def slow(pattern):
+        calls.append(pattern)
+        if len(calls) == 2:            # the first caller stops half-way: the
+            inside.set()               # placeholder test done, the parser not yet
+            release.wait(5)
+        return real(pattern)
+
+    monkeypatch.setattr(sequence_mod, "_fileseq", slow)
+    seq._cache.placeholder = seq._cache.fileseq = None
+    got = {}
+    worker = threading.Thread(target=lambda: got.setdefault("a", seq.path(1002)))
+    worker.start()
+    assert inside.wait(5)
+    try:                               # the main thread asks while the other parses
+        assert seq.path(1003).endswith("plate.1003.png")
+    finally:
+        release.set()
+    worker.join(5)
+    assert got["a"].endswith("plate.1002.png")
+
+
+def test_iterating_reads_ahead_and_keeps_frame_order_and_errors(tmp_path):
+    _png_plate(tmp_path, range(1001, 1009))
+    (tmp_path / "plate.1005.png").write_bytes(b"not a png")
+    seq = open_sequence(tmp_path / "plate.####.png")
+    seen = []
+    with pytest.raises(SequenceError) as err:
+        for f, _img in seq:
+            seen.append(f)
+    assert seen == [1001, 1002, 1003, 1004] and err.value.frame == 1005
+
+
 def test_exr_sequence_stays_linear(tmp_path):
     imgs = {f: gradient(4, 5) * f for f in (1, 2, 3)}
     for f, im in imgs.items():

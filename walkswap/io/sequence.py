@@ -264,8 +264,10 @@ class FrameSequence:
         frame = self._check_member(frame)
         cache = self._cache
         if cache.placeholder is None:
-            cache.placeholder = not self.is_movie and has_frame_placeholder(self.pattern)
-            cache.fileseq = _fileseq(self.pattern) if cache.placeholder else None
+            # the pattern's parser first: a reading thread may look at once
+            placeholder = not self.is_movie and has_frame_placeholder(self.pattern)
+            cache.fileseq = _fileseq(self.pattern) if placeholder else None
+            cache.placeholder = placeholder
         if not cache.placeholder:
             return self.pattern
         return cache.fileseq.frame(frame)
@@ -398,10 +400,21 @@ class FrameSequence:
         return image
 
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
-        """Stream ``(frame, image)`` in frame order; a movie is decoded sequentially."""
+        """Stream ``(frame, image)`` in frame order; a movie is decoded sequentially.
+
+        Image files are read up to two frames ahead, on two threads, while
+        the caller works on the current one (the decoders release the GIL);
+        errors still come in frame order (see :func:`walkswap.io.prefetch.read_ahead`).
+        """
         if not self.is_movie:
-            for f in self.frames:
-                yield f, self.read(f)
+            from walkswap.io.prefetch import read_ahead, reader_threads
+
+            images = read_ahead(self.read, self.frames, workers=min(2, reader_threads()),
+                                depth=2)
+            try:
+                yield from zip(self.frames, images)
+            finally:
+                images.close()
             return
         with MovieCursor(self.pattern) as cursor:
             for f in self.frames:
