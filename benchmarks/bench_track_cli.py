@@ -70,9 +70,13 @@ def timed(*a, **k):
     sys.stderr.write(f"MARK fitted {time.time() - t_spawn:.6f}\\n")
     return out
 mt.fit_walkers = timed
-code = cli.main(sys.argv[2:])
-sys.stderr.write(f"MARK end {time.time() - t_spawn:.6f}\\n")
-sys.exit(code)
+main = cli.main
+def marked(argv):
+    code = main(argv)
+    sys.stderr.write(f"MARK end {time.time() - t_spawn:.6f}\\n")
+    return code
+cli.main = marked
+cli.entry(sys.argv[2:])          # as the walkswap command ends
 """
 
 

@@ -80,7 +80,7 @@ def test_the_wheel_holds_the_package_data(wheel):
     # the console script and the built-in plugins
     meta = zipfile.ZipFile(wheel).read(
         next(n for n in names if n.endswith(".dist-info/entry_points.txt"))).decode()
-    assert "walkswap = walkswap.cli:main" in meta
+    assert "walkswap = walkswap.cli:entry" in meta
     assert "histogram-mode = walkswap.background.histogram" in meta
 
 

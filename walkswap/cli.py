@@ -621,5 +621,33 @@ def main(argv=None) -> int:
             return EXIT_OK
 
 
+def entry(argv=None) -> None:
+    """The ``walkswap`` command: :func:`main`, then the process ends at once.
+
+    Python's teardown after a command that loaded numba's compiled kernels
+    takes 0.3-0.4 s (the compiled code's objects are destroyed one by one),
+    a tenth of a short ``walkswap track``.  So once ``main`` has returned
+    and no other thread runs, the exit handlers run (log files, temporary
+    folders), the standard streams are flushed, and the process exits with
+    ``main``'s status without the teardown.  An error escaping ``main``
+    ends the process the usual way, with its traceback.
+    """
+    import atexit
+    import threading
+
+    code = main(argv)
+    if threading.active_count() > 1 or not hasattr(atexit, "_run_exitfuncs"):
+        sys.exit(code)
+    try:
+        atexit._run_exitfuncs()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):      # a closed pipe (walkswap ... | head)
+                pass
+        os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

@@ -115,3 +115,22 @@ def test_plugins_command(capsys):
     assert main(["plugins"]) == 0
     out = capsys.readouterr().out
     assert "histogram-mode" in out and "median" in out
+
+
+@pytest.mark.parametrize("argv, status", [(["--version"], 0), (["no-such-command"], 2)])
+def test_the_command_ends_with_mains_status_after_the_exit_handlers(tmp_path, argv, status):
+    # walkswap.cli.entry skips Python's teardown, not the exit handlers or the
+    # streams: a handler's line (and a buffered one) reach the pipe
+    import subprocess
+    import sys
+
+    code = ("import atexit, sys, walkswap.cli as cli\n"
+            "atexit.register(lambda: print('handler ran', flush=True))\n"
+            "print('buffered line', end='')\n"
+            f"cli.entry({argv!r})\n"
+            "print('not reached')\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=tmp_path)
+    assert proc.returncode == status, proc.stderr
+    assert "handler ran" in proc.stdout and "buffered line" in proc.stdout
+    assert "not reached" not in proc.stdout
