@@ -76,7 +76,9 @@ def marked(argv):
     sys.stderr.write(f"MARK end {time.time() - t_spawn:.6f}\\n")
     return code
 cli.main = marked
-cli.entry(sys.argv[2:])          # as the walkswap command ends
+if hasattr(cli, "entry"):
+    cli.entry(sys.argv[2:])      # as the walkswap command ends
+sys.exit(cli.main(sys.argv[2:]))  # walkswap before its entry() (for comparisons)
 """
 
 

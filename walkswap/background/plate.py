@@ -25,8 +25,10 @@ def _plate_frames(seq, overscan):
 
     def frames():
         if not full:
-            return iter(seq)
-        return ((f, seq.read_full(f)) for f in seq.frames)
+            return iter(seq)        # read ahead on threads (FrameSequence.__iter__)
+        from walkswap.io.prefetch import read_ahead
+
+        return zip(seq.frames, read_ahead(seq.read_full, seq.frames, workers=2, depth=2))
 
     return frames, windows
 
