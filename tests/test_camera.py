@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
@@ -41,10 +41,21 @@ def test_behind_camera_is_not_finite():
 @settings(max_examples=200, deadline=None)
 @given(x=st.floats(-4, 4), y=st.floats(0, 2.5), z=st.floats(-4, 3))
 def test_project_unproject_roundtrip(x, y, z):
+    # the plane through the camera's centre is seen edge-on: every ray in it
+    # meets it at the camera (NaN, below), so no point of it comes back
+    assume(abs(y - CAM.position[1]) > 1e-2)
     p = np.array([x, y, z])
     uv = CAM.project(p)
     back = CAM.unproject_to_plane(uv, height=y)
     assert_allclose(back, p, atol=1e-6)
+
+
+def test_unproject_to_the_cameras_own_height_is_nan():
+    # hypothesis found this: a point at the camera's height projects onto the
+    # horizon, and the plane through the camera does not give it back
+    uv = CAM.project([0.0, CAM.position[1], 0.0])
+    assert np.all(np.isfinite(uv))
+    assert np.all(np.isnan(CAM.unproject_to_plane(uv, height=CAM.position[1])))
 
 
 def test_scaled_camera_projects_scaled():
