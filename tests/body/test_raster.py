@@ -236,15 +236,15 @@ def test_compiled_and_numpy_counts_are_equal(monkeypatch, parts):
         assert (compiled[:, 2] == 0).any() and (compiled[:, 2] > 500).any()
 
 
-def test_compiled_capsule_outlines_are_numpys(monkeypatch):
-    # the limbs' outlines from the compiled loop: numpy's to rounding (its
+def test_compiled_outlines_are_numpys(monkeypatch):
+    # every outline (limbs, head, torso) from the compiled loops: numpy's to rounding (its
     # trigonometry is the C library's), the same behind-the-camera flags
     if raster_mod._load_jit() is None:
         pytest.skip("numba is not available: only the numpy path runs here")
     rng = np.random.default_rng(5)
     behind = 0
-    for walk, scale in ((DIAG, 0.25), (SIDE, 1.0)):
-        body = BodyModel(1.62, girth=1.3)
+    for walk, scale, body in ((DIAG, 0.25, BodyModel(1.62, girth=1.3)),
+                              (SIDE, 1.0, BodyModel(1.9, lean_deg=-8.0, girth=0.9))):
         ras = SilhouetteRasterizer(PLATE, body, walk, scale=scale)
         params = _random_candidates(rng, 400)
         params[:100, 0] = rng.uniform(12.0, 20.0, 100)   # past the camera on the diagonal
@@ -254,10 +254,8 @@ def test_compiled_capsule_outlines_are_numpys(monkeypatch):
             numpy_path, ok_n, _ = ras.polygons(params)
         assert np.array_equal(ok_c, ok_n)
         behind += len(params) - ok_c.sum()
-        limbs = [i for i, n in enumerate(names) if n not in ("head", "torso")]
-        assert len(limbs) >= 10                      # arms, legs, feet (capsules)
-        assert_allclose(compiled[ok_c][:, limbs], numpy_path[ok_n][:, limbs], rtol=0,
-                        atol=1e-9)
+        assert len(names) >= 12 and {"head", "torso"} <= set(names)
+        assert_allclose(compiled[ok_c], numpy_path[ok_n], rtol=0, atol=1e-9)
     assert behind > 0                # the sample has poses behind the camera too
 
 

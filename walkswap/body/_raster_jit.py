@@ -1,6 +1,7 @@
 """Compiled (numba) loops of :class:`walkswap.body.raster.SilhouetteRasterizer`:
-the counting of the silhouettes (:func:`score`) and the limb capsules'
-outlines (:func:`capsule_polys`).
+the counting of the silhouettes (:func:`score`) and the outlines of the limb
+capsules, the head and the torso (:func:`capsule_polys`, :func:`head_polys`,
+:func:`torso_polys`).
 
 Imported on the first score, never at ``import walkswap``, and compiled once
 (``cache=True`` keeps the machine code beside this file, or in numba's user
@@ -17,7 +18,7 @@ edges that the row meets (an edge from ``ya`` to ``yb`` meets the rows
 operations in the same order as numpy does (no fused multiply-adds: numba
 without ``fastmath`` rounds each product and sum), and a minimum or maximum
 does not depend on the order it is taken in, so from the same outlines the
-spans are the same integers on both paths.  (The compiled capsule outlines
+spans are the same integers on both paths.  (The compiled outlines
 differ from numpy's by about 1e-12 px, from the trigonometry: a count can
 only change where a pixel centre lies that close to an edge, which the
 tests' 1200 random candidates never hit.)  The union of a candidate's outlines is counted row
@@ -30,7 +31,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["capsule_polys", "score"]
+__all__ = ["capsule_polys", "head_polys", "score", "torso_polys"]
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -237,3 +238,125 @@ def _project(joints, k, j, R, C, f, c):
     y = d0 * R[1, 0] + d1 * R[1, 1] + d2 * R[1, 2]
     z = d0 * R[2, 0] + d1 * R[2, 1] + d2 * R[2, 2]
     return x / z * f + c[0], y / z * f + c[1], z
+
+
+@numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _project_xyz(x0, x1, x2, R, C, f, c):
+    # _project of one world point
+    d0, d1, d2 = x0 - C[0], x1 - C[1], x2 - C[2]
+    x = d0 * R[0, 0] + d1 * R[0, 1] + d2 * R[0, 2]
+    y = d0 * R[1, 0] + d1 * R[1, 1] + d2 * R[1, 2]
+    z = d0 * R[2, 0] + d1 * R[2, 1] + d2 * R[2, 2]
+    return x / z * f + c[0], y / z * f + c[1], z
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def head_polys(joints, head, radius, R, C, f, c, cos_k, sin_k, chord, min_depth, out, valid):
+    """The head sphere's outline, as ``SilhouetteRasterizer._head_poly`` draws it.
+
+    The circle where the viewing cone from the camera touches the sphere
+    (centre ``joints[:, head]``, ``radius``), sampled at the angles whose
+    cosines and sines are ``cos_k``, ``sin_k`` and widened by ``chord`` (the
+    chord-area factor), projected.  The numpy path's arithmetic in its
+    order (world up is +y, so the cone's first axis is ``(-w_z, 0, w_x)``
+    normalised); vertices to about 1e-12 px of numpy's.
+
+    ``out`` (K, n, 2) receives the outlines, ``valid`` (K,) whether the
+    camera is outside the sphere and every vertex in front of it.
+    """
+    r = radius
+    r_min = r * 1.001
+    for k in range(joints.shape[0]):
+        c0, c1, c2 = joints[k, head, 0], joints[k, head, 1], joints[k, head, 2]
+        w0, w1, w2 = c0 - C[0], c1 - C[1], c2 - C[2]
+        d = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        ok = d > r_min
+        if not (d >= r_min or d != d):          # np.maximum(d, r_min), NaN kept
+            d = r_min
+        n0, n1, n2 = w0 / d, w1 / d, w2 / d
+        s = r * r / d
+        m0, m1, m2 = c0 - s * n0, c1 - s * n1, c2 - s * n2
+        q = r / d
+        rho = r * np.sqrt(1.0 - q * q) * chord
+        depth = w0 * R[2, 0] + w1 * R[2, 1] + w2 * R[2, 2]
+        # e1 = cross(wn, up) / |.|, e2 = cross(wn, e1)
+        a0, a1, a2 = n1 * 0.0 - n2 * 1.0, n2 * 0.0 - n0 * 0.0, n0 * 1.0 - n1 * 0.0
+        norm = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        if norm < 1e-12:
+            norm = 1e-12
+        a0, a1, a2 = a0 / norm, a1 / norm, a2 / norm
+        b0, b1, b2 = n1 * a2 - n2 * a1, n2 * a0 - n0 * a2, n0 * a1 - n1 * a0
+        front = depth > min_depth
+        for i in range(cos_k.shape[0]):
+            gc, gs = rho * cos_k[i], rho * sin_k[i]
+            u, v, z = _project_xyz(m0 + gc * a0 + gs * b0, m1 + gc * a1 + gs * b1,
+                                   m2 + gc * a2 + gs * b2, R, C, f, c)
+            out[k, i, 0] = u
+            out[k, i, 1] = v
+            front = front and z > min_depth
+        valid[k] = ok and front
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def torso_polys(joints, pelvis, pelvis_y, length, half_width, half_depth, shear, mid_up,
+                mid_fwd, fwd, lat, R, C, f, c, t, inner, min_depth, out, valid):
+    """The torso cylinder's outline, as ``SilhouetteRasterizer._torso_poly`` draws it.
+
+    An elliptic cylinder (half axes ``half_width`` along ``lat`` and
+    ``half_depth`` along ``fwd``) from the pelvis height ``pelvis_y`` up by
+    ``length``, its top cap moved forward by ``shear``: the arcs of the top
+    then the bottom ellipse that bound it as seen from the camera, between
+    the generator lines where the viewing rays graze the side.  The numpy
+    path's arithmetic in its order; vertices to about 1e-12 px of numpy's.
+
+    ``out`` (K, 2m, 2) receives the outlines, ``valid`` (K,) whether the
+    camera is outside both caps' cylinders and every vertex, and the trunk's
+    middle, are in front of it.
+    """
+    m = t.shape[0]
+    two_pi = 2.0 * np.pi
+    cam_y = C[1]
+    for k in range(joints.shape[0]):
+        p0, p1, p2 = joints[k, pelvis, 0], joints[k, pelvis, 1], joints[k, pelvis, 2]
+        # the trunk's middle: pelvis + (length / 2) up + (shear / 2) forward
+        q0 = p0 + mid_up * 0.0 + mid_fwd * fwd[0]
+        q1 = p1 + mid_up * 1.0 + mid_fwd * fwd[1]
+        q2 = p2 + mid_up * 0.0 + mid_fwd * fwd[2]
+        ok = ((q0 - C[0]) * R[2, 0] + (q1 - C[1]) * R[2, 1] + (q2 - C[2]) * R[2, 2]) > min_depth
+        y_bot = pelvis_y[k]
+        y_top = y_bot + length
+        for cap in range(2):
+            if cap == 0:
+                y, x0, x1, x2 = y_top, p0 + shear * fwd[0], 0.0 + shear * fwd[1], p2 + shear * fwd[2]
+            else:
+                y, x0, x1, x2 = y_bot, p0, 0.0, p2
+            e0, e1, e2 = x0 - C[0], x1 - C[1], x2 - C[2]
+            A = (e0 * lat[0] + e1 * lat[1] + e2 * lat[2]) / half_width
+            B = (e0 * fwd[0] + e1 * fwd[1] + e2 * fwd[2]) / half_depth
+            rho = np.hypot(A, B)
+            ok = ok and rho > 1.0 + 1e-9
+            theta0 = np.arctan2(B, A)
+            rr = rho if (rho >= 1.0 + 1e-9 or rho != rho) else 1.0 + 1e-9
+            gamma = np.arccos(-1.0 / rr)
+            near = two_pi - 2.0 * gamma
+            # a cap's near arc bounds the outline when the camera is on the
+            # cap's far side of its plane (below the top, above the bottom)
+            if cap == 0:
+                start = theta0 - gamma
+                span = -near if cam_y < y else 2.0 * gamma
+            else:
+                start = theta0 + gamma
+                span = near if cam_y > y else -2.0 * gamma
+            scale = _chord_scale(span / (m - 1)) - 1.0
+            for i in range(m):
+                phi = start + span * t[i]
+                g = 1.0 + inner[i] * scale
+                gc = half_width * g * np.cos(phi)
+                gs = half_depth * g * np.sin(phi)
+                u, v, z = _project_xyz(x0 + gc * lat[0] + gs * fwd[0] + y * 0.0,
+                                       x1 + gc * lat[1] + gs * fwd[1] + y * 1.0,
+                                       x2 + gc * lat[2] + gs * fwd[2] + y * 0.0, R, C, f, c)
+                out[k, cap * m + i, 0] = u
+                out[k, cap * m + i, 1] = v
+                ok = ok and z > min_depth
+        valid[k] = ok

@@ -5,11 +5,11 @@ matte.  :class:`SilhouetteRasterizer` does it in two stages:
 
 1. numpy, vectorised over all K candidates and all primitives at once:
    forward kinematics, projection, and one convex outline polygon per
-   primitive (pixel coordinates).  The limb capsules' outlines, most of
-   this stage's work, come from a compiled loop where numba is there
-   (:func:`walkswap.body._raster_jit.capsule_polys`, 3-4x faster): the same
+   primitive (pixel coordinates).  Where numba is there the outlines come
+   from compiled loops (:mod:`walkswap.body._raster_jit`: ``capsule_polys``,
+   ``head_polys``, ``torso_polys``; 3-10x faster than numpy's): the same
    arithmetic, with the C library's trigonometry, so the vertices agree
-   with numpy's to about 1e-12 px;
+   with numpy's to about 1e-12 px; the forward kinematics stay numpy;
 2. counting, without drawing an image: on every pixel row each outline
    covers one span of columns; the union of a candidate's spans is counted
    row by row, against the matte's pixels in it.  A compiled loop does this
@@ -370,6 +370,18 @@ class SilhouetteRasterizer:
 
     def _head_poly(self, joints):
         r = self.body.head_radius
+        jit = _load_jit()
+        if jit is not None:
+            # the same outline, compiled (to ~1e-12 px: _raster_jit.head_polys)
+            k = joints.shape[0]
+            out = np.empty((k, self._head_n, 2))
+            valid = np.empty(k, np.bool_)
+            jit.head_polys(np.ascontiguousarray(joints, dtype=float), joint_index("head"),
+                           float(r), self._R_c, self._C_c, float(self._f), self._c_c,
+                           self._head_cos, self._head_sin,
+                           float(_chord_scale(2.0 * np.pi / self._head_n)), _MIN_DEPTH, out,
+                           valid)
+            return out, valid
         c = joints[:, joint_index("head")]
         w = c - self._C
         d = np.linalg.norm(w, axis=-1)
@@ -393,6 +405,21 @@ class SilhouetteRasterizer:
     def _torso_poly(self, joints, pelvis_height):
         body = self.body
         f, lat = self.walk.forward, self.walk.left
+        jit = _load_jit()
+        if jit is not None:
+            # the same outline, compiled (to ~1e-12 px: _raster_jit.torso_polys)
+            k = joints.shape[0]
+            out = np.empty((k, 2 * self._torso_arc, 2))
+            valid = np.empty(k, np.bool_)
+            ys = np.ascontiguousarray(np.broadcast_to(pelvis_height, (k,)), dtype=float)
+            jit.torso_polys(np.ascontiguousarray(joints, dtype=float), joint_index("pelvis"), ys,
+                            float(body.torso_length), float(body.torso_half_width),
+                            float(body.torso_half_depth), float(body.torso_shear),
+                            float(0.5 * body.torso_length), float(0.5 * body.torso_shear),
+                            np.array(f, dtype=float), np.array(lat, dtype=float), self._R_c,
+                            self._C_c, float(self._f), self._c_c, self._t, self._inner,
+                            _MIN_DEPTH, out, valid)
+            return out, valid
         pelvis = joints[:, joint_index("pelvis")]
         base = pelvis.copy()
         base[:, 1] = 0.0
