@@ -230,19 +230,13 @@ def capsule_polys(joints, ends, radius, taper, R, C, f, c, t, inner, min_depth, 
 
 @numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _project(joints, k, j, R, C, f, c):
-    # camera coordinates (p - C) R^T, then the pixel: (x / z) f + c
-    d0 = joints[k, j, 0] - C[0]
-    d1 = joints[k, j, 1] - C[1]
-    d2 = joints[k, j, 2] - C[2]
-    x = d0 * R[0, 0] + d1 * R[0, 1] + d2 * R[0, 2]
-    y = d0 * R[1, 0] + d1 * R[1, 1] + d2 * R[1, 2]
-    z = d0 * R[2, 0] + d1 * R[2, 1] + d2 * R[2, 2]
-    return x / z * f + c[0], y / z * f + c[1], z
+    # the pixel and depth of point j of candidate k
+    return _project_xyz(joints[k, j, 0], joints[k, j, 1], joints[k, j, 2], R, C, f, c)
 
 
 @numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _project_xyz(x0, x1, x2, R, C, f, c):
-    # _project of one world point
+    # camera coordinates (p - C) R^T, then the pixel: (x / z) f + c
     d0, d1, d2 = x0 - C[0], x1 - C[1], x2 - C[2]
     x = d0 * R[0, 0] + d1 * R[0, 1] + d2 * R[0, 2]
     y = d0 * R[1, 0] + d1 * R[1, 1] + d2 * R[1, 2]
