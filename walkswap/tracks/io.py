@@ -709,12 +709,6 @@ def checked_text(d: dict) -> str:
     if entry[1] is None:
         entry[1] = dumps_tracks(d)
     return entry[1]
-    validate_tracks_dict(d)
-    text = dumps_tracks(d)
-    # a copy: the caller's mapping may change after this
-    _CHECKED.insert(0, (copy.deepcopy(d), text))
-    del _CHECKED[_CHECKED_KEEP:]
-    return text
 
 
 def write_tracks(path, track: PoseTrack) -> None:
