@@ -292,8 +292,8 @@ def head_polys(joints, head, radius, R, C, f, c, cos_k, sin_k, chord, min_depth,
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def torso_polys(joints, pelvis, pelvis_y, length, half_width, half_depth, shear, mid_up,
-                mid_fwd, fwd, lat, R, C, f, c, t, inner, min_depth, out, valid):
+def torso_polys(joints, pelvis, pelvis_y, length, half_width, half_depth, shear, fwd, lat,
+                R, C, f, c, t, inner, min_depth, out, valid):
     """The torso cylinder's outline, as ``SilhouetteRasterizer._torso_poly`` draws it.
 
     An elliptic cylinder (half axes ``half_width`` along ``lat`` and
@@ -310,6 +310,7 @@ def torso_polys(joints, pelvis, pelvis_y, length, half_width, half_depth, shear,
     m = t.shape[0]
     two_pi = 2.0 * np.pi
     cam_y = C[1]
+    mid_up, mid_fwd = 0.5 * length, 0.5 * shear
     for k in range(joints.shape[0]):
         p0, p1, p2 = joints[k, pelvis, 0], joints[k, pelvis, 1], joints[k, pelvis, 2]
         # the trunk's middle: pelvis + (length / 2) up + (shear / 2) forward

@@ -327,7 +327,7 @@ class SilhouetteRasterizer:
         ja = self._cap_joints[idx]
         jit = _load_jit()
         if jit is not None:
-            # the same outlines, 4-5x faster (to ~1e-12 px: _raster_jit.capsule_polys)
+            # the same outlines, about 3.4x faster (to ~1e-12 px: _raster_jit.capsule_polys)
             k = joints.shape[0]
             out = np.empty((k, len(idx), 2 * self._arc, 2))
             valid = np.empty((k, len(idx)), np.bool_)
@@ -415,7 +415,6 @@ class SilhouetteRasterizer:
             jit.torso_polys(np.ascontiguousarray(joints, dtype=float), joint_index("pelvis"), ys,
                             float(body.torso_length), float(body.torso_half_width),
                             float(body.torso_half_depth), float(body.torso_shear),
-                            float(0.5 * body.torso_length), float(0.5 * body.torso_shear),
                             np.array(f, dtype=float), np.array(lat, dtype=float), self._R_c,
                             self._C_c, float(self._f), self._c_c, self._t, self._inner,
                             _MIN_DEPTH, out, valid)
