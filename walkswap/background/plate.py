@@ -24,11 +24,7 @@ def _plate_frames(seq, overscan):
     windows = {"origin": seq.full_window[:2], "display_window": seq.windows[1]} if full else {}
 
     def frames():
-        if not full:
-            return iter(seq)        # read ahead on threads (FrameSequence.__iter__)
-        from walkswap.io.prefetch import read_ahead
-
-        return zip(seq.frames, read_ahead(seq.read_full, seq.frames, workers=2, depth=2))
+        return seq.iter_full() if full else iter(seq)     # both read ahead on threads
 
     return frames, windows
 

@@ -399,6 +399,21 @@ class FrameSequence:
                                 f"leave the frame out with --frames", path=path, frame=frame)
         return image
 
+    def iter_full(self) -> Iterator[tuple[int, np.ndarray]]:
+        """Stream ``(frame, image)`` as :meth:`__iter__`, each image read over
+        :attr:`full_window` (:meth:`read_full`; image files only)."""
+        yield from self._read_ahead(self.read_full)
+
+    def _read_ahead(self, read) -> Iterator[tuple[int, np.ndarray]]:
+        # two frames ahead on two threads; errors in frame order
+        from walkswap.io.prefetch import read_ahead, reader_threads
+
+        images = read_ahead(read, self.frames, workers=min(2, reader_threads()), depth=2)
+        try:
+            yield from zip(self.frames, images)
+        finally:
+            images.close()
+
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
         """Stream ``(frame, image)`` in frame order; a movie is decoded sequentially.
 
@@ -407,14 +422,7 @@ class FrameSequence:
         errors still come in frame order (see :func:`walkswap.io.prefetch.read_ahead`).
         """
         if not self.is_movie:
-            from walkswap.io.prefetch import read_ahead, reader_threads
-
-            images = read_ahead(self.read, self.frames, workers=min(2, reader_threads()),
-                                depth=2)
-            try:
-                yield from zip(self.frames, images)
-            finally:
-                images.close()
+            yield from self._read_ahead(self.read)
             return
         with MovieCursor(self.pattern) as cursor:
             for f in self.frames:
