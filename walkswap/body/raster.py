@@ -256,8 +256,9 @@ class SilhouetteRasterizer:
         self._f = self.camera.focal_px
         self._c = self.camera.principal
         # writable contiguous float64 copies for the compiled outlines
-        self._R_c, self._C_c, self._c_c = (np.array(v, dtype=float, order="C")
-                                           for v in (self._R, self._C, self._c))
+        self._R_c, self._C_c, self._c_c, self._fwd_c, self._lat_c = (
+            np.array(v, dtype=float, order="C")
+            for v in (self._R, self._C, self._c, walk.forward, walk.left))
         if arc_points is None:
             z = max(float(self.camera.depth(walk.origin + WORLD_UP * body.hip_height)), 0.5)
             r_px = self._f * body.thigh_radius / z
@@ -415,7 +416,7 @@ class SilhouetteRasterizer:
             jit.torso_polys(np.ascontiguousarray(joints, dtype=float), joint_index("pelvis"), ys,
                             float(body.torso_length), float(body.torso_half_width),
                             float(body.torso_half_depth), float(body.torso_shear),
-                            np.array(f, dtype=float), np.array(lat, dtype=float), self._R_c,
+                            self._fwd_c, self._lat_c, self._R_c,
                             self._C_c, float(self._f), self._c_c, self._t, self._inner,
                             _MIN_DEPTH, out, valid)
             return out, valid
