@@ -12,7 +12,8 @@ the curve's slope there, the noise carried through the gain, the difference
 and its ratio to the noise), each bound by memory bandwidth.  Here each
 channel plane goes through three loops that LLVM turns into SIMD code (a
 loop reading more than two arrays is not vectorised: numba's arrays may
-alias, and LLVM gives up on the run-time checks), with every float32
+alias, and LLVM gives up on the run-time checks; the summaries over the
+channels read their three planes from one (3, H*W) array), with every float32
 operation of the numpy path in the same order and numpy's NaN rules
 (``np.maximum`` keeps a NaN; ``nan_to_num`` maps NaN and +inf to 0 and -inf
 to the most negative float32).  No fused multiply-adds: numpy rounds the
@@ -24,7 +25,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["difference", "noise", "ratio"]
+__all__ = ["abs_max", "difference", "noise", "ratio", "rms_abs_max"]
 
 _ZERO = np.float32(0.0)
 _INF = np.float32(np.inf)
@@ -75,3 +76,31 @@ def ratio(num, den, floor, out):
     values are not allowed: pass the noise floor, or -inf for a plain ratio."""
     for j in range(num.size):
         out[j] = _npmax(num[j] / den[j], floor)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _abs_max3(a, b, c):
+    # np.maximum(np.maximum(|a|, |b|), |c|) with np.maximum's NaN rule
+    return _npmax(_npmax(abs(a), abs(b)), abs(c))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def rms_abs_max(x, rms, big):
+    """Over the channels of ``x`` (3, N): ``rms`` = :func:`walkswap.matte._rms3`
+    (the squares summed in channel order, then / 3, then the root) and
+    ``big`` = :func:`walkswap.matte._max3` of ``|x|``, in one pass."""
+    three = np.float32(3.0)
+    for j in range(x.shape[1]):
+        a, b, c = x[0, j], x[1, j], x[2, j]
+        s = a * a
+        s += b * b
+        s += c * c
+        rms[j] = np.sqrt(s / three)
+        big[j] = _abs_max3(a, b, c)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def abs_max(x, big):
+    """``big`` = :func:`walkswap.matte._max3` of ``|x|`` over the channels of ``x`` (3, N)."""
+    for j in range(x.shape[1]):
+        big[j] = _abs_max3(x[0, j], x[1, j], x[2, j])

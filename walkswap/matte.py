@@ -619,31 +619,36 @@ def _fit_gain(frame, plate, sigma_lin, valid):
 
 def _fit_gain_samples(frame, plate, sigma_lin, valid):
     """:func:`_fit_gain` on the sampled pixels (every ``_gain_step``-th row and column)."""
-    f = frame.reshape(-1, 3).astype(np.float64)
-    p = plate.reshape(-1, 3).astype(np.float64)
-    s = sigma_lin.reshape(-1, 3).astype(np.float64)
-    ok = valid.reshape(-1) & np.all(np.isfinite(f), axis=1)
+    # Channels first, (3, n): every reduction below runs along the fast
+    # axis (over (n, 3) rows numpy sums three values at a time, ~10x slower).
+    def planes(x):
+        return np.ascontiguousarray(x.reshape(-1, 3).T, dtype=np.float64)
+
+    f, p, s = planes(frame), planes(plate), planes(sigma_lin)
+    ok = valid.reshape(-1) & np.all(np.isfinite(f), axis=0)
     a = np.ones(3)
     b = np.zeros(3)
     # Start from the median ratio (a large exposure change puts every pixel
     # outside a first inlier bound), then iterate least squares on inliers.
-    bright = ok & np.all(p > 0.02, axis=1)
+    bright = ok & np.all(p > 0.02, axis=0)
     if np.count_nonzero(bright) >= 50:
-        a = np.median(f[bright] / p[bright], axis=0)
+        a = np.median(np.compress(bright, f, axis=1) / np.compress(bright, p, axis=1), axis=1)
     for it in range(3):
-        r = (f - (a * p + b)) / s
+        r = (f - (a[:, None] * p + b[:, None])) / s
         k = _GAIN_INLIER_K * (2.0 if it == 0 else 1.0)
-        inl = ok & np.all(np.abs(r) <= k, axis=1)
+        inl = ok & np.all(np.abs(r) <= k, axis=0)
         n = np.count_nonzero(inl)
         if n < 50:
             return np.ones(3, np.float32), np.zeros(3, np.float32)
-        pc, fc = p[inl], f[inl]
-        mp, mf = pc.mean(axis=0), fc.mean(axis=0)
-        var = ((pc - mp) ** 2).mean(axis=0)
-        cov = ((pc - mp) * (fc - mf)).mean(axis=0)
+        # (compress keeps the rows contiguous; p[:, inl] would not)
+        pc, fc = np.compress(inl, p, axis=1), np.compress(inl, f, axis=1)
+        mp, mf = pc.mean(axis=1), fc.mean(axis=1)
+        dp = pc - mp[:, None]
+        var = (dp * dp).mean(axis=1)
+        cov = (dp * (fc - mf[:, None])).mean(axis=1)
         # Too little range of plate values for an offset: gain alone.
         flat = var < 0.02 ** 2
-        a = np.where(flat, (pc * fc).sum(axis=0) / np.maximum((pc * pc).sum(axis=0), 1e-12),
+        a = np.where(flat, (pc * fc).sum(axis=1) / np.maximum((pc * pc).sum(axis=1), 1e-12),
                      cov / np.maximum(var, 1e-12))
         b = np.where(flat, 0.0, mf - a * mp)
     a = np.clip(a, 0.25, 4.0)
@@ -985,7 +990,12 @@ def _front_jit(jit, frame, shot: _ShotArrays, valid, opts) -> _Front:
         # delta = 0 there: z = 0 / sigma_p (NaN where the plate is NaN).
         d[:, bad] = 0.0
         z[:, bad] = np.float32(0.0) / sigma.reshape(3, h, w)[:, bad]
-    zr = _rms3(z, planar=True)
+    # root mean square and largest magnitude over the channels, one pass each
+    zr = np.empty((h, w), np.float32)
+    absz = np.empty((h, w), np.float32)
+    adelta = np.empty((h, w), np.float32)
+    jit.rms_abs_max(z.reshape(3, n), zr.reshape(-1), absz.reshape(-1))
+    jit.abs_max(d.reshape(3, n), adelta.reshape(-1))
 
     def region(y0, y1, x0, x1):
         # The numpy path's operations on the box alone.
@@ -1001,8 +1011,7 @@ def _front_jit(jit, frame, shot: _ShotArrays, valid, opts) -> _Front:
         sigma_p = np.maximum(sigma_p, shot.floor)
         return f, plate, sigma_p / slope_g
 
-    return _Front(z=z, zr=zr, absz=_max3(np.abs(z), planar=True),
-                  adelta=_max3(np.abs(d), planar=True), finite=finite, gain=gain,
+    return _Front(z=z, zr=zr, absz=absz, adelta=adelta, finite=finite, gain=gain,
                   offset=offset, region=region, planar=True)
 
 
