@@ -216,3 +216,26 @@ def test_channel_reductions_equal_numpys_bit_for_bit():
     got = _rms3(x)
     assert got.dtype == ref.dtype == np.float32
     assert np.array_equal(got, ref)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_fast_median_is_numpys(dtype):
+    """matte._median gives np.median's value and type: odd and even sizes,
+    ties, NaN (the result is NaN) and infinities, strided views."""
+    from walkswap.matte import _median
+
+    rng = np.random.default_rng(7)
+    for trial in range(400):
+        n = int(rng.integers(1, 60)) if trial % 2 else int(rng.integers(500, 5000))
+        x = rng.standard_normal(n).astype(dtype)
+        if trial % 5 == 0:
+            x = np.round(x * 2).astype(dtype)                       # many ties
+        if trial % 7 == 0:
+            x[rng.integers(0, n, max(1, n // 9))] = np.nan
+        if trial % 11 == 0:
+            x[rng.integers(0, n, max(1, n // 9))] = rng.choice([np.inf, -np.inf])
+        want, got = np.median(x), _median(x)
+        assert type(got) is type(want), (n, trial)
+        np.testing.assert_array_equal(got, want, err_msg=f"n={n} trial={trial}")
+    img = rng.random((37, 52)).astype(dtype)
+    assert _median(img[::2, ::2]) == np.median(img[::2, ::2])

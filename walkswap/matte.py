@@ -121,6 +121,29 @@ def _roots(image: np.ndarray) -> np.ndarray:
     return out
 
 
+def _median(x: np.ndarray):
+    """``np.median(x)`` of a float array, the same value, several times faster.
+
+    numpy partitions around both middle elements of an even-sized array at
+    once, which costs about ten times a partition around one: here the
+    upper middle is partitioned into place and the lower one is the largest
+    value left of it; their mean is taken as numpy takes it (the sum in the
+    array's type, then halved).  Any NaN gives NaN, as numpy's does.
+    """
+    y = np.ravel(x)
+    n = y.size
+    if n == 0:
+        return np.median(y)
+    k = n // 2
+    part = np.partition(y, k)
+    if np.isnan(part[k:]).any():
+        return y.dtype.type(np.nan)
+    hi = part[k]
+    if n % 2:
+        return hi
+    return y.dtype.type((part[:k].max() + hi) / 2)
+
+
 def _max3(x: np.ndarray, *, planar: bool = False) -> np.ndarray:
     """``x.max(axis=2)`` of an (H, W, 3) array (``x.max(axis=0)`` of a (3, H, W)
     one where ``planar``), the same values: strided maxima beat
@@ -632,7 +655,8 @@ def _fit_gain_samples(frame, plate, sigma_lin, valid):
     # outside a first inlier bound), then iterate least squares on inliers.
     bright = ok & np.all(p > 0.02, axis=0)
     if np.count_nonzero(bright) >= 50:
-        a = np.median(np.compress(bright, f, axis=1) / np.compress(bright, p, axis=1), axis=1)
+        ratio = np.compress(bright, f, axis=1) / np.compress(bright, p, axis=1)
+        a = np.array([_median(row) for row in ratio])
     for it in range(3):
         r = (f - (a[:, None] * p + b[:, None])) / s
         k = _GAIN_INLIER_K * (2.0 if it == 0 else 1.0)
@@ -1096,7 +1120,7 @@ class MatteState:
         gain, offset = fr.gain, fr.offset
         # The noise model may be too optimistic for this frame (a compressed
         # frame, a model without noise): never below what the frame shows.
-        zr_scale = max(1.0, float(np.median(zr[::2, ::2])) / _RMS3_MEDIAN)
+        zr_scale = max(1.0, float(_median(zr[::2, ::2])) / _RMS3_MEDIAN)
         z /= zr_scale
         zr /= zr_scale
         r = opts.smooth_px
@@ -1105,7 +1129,7 @@ class MatteState:
             zsr = _rms3([_box(plane, r) for plane in z], planar=True)
         else:
             zsr = _rms3(_box(z, r))
-        zs_scale = max(float(np.median(zsr[::2, ::2])) / _RMS3_MEDIAN, 1.0 / (2 * r + 1))
+        zs_scale = max(float(_median(zsr[::2, ::2])) / _RMS3_MEDIAN, 1.0 / (2 * r + 1))
         zsr /= zs_scale
         t = opts.threshold
         floor = _SEED_FLOOR if t is None or t == "auto" else float(t)
