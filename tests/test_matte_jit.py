@@ -61,10 +61,15 @@ def _fronts(frame, plate, noise, opts):
     return ref, new
 
 
+@pytest.mark.parametrize("with_noise", [True, False], ids=["noise model", "frame's noise"])
 @pytest.mark.parametrize("gain", [True, False])
-def test_the_compiled_front_end_gives_the_numpy_bits(shadowed, gain):
+def test_the_compiled_front_end_gives_the_numpy_bits(shadowed, gain, with_noise):
+    # Without a noise model (plates of the median, MOG2... models) each
+    # frame's noise level is estimated from the frame; in a plate with NaN
+    # pixels that level is NaN, on both paths alike.
     _, frames, plate, noise = shadowed
     frames, plate = _broken(frames, plate)
+    noise = noise if with_noise else None
     opts = MatteOptions(gain=gain)
     for frame in frames[:6]:
         ref, new = _fronts(frame, plate, noise, opts)
@@ -86,8 +91,10 @@ def _mattes(frames, plate, noise, monkeypatch, *, compiled):
         return out, state.last
 
 
-def test_mattes_equal_with_and_without_numba(shadowed, monkeypatch):
+@pytest.mark.parametrize("with_noise", [True, False], ids=["noise model", "frame's noise"])
+def test_mattes_equal_with_and_without_numba(shadowed, monkeypatch, with_noise):
     shot, frames, plate, noise = shadowed
+    noise = noise if with_noise else None
     # (-inf, which nan_to_num makes the most negative float, overflows the
     # reflection test's squares: the front end's test has it.)
     frames, plate = _broken(frames, plate, seed=1, values=(np.nan, np.inf))

@@ -121,19 +121,22 @@ def _roots(image: np.ndarray) -> np.ndarray:
     return out
 
 
-def _median(x: np.ndarray):
+def _median(x: np.ndarray, *, skip_nan: bool = False):
     """``np.median(x)`` of a float array, the same value, several times faster.
 
     numpy partitions around both middle elements of an even-sized array at
     once, which costs about ten times a partition around one: here the
     upper middle is partitioned into place and the lower one is the largest
     value left of it; their mean is taken as numpy takes it (the sum in the
-    array's type, then halved).  Any NaN gives NaN, as numpy's does.
+    array's type, then halved).  Any NaN gives NaN, as numpy's does, unless
+    ``skip_nan``: then the median of the other values (NaN if none).
     """
     y = np.ravel(x)
+    if skip_nan:
+        y = y[~np.isnan(y)]
     n = y.size
     if n == 0:
-        return np.median(y)
+        return y.dtype.type(np.nan)
     k = n // 2
     part = np.partition(y, k)
     if np.isnan(part[k:]).any():
@@ -912,8 +915,11 @@ def _front_numpy(frame, plate, valid, noise, opts) -> _Front:
     if noise is not None:
         sigma_p = noise * slope
     else:
-        # One level per channel: the median |difference| of a normal is 0.674 s.
-        med = np.median(np.abs(pf - pp)[::2, ::2].reshape(-1, 3), axis=0) / 0.6745
+        # One level per channel: the median |difference| of a normal is
+        # 0.674 s (over the pixels where the plate is finite: a plate's NaN
+        # pixel would make the level NaN, and the matte empty).
+        absd = np.abs(pf - pp)[::2, ::2]
+        med = np.array([_median(absd[..., c], skip_nan=True) for c in range(3)]) / 0.6745
         sigma_p = np.broadcast_to(med.astype(np.float32), plate.shape)
     sigma_p = np.maximum(sigma_p, np.float32(opts.noise_floor))
     sigma_lin = sigma_p / slope
@@ -955,7 +961,31 @@ class _ShotArrays:
 
         self.plate_planes = planes(self.plate)
         self.slope_planes = planes(slope)
-        self.sigma_planes = planes(np.maximum(noise * slope, self.floor))
+        # Without a noise model the level is the frame's own (one per
+        # channel, :meth:`frame_noise`): set per frame.
+        self.per_frame = noise is None
+        self.sigma_planes = None if noise is None else \
+            planes(np.maximum(noise * slope, self.floor))
+
+    def frame_noise(self, jit, frame_planes, k) -> None:
+        """The numpy path's per-frame noise level, as the shot's sigma planes.
+
+        One level per channel, the median absolute perceptual difference
+        from the plate (not gain-corrected) over every second row and
+        column where the plate is finite, / 0.6745 (the median |x| of a
+        unit normal), then at least the floor: the numpy path's values.
+        """
+        n = frame_planes[0].size
+        d0 = np.empty(n, np.float32)
+        sigma = np.empty((3, n), np.float32)
+        one, zero = np.float32(1.0), np.float32(0.0)
+        for c, plane in enumerate(frame_planes):
+            jit.difference(plane.reshape(-1), self.plate_planes[c], one, zero,
+                           k["toe"], k["toe_root"], k["scale"], d0)
+            med = _median(np.abs(d0.reshape(self.shape)[::2, ::2]), skip_nan=True)
+            level = (np.array([med], np.float32) / 0.6745).astype(np.float32)[0]
+            sigma[c] = np.maximum(level, self.floor)
+        self.sigma_planes = sigma
 
     def box(self, planes, rows, cols):
         """``planes`` (3, H*W) at ``[rows, cols]`` as an (h, w, 3) view: the same values."""
@@ -977,6 +1007,10 @@ def _front_jit(jit, frame, shot: _ShotArrays, valid, opts) -> _Front:
     frame = np.ascontiguousarray(frame, dtype=np.float32)
     h, w, _ = frame.shape
     n = h * w
+    k = _F32
+    planes = cv2.split(frame)
+    if shot.per_frame:
+        shot.frame_noise(jit, planes, k)
     gain, offset = np.ones(3, np.float32), np.zeros(3, np.float32)
     if opts.gain:
         step = _gain_step(h, w)
@@ -986,12 +1020,11 @@ def _front_jit(jit, frame, shot: _ShotArrays, valid, opts) -> _Front:
         every = slice(None, None, step)
         gain, offset = _fit_gain_samples(sample, shot.plate[every, every],
                                          shot.sigma_lin(every, every), ok)
-    k = _F32
     d = np.empty((3, h, w), np.float32)
     z = np.empty((3, h, w), np.float32)
     sigma = np.empty((3, n), np.float32) if opts.gain else shot.sigma_planes
     num = np.empty(n, np.float32)
-    for c, plane in enumerate(cv2.split(frame)):
+    for c, plane in enumerate(planes):
         dc = d[c].reshape(-1)
         jit.difference(plane.reshape(-1), shot.plate_planes[c], gain[c], offset[c],
                        k["toe"], k["toe_root"], k["scale"], dc)
@@ -1097,7 +1130,7 @@ class MatteState:
     def _front(self, frame) -> "_Front":
         """The per-pixel front end of :meth:`matte` (compiled where it can be)."""
         opts = self.options
-        jit = _load_jit() if self.noise is not None and frame.dtype == np.float32 else None
+        jit = _load_jit() if frame.dtype == np.float32 else None
         if jit is None:
             return _front_numpy(frame, self.plate, self.valid, self.noise, opts)
         if self._shot is None:
