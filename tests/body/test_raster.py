@@ -236,6 +236,32 @@ def test_compiled_and_numpy_counts_are_equal(monkeypatch, parts):
         assert (compiled[:, 2] == 0).any() and (compiled[:, 2] > 500).any()
 
 
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_counts_do_not_depend_on_the_scoring_threads(monkeypatch, threads):
+    # the compiled loop split over threads: each part writes its own rows
+    if raster_mod._load_jit() is None:
+        pytest.skip("numba is not available: only the numpy path runs here")
+    rng = np.random.default_rng(12)
+    ras = SilhouetteRasterizer(PLATE, BODY, DIAG, scale=0.25)
+    params = _random_candidates(rng, 1000)
+    mattes = rng.random((5,) + ras.shape) < 0.4
+    which = rng.integers(0, 5, len(params))
+    monkeypatch.setattr(raster_mod, "SCORE_THREADS", 1)
+    one = ras.score_frames(params, which, mattes)
+    monkeypatch.setattr(raster_mod, "SCORE_THREADS", threads)
+    started = []
+    real = raster_mod.threading.Thread
+
+    def thread(*a, **k):
+        started.append(real(*a, **k))
+        return started[-1]
+
+    monkeypatch.setattr(raster_mod.threading, "Thread", thread)
+    assert np.array_equal(ras.score_frames(params, which, mattes), one)
+    assert len(started) == threads - 1         # the calling thread scores a part too
+    assert not any(t.is_alive() for t in started)   # joined: none outlives the call
+
+
 def test_compiled_outlines_are_numpys(monkeypatch):
     # every outline (limbs, head, torso) from the compiled loops: numpy's to rounding (its
     # trigonometry is the C library's), the same behind-the-camera flags

@@ -48,6 +48,8 @@ from __future__ import annotations
 
 import functools
 import math
+import os
+import threading
 
 import cv2
 import numpy as np
@@ -103,6 +105,55 @@ _COORD_LIMIT = 1.0e5             # px; outlines are clipped to this (points near
 _MIN_DEPTH = 1e-3                # m; closer points count as behind the camera
 _CHUNK = 4096                    # candidates projected per numpy batch
 _NUMPY_CHUNK = 32                # candidates counted per batch on the numpy path
+
+
+#: Threads the compiled scoring loop splits a batch of candidates over
+#: (``None``: the cores this process may run on, at most 4).  The loop
+#: runs outside Python's lock; the counts do not depend on the split.
+SCORE_THREADS: int | None = None
+_SPLIT_MIN = 64                  # candidates per thread below which one thread scores all
+
+
+def _score_threads() -> int:
+    if SCORE_THREADS is not None:
+        return max(1, int(SCORE_THREADS))
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return max(1, min(4, cores))
+
+
+def _score_threaded(jit, polys, skip, which, mattes, out) -> None:
+    """``jit.score`` over the candidates, split in contiguous parts over threads.
+
+    Each part writes its own rows of ``out``; the calling thread scores the
+    last part, and the threads are joined before returning (none outlives
+    the call).
+    """
+    k = len(polys)
+    n = min(_score_threads(), k // _SPLIT_MIN)
+    if n < 2:
+        jit.score(polys, skip, which, mattes, out)
+        return
+    bounds = np.linspace(0, k, n + 1).round().astype(int)
+    errors = []
+
+    def part(a, b):
+        try:
+            jit.score(polys[a:b], skip[a:b], which[a:b], mattes, out[a:b])
+        except BaseException as exc:  # noqa: BLE001 - re-raised in the caller
+            errors.append(exc)
+
+    threads = [threading.Thread(target=part, args=(int(a), int(b)), daemon=True)
+               for a, b in zip(bounds[:-2], bounds[1:-1])]
+    for t in threads:
+        t.start()
+    part(int(bounds[-2]), int(bounds[-1]))
+    for t in threads:
+        t.join()
+    if errors:
+        raise errors[0]
 
 
 @functools.lru_cache(maxsize=1)
@@ -645,7 +696,7 @@ class SilhouetteRasterizer:
                                                  degrees=degrees)
             flat = self._clipped(polys, valid)
             if jit is not None:
-                jit.score(flat, ~valid, which[start:stop], m8, out[start:stop])
+                _score_threaded(jit, flat, ~valid, which[start:stop], m8, out[start:stop])
                 continue
             for s0 in range(0, stop - start, _NUMPY_CHUNK):
                 s1 = min(s0 + _NUMPY_CHUNK, stop - start)
