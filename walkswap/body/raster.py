@@ -48,7 +48,6 @@ from __future__ import annotations
 
 import functools
 import math
-import os
 import threading
 
 import cv2
@@ -117,11 +116,9 @@ _SPLIT_MIN = 64                  # candidates per thread below which one thread 
 def _score_threads() -> int:
     if SCORE_THREADS is not None:
         return max(1, int(SCORE_THREADS))
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cores = os.cpu_count() or 1
-    return max(1, min(4, cores))
+    from walkswap.farm.pool import default_jobs  # noqa: PLC0415
+
+    return min(4, default_jobs())
 
 
 def _score_threaded(jit, polys, skip, which, mattes, out) -> None:

@@ -766,10 +766,9 @@ def _openexr():
 def _exr_threads() -> int:
     if EXR_THREADS is not None:
         return max(0, int(EXR_THREADS))
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
+    from walkswap.farm.pool import default_jobs  # noqa: PLC0415 - light, only when writing
+
+    return default_jobs()
 
 
 def _exr_writer(compression: str, colorspace: str) -> str:

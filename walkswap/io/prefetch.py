@@ -8,7 +8,6 @@ and a stage that reads while it computes overlaps the two.
 from __future__ import annotations
 
 import collections
-import os
 from collections.abc import Callable, Iterable, Iterator
 from typing import TypeVar
 
@@ -24,11 +23,9 @@ MAX_READERS = 4
 def reader_threads() -> int:
     """Threads to read ahead with: the cores this process may run on, at most
     :data:`MAX_READERS`."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cores = os.cpu_count() or 1
-    return max(1, min(MAX_READERS, cores))
+    from walkswap.farm.pool import default_jobs  # noqa: PLC0415
+
+    return min(MAX_READERS, default_jobs())
 
 
 def read_ahead(fn: Callable[[T], R], items: Iterable[T], *, workers: int | None = None,
