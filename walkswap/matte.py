@@ -147,6 +147,13 @@ def _median(x: np.ndarray, *, skip_nan: bool = False):
     return y.dtype.type((part[:k].max() + hi) / 2)
 
 
+def _noise_level(absdiff: np.ndarray):
+    """A channel's noise level from its absolute perceptual differences from
+    the plate (every second row and column): their median over the pixels
+    where the plate is finite, / 0.6745 (the median |x| of a unit normal)."""
+    return _median(absdiff, skip_nan=True) / 0.6745
+
+
 def _max3(x: np.ndarray, *, planar: bool = False) -> np.ndarray:
     """``x.max(axis=2)`` of an (H, W, 3) array (``x.max(axis=0)`` of a (3, H, W)
     one where ``planar``), the same values: strided maxima beat
@@ -919,8 +926,8 @@ def _front_numpy(frame, plate, valid, noise, opts) -> _Front:
         # 0.674 s (over the pixels where the plate is finite: a plate's NaN
         # pixel would make the level NaN, and the matte empty).
         absd = np.abs(pf - pp)[::2, ::2]
-        med = np.array([_median(absd[..., c], skip_nan=True) for c in range(3)]) / 0.6745
-        sigma_p = np.broadcast_to(med.astype(np.float32), plate.shape)
+        med = np.array([_noise_level(absd[..., c]) for c in range(3)], np.float32)
+        sigma_p = np.broadcast_to(med, plate.shape)
     sigma_p = np.maximum(sigma_p, np.float32(opts.noise_floor))
     sigma_lin = sigma_p / slope
     gain, offset = np.ones(3, np.float32), np.zeros(3, np.float32)
@@ -961,20 +968,14 @@ class _ShotArrays:
 
         self.plate_planes = planes(self.plate)
         self.slope_planes = planes(slope)
-        # Without a noise model the level is the frame's own (one per
-        # channel, :meth:`frame_noise`): set per frame.
-        self.per_frame = noise is None
+        # Without a noise model each frame has its own level (frame_sigma).
         self.sigma_planes = None if noise is None else \
             planes(np.maximum(noise * slope, self.floor))
 
-    def frame_noise(self, jit, frame_planes, k) -> None:
-        """The numpy path's per-frame noise level, as the shot's sigma planes.
-
-        One level per channel, the median absolute perceptual difference
-        from the plate (not gain-corrected) over every second row and
-        column where the plate is finite, / 0.6745 (the median |x| of a
-        unit normal), then at least the floor: the numpy path's values.
-        """
+    def frame_sigma(self, jit, frame_planes, k) -> np.ndarray:
+        """The numpy path's noise of a frame without a noise model, (3, H*W):
+        one :func:`_noise_level` per channel of the difference from the plate
+        (not gain-corrected), at least the floor."""
         n = frame_planes[0].size
         d0 = np.empty(n, np.float32)
         sigma = np.empty((3, n), np.float32)
@@ -982,18 +983,17 @@ class _ShotArrays:
         for c, plane in enumerate(frame_planes):
             jit.difference(plane.reshape(-1), self.plate_planes[c], one, zero,
                            k["toe"], k["toe_root"], k["scale"], d0)
-            med = _median(np.abs(d0.reshape(self.shape)[::2, ::2]), skip_nan=True)
-            level = (np.array([med], np.float32) / 0.6745).astype(np.float32)[0]
+            level = _noise_level(np.abs(d0.reshape(self.shape)[::2, ::2]))
             sigma[c] = np.maximum(level, self.floor)
-        self.sigma_planes = sigma
+        return sigma
 
     def box(self, planes, rows, cols):
         """``planes`` (3, H*W) at ``[rows, cols]`` as an (h, w, 3) view: the same values."""
         return np.moveaxis(planes.reshape(3, *self.shape)[:, rows, cols], 0, 2)
 
-    def sigma_lin(self, rows, cols):
+    def sigma_lin(self, sigma_planes, rows, cols):
         """The linear noise before the gain, ``sigma_p / slope``, at ``[rows, cols]``."""
-        return self.box(self.sigma_planes, rows, cols) / self.box(self.slope_planes, rows, cols)
+        return self.box(sigma_planes, rows, cols) / self.box(self.slope_planes, rows, cols)
 
 
 _F32 = {name: np.float32(v) for name, v in
@@ -1009,8 +1009,8 @@ def _front_jit(jit, frame, shot: _ShotArrays, valid, opts) -> _Front:
     n = h * w
     k = _F32
     planes = cv2.split(frame)
-    if shot.per_frame:
-        shot.frame_noise(jit, planes, k)
+    sigma_p = shot.sigma_planes if shot.sigma_planes is not None \
+        else shot.frame_sigma(jit, planes, k)
     gain, offset = np.ones(3, np.float32), np.zeros(3, np.float32)
     if opts.gain:
         step = _gain_step(h, w)
@@ -1019,10 +1019,10 @@ def _front_jit(jit, frame, shot: _ShotArrays, valid, opts) -> _Front:
         sample = np.nan_to_num(sample, nan=0.0, posinf=0.0)
         every = slice(None, None, step)
         gain, offset = _fit_gain_samples(sample, shot.plate[every, every],
-                                         shot.sigma_lin(every, every), ok)
+                                         shot.sigma_lin(sigma_p, every, every), ok)
     d = np.empty((3, h, w), np.float32)
     z = np.empty((3, h, w), np.float32)
-    sigma = np.empty((3, n), np.float32) if opts.gain else shot.sigma_planes
+    sigma = np.empty((3, n), np.float32) if opts.gain else sigma_p
     num = np.empty(n, np.float32)
     for c, plane in enumerate(planes):
         dc = d[c].reshape(-1)
@@ -1030,7 +1030,7 @@ def _front_jit(jit, frame, shot: _ShotArrays, valid, opts) -> _Front:
                        k["toe"], k["toe_root"], k["scale"], dc)
         if opts.gain:
             # sigma_p * gain * slope(plate') / slope(plate), at least the floor.
-            jit.noise(shot.sigma_planes[c], shot.plate_planes[c], gain[c], offset[c],
+            jit.noise(sigma_p[c], shot.plate_planes[c], gain[c], offset[c],
                       k["toe"], k["half_scale"], num)
             jit.ratio(num, shot.slope_planes[c], shot.floor, sigma[c])
         jit.ratio(dc, sigma[c], _NO_FLOOR, z[c].reshape(-1))
@@ -1060,13 +1060,13 @@ def _front_jit(jit, frame, shot: _ShotArrays, valid, opts) -> _Front:
         f = np.nan_to_num(frame[rows, cols], nan=0.0, posinf=0.0)
         plate = shot.plate[rows, cols]
         if not opts.gain:
-            return f, plate, shot.sigma_lin(rows, cols)
+            return f, plate, shot.sigma_lin(sigma_p, rows, cols)
         plate = plate * gain + offset
         slope_g = _slope(plate)
-        sigma_p = (shot.box(shot.sigma_planes, rows, cols) * gain * slope_g
+        sigma_r = (shot.box(sigma_p, rows, cols) * gain * slope_g
                    / shot.box(shot.slope_planes, rows, cols))
-        sigma_p = np.maximum(sigma_p, shot.floor)
-        return f, plate, sigma_p / slope_g
+        sigma_r = np.maximum(sigma_r, shot.floor)
+        return f, plate, sigma_r / slope_g
 
     return _Front(z=z, zr=zr, absz=absz, adelta=adelta, finite=finite, gain=gain,
                   offset=offset, region=region, planar=True)
