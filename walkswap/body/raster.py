@@ -54,6 +54,7 @@ import cv2
 import numpy as np
 
 from walkswap import _jit
+from walkswap._cpu import available_cores
 from walkswap.body.kinematics import _as_params, forward_kinematics, joint_index
 from walkswap.body.model import JOINT_NAMES, PART_NAMES, BodyModel
 from walkswap.camera import WORLD_UP, Camera, WalkLine
@@ -116,9 +117,7 @@ _SPLIT_MIN = 64                  # candidates per thread below which one thread 
 def _score_threads() -> int:
     if SCORE_THREADS is not None:
         return max(1, int(SCORE_THREADS))
-    from walkswap.farm.pool import default_jobs  # noqa: PLC0415
-
-    return min(4, default_jobs())
+    return min(4, available_cores())
 
 
 def _score_threaded(jit, polys, skip, which, mattes, out) -> None:

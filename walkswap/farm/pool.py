@@ -26,6 +26,7 @@ import sys
 import threading
 import time
 
+from walkswap._cpu import available_cores
 from walkswap.errors import InputError
 
 __all__ = ["default_jobs", "chunk_frames", "run_pool"]
@@ -41,10 +42,7 @@ _PLATE_PARTIALS_FROM = 4 * SEGMENT
 
 def default_jobs() -> int:
     """The cores this process may run on (its CPU affinity), at least 1."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):
-        return max(1, os.cpu_count() or 1)
+    return available_cores()
 
 
 def chunk_frames(n_frames: int, jobs: int) -> int:

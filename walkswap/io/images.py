@@ -24,6 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 import OpenImageIO as oiio
 
+from walkswap._cpu import available_cores
 from walkswap.errors import InputError, SequenceError
 from walkswap.io import colour_management as cm
 from walkswap.io.atomic import atomic_path
@@ -766,9 +767,7 @@ def _openexr():
 def _exr_threads() -> int:
     if EXR_THREADS is not None:
         return max(0, int(EXR_THREADS))
-    from walkswap.farm.pool import default_jobs  # noqa: PLC0415 - light, only when writing
-
-    return default_jobs()
+    return available_cores()
 
 
 def _exr_writer(compression: str, colorspace: str) -> str:

@@ -11,6 +11,8 @@ import collections
 from collections.abc import Callable, Iterable, Iterator
 from typing import TypeVar
 
+from walkswap._cpu import available_cores
+
 __all__ = ["read_ahead", "reader_threads"]
 
 T = TypeVar("T")
@@ -23,9 +25,7 @@ MAX_READERS = 4
 def reader_threads() -> int:
     """Threads to read ahead with: the cores this process may run on, at most
     :data:`MAX_READERS`."""
-    from walkswap.farm.pool import default_jobs  # noqa: PLC0415
-
-    return min(MAX_READERS, default_jobs())
+    return min(MAX_READERS, available_cores())
 
 
 def read_ahead(fn: Callable[[T], R], items: Iterable[T], *, workers: int | None = None,
