@@ -37,13 +37,16 @@ What is measured
   from stepwise's parameters, both against the true skeleton's 3D flexion.
 * Distributions over the shots: median, 90th percentile (linear
   interpolation) and worst.  Results of each fitted shot are kept in a
-  JSON-lines file in the temp directory (keyed by the population and the
-  walkswap version), so an interrupted run resumes where it stopped.
+  JSON-lines file in the temp directory (keyed by the population, the
+  walkswap version and a digest of walkswap's source, :func:`code_digest`),
+  so an interrupted run resumes where it stopped and a run of other code
+  does not take up these results.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import os
@@ -67,6 +70,46 @@ HERE = Path(__file__).resolve().parent
 GROUPS = ("hips", "knees", "shoulders", "elbows")
 #: Bump when the way a shot is built or scored changes, so old results are not reused.
 RESULTS_FORMAT = 1
+
+
+def code_digest() -> str:
+    """A digest of walkswap's source (the package and the bundled plugins).
+
+    A cached shot result is only as good as the code that fitted it: two
+    runs of different code (an A/B in two checkouts, or the same checkout
+    before and after a change) share the walkswap version, so the cache is
+    keyed by this digest too, and each row carries it.
+    """
+    pkg = Path(walkswap.__file__).resolve().parent
+    h = hashlib.sha1()
+    for root in (pkg, pkg.parent / "plugins"):
+        for path in sorted(root.rglob("*.py")) if root.is_dir() else ():
+            h.update(str(path.relative_to(root.parent)).encode())
+            h.update(b"\0")
+            h.update(path.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def load_cached_rows(cache: Path, code: str, n: int, matchers) -> list:
+    """The cache's rows fitted by this ``code`` for the shots and matchers asked for.
+
+    One row per (shot, matcher), the last written winning: several runs may
+    have appended to one file.  Rows of other code are left out and counted
+    in one printed line.
+    """
+    latest, other = {}, 0
+    for line in cache.read_text().splitlines():
+        if not line.strip():
+            continue
+        r = json.loads(line)
+        if r.get("code") != code:
+            other += 1
+            continue
+        if r["index"] < n and r["matcher"] in matchers:
+            latest[(r["index"], r["matcher"])] = r
+    if other:
+        print(f"{cache}: {other} cached result(s) of other walkswap code left out")
+    return list(latest.values())
 #: The issue's population targets (docs/matching.md).
 TARGETS = {"hips": (3.0, 5.0), "knees": (3.0, 5.0), "shoulders": (5.0, 8.0),
            "elbows": (5.0, 8.0)}
@@ -431,14 +474,14 @@ def main(argv=None):
     specs = population_specs(n, seed=args.seed, quick=args.quick, sources=sources,
                              n_frames=args.frames)
     key = f"pop-s{args.seed}-n{args.frames}-{'q' if args.quick else 'f'}-{len(sources)}"
+    code = code_digest()
     cache = Path(args.cache) if args.cache else (
         Path(tempfile.gettempdir()) / "walkswap-bench-population"
-        / f"{key}-v{walkswap.__version__}-f{RESULTS_FORMAT}.jsonl")
+        / f"{key}-v{walkswap.__version__}-c{code}-f{RESULTS_FORMAT}.jsonl")
     cache.parent.mkdir(parents=True, exist_ok=True)
     rows = []
     if cache.exists() and not args.rerun:
-        rows = [json.loads(line) for line in cache.read_text().splitlines() if line.strip()]
-        rows = [r for r in rows if r["index"] < n and r["matcher"] in matchers]
+        rows = load_cached_rows(cache, code, n, matchers)
     done = {(r["index"], r["matcher"]) for r in rows}
     part = None
     if args.part:
@@ -451,7 +494,7 @@ def main(argv=None):
         if not todo:
             continue
         t0 = time.perf_counter()
-        got = run_shot(spec, todo, bvh)
+        got = [{**r, "code": code} for r in run_shot(spec, todo, bvh)]
         with cache.open("a") as fh:
             for r in got:
                 fh.write(json.dumps(r) + "\n")
