@@ -21,8 +21,9 @@ What is measured
   the 120 mattes, the fit, writing the tracks); frames/s = frames / that
   time.  The median of ``--runs`` runs (and the fastest), interleaved with
   the lines below so that a burst of other load spreads over all of them.
-  Python's bytecode cache and numba's kernel cache are warm (one untimed
-  run first), as on a user's second shot.
+  Python's bytecode cache (in a scratch folder, ``PYTHONPYCACHEPREFIX``,
+  with ``PYTHONDONTWRITEBYTECODE`` unset) and numba's kernel cache are warm
+  (one untimed run first), as on a user's second shot.
 * Where its time goes, from the same runs: the moment the command calls
   :func:`walkswap.match.track.fit_walkers` (start-up and the mattes read)
   and the moment that returns (the fit), marked by a wrapper in the child.
@@ -85,6 +86,7 @@ sys.exit(cli.main(sys.argv[2:]))  # walkswap before its entry() (for comparisons
 def _env(extra=None) -> dict:
     env = dict(os.environ, PYTHONPATH=str(ROOT), PYOPENGL_PLATFORM="egl")
     env.pop("WALKSWAP_NO_JIT", None)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     env.update(extra or {})
     return env
 
@@ -226,8 +228,13 @@ def main(argv=None) -> int:
     n = len(list((Path(files["mattes"]).parent).glob("matte.*.png")))
     for f in Path(files["mattes"]).parent.iterdir():     # warm the page cache
         f.read_bytes()
-    envs = {"compiled": _env(), "numpy": _env({"WALKSWAP_NO_JIT": "1"})}
     with tempfile.TemporaryDirectory(prefix="walkswap-bench-track-cli-") as tmp:
+        # Python's bytecode cache in a scratch folder, warmed by the untimed
+        # runs, as for an installed package: a shell with
+        # PYTHONDONTWRITEBYTECODE set would otherwise compile every module
+        # whose cache is missing or stale from source in every timed run
+        pyc = {"PYTHONPYCACHEPREFIX": str(Path(tmp) / "pycache")}
+        envs = {"compiled": _env(pyc), "numpy": _env({**pyc, "WALKSWAP_NO_JIT": "1"})}
         out = Path(tmp) / "tracks.json"
         for env in envs.values():                          # warm the caches, untimed
             _track(files, out, env)
