@@ -70,6 +70,9 @@ HERE = Path(__file__).resolve().parent
 GROUPS = ("hips", "knees", "shoulders", "elbows")
 #: Bump when the way a shot is built or scored changes, so old results are not reused.
 RESULTS_FORMAT = 1
+#: The issue's population targets (docs/matching.md).
+TARGETS = {"hips": (3.0, 5.0), "knees": (3.0, 5.0), "shoulders": (5.0, 8.0),
+           "elbows": (5.0, 8.0)}
 
 
 def code_digest() -> str:
@@ -110,9 +113,6 @@ def load_cached_rows(cache: Path, code: str, n: int, matchers) -> list:
     if other:
         print(f"{cache}: {other} cached result(s) of other walkswap code left out")
     return list(latest.values())
-#: The issue's population targets (docs/matching.md).
-TARGETS = {"hips": (3.0, 5.0), "knees": (3.0, 5.0), "shoulders": (5.0, 8.0),
-           "elbows": (5.0, 8.0)}
 
 
 def true_stance_slide(track, shot, swapped: bool) -> float:
