@@ -260,6 +260,7 @@ def test_layers_have_at_most_four_channels(overscan_run, kind):
     if kind == "passes":
         assert layers == {"rgba": ["A", "B", "G", "R"], "avatar": [f"avatar.{c}" for c in "ABGR"],
                           "cleanplate": [f"cleanplate.{c}" for c in "BGR"],
+                          "cleanup": ["cleanup.A"],
                           "depth": ["depth.Z"], "matte": ["matte.A"],
                           "occlusion": ["occlusion.A"], "shadow": ["shadow.A"]}
     else:
@@ -326,8 +327,11 @@ def test_overscan_kept_through_plate_and_passes(overscan_run):
     assert np.mean(np.abs(plate[ring] - background[ring])) < 0.01
     layers = read_layers(out / "passes" / "walkswap.1007.exr", window="full")
     comp = np.stack([layers[c] for c in "RGB"], axis=-1)
-    cp = np.stack([layers[f"cleanplate.{c}"] for c in "RGB"], axis=-1)
-    assert_allclose(cp[ring], comp[ring], atol=1e-3)
+    # the composite's overscan is the shot's own frame's (the walker is in
+    # the display window): the input EXR's half values, exactly
+    frame = read_rgb(out.parent / "frames" / "shot.1007.exr", window="full")
+    np.testing.assert_array_equal(comp[ring], frame[ring])
+    assert np.all(layers["cleanup.A"][ring] == 0)
     assert_allclose(layers["A"][ring], 1.0)
     assert np.all(np.isinf(layers["depth.Z"][ring]))
     assert np.all(layers["avatar.A"][ring] == 0)
@@ -442,9 +446,9 @@ def test_blender_opens_passes_and_render_as_multilayer(tmp_path):
     h, w = 12, 16
     comp = np.full((h, w, 4), 0.5, np.float32)
     depth = np.full((h, w), 3.0, np.float32)
-    passes = pass_layers(composite=comp, cleanplate=comp[..., :3], matte=depth * 0,
-                         avatar_rgba=comp, avatar_z=depth, occlusion=depth * 0,
-                         shadow=depth * 0)
+    passes = pass_layers(composite=comp, cleanplate=comp[..., :3], cleanup=depth * 0,
+                         matte=depth * 0, avatar_rgba=comp, avatar_z=depth,
+                         occlusion=depth * 0, shadow=depth * 0)
     write_layers(tmp_path / "passes.exr", passes)
     write_layers(tmp_path / "render.exr", {**{c: comp[..., i] for i, c in enumerate("RGBA")},
                                            "depth.Z": depth})
@@ -457,6 +461,6 @@ def test_blender_opens_passes_and_render_as_multilayer(tmp_path):
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     seen = json.loads((tmp_path / "out.json").read_text())
     assert seen["passes"]["type"] == seen["render"]["type"] == "MULTILAYER"
-    assert seen["passes"]["sockets"] == ["Combined", "Alpha", "avatar", "cleanplate", "depth",
-                                         "matte", "occlusion", "shadow"]
+    assert seen["passes"]["sockets"] == ["Combined", "Alpha", "avatar", "cleanplate",
+                                         "cleanup", "depth", "matte", "occlusion", "shadow"]
     assert seen["render"]["sockets"] == ["Combined", "Alpha", "depth"]

@@ -94,8 +94,8 @@ def test_run_writes_every_output(shot, first_run):
 
     layers = read_layers(out / "passes" / "walkswap.1015.exr")
     assert set(layers) == {"R", "G", "B", "A", "cleanplate.R", "cleanplate.G", "cleanplate.B",
-                           "matte.A", "avatar.R", "avatar.G", "avatar.B", "avatar.A",
-                           "depth.Z", "occlusion.A", "shadow.A"}
+                           "cleanup.A", "matte.A", "avatar.R", "avatar.G", "avatar.B",
+                           "avatar.A", "depth.Z", "occlusion.A", "shadow.A"}
     # the clean plate is the shot's true background (8-bit sRGB frames, half EXR)
     truth = read_rgb(paths["background"])
     plate = read_rgb(out / "cleanplate.exr")
@@ -104,22 +104,37 @@ def test_run_writes_every_output(shot, first_run):
     occ = read_image(out / "occlusion.png")[0][..., 0] > 0.5
     true_occ = read_image(paths["occluder"])[0][..., 0] > 0.5
     assert (occ & true_occ).sum() / (occ | true_occ).sum() > 0.5
-    # the layering: plate where neither avatar nor occluder (darkened by the
-    # contact shadow near the feet), plate over the avatar where the occluder
-    # stands, avatar where it is opaque and unoccluded
+    # the layering: the background (the shot's frame, the clean plate under
+    # the cleanup matte) where neither avatar nor occluder (darkened by the
+    # contact shadow near the feet), the background over the avatar where the
+    # occluder stands, avatar where it is opaque and unoccluded
     comp = np.stack([layers[c] for c in "RGB"], axis=-1)
     cp = np.stack([layers[f"cleanplate.{c}"] for c in "RGB"], axis=-1)
     av = np.stack([layers[f"avatar.{c}"] for c in "RGB"], axis=-1)
     alpha, o = layers["avatar.A"], layers["occlusion.A"] > 0.5
-    shadow = layers["shadow.A"]
+    shadow, cu = layers["shadow.A"], layers["cleanup.A"][..., None]
+    frame = read_rgb(frame_path(paths["frames"], 1015))
+    bg = frame * (1 - cu) + cp * cu
     assert_allclose(layers["A"], 1.0)
     assert (alpha > 0.99).sum() > 100, "the avatar is on screen"
     assert shadow.max() > 0.2 and (shadow > 0.01).sum() > 20, "a contact shadow is cast"
     bare = (alpha == 0) & ~o
-    assert_allclose(comp[bare & (shadow == 0)], cp[bare & (shadow == 0)], atol=2e-3)
-    assert_allclose(comp[bare], cp[bare] * (1 - shadow[bare, None]), atol=2e-3)
-    assert_allclose(comp[o], cp[o], atol=2e-3)
+    assert_allclose(comp[bare & (shadow == 0)], bg[bare & (shadow == 0)], atol=2e-3)
+    assert_allclose(comp[bare], bg[bare] * (1 - shadow[bare, None]), atol=2e-3)
+    assert_allclose(comp[o], bg[o], atol=2e-3)
     assert_allclose(comp[(alpha == 1) & ~o], av[(alpha == 1) & ~o], atol=2e-3)
+    # the cleanup matte covers the true walker (a clean plate where the
+    # avatar does not reach) and leaves most of the frame to the frame itself
+    walker = read_image(frame_path(paths["mattes"], 1015))[0][..., 0] > 0.5
+    assert np.mean(cu[walker & ~true_occ, 0] == 1.0) > 0.99
+    assert np.mean(cu == 0) > 0.5
+    # the PNG composite is the shot's own frame, code for code, where the
+    # cleanup matte, the avatar and its shadow are all 0
+    own = (cu[..., 0] == 0) & (alpha == 0) & (shadow == 0)
+    png = read_image(out / frame_path("composite/composite.####.png", 1015))[0]
+    src = read_image(frame_path(paths["frames"], 1015))[0]
+    assert own.sum() > 0.5 * own.size
+    np.testing.assert_array_equal(png[own], src[own][:, :3])
     assert np.all(np.isinf(layers["depth.Z"][alpha == 0]))
     assert np.all(layers["depth.Z"][alpha == 1] > 0)
     # the shadow lies on the floor under the avatar: below the middle of the
@@ -406,8 +421,35 @@ def test_shadow_off_and_no_preview(shot, first_run):
     comp = np.stack([layers[c] for c in "RGB"], axis=-1)
     cp = np.stack([layers[f"cleanplate.{c}"] for c in "RGB"], axis=-1)
     bare = (layers["avatar.A"] == 0) & (layers["occlusion.A"] < 0.5)
-    # no shadow: the plate itself wherever the avatar is not (half-float EXR)
+    # no shadow: the background itself wherever the avatar is not: the clean
+    # plate under the cleanup matte, elsewhere the frame (half-float EXR)
+    from walkswap.io import frame_path, read_rgb
+
+    cu = layers["cleanup.A"][..., None]
+    frame = read_rgb(frame_path(shot[1]["frames"], 1015))
+    bg = frame * (1 - cu) + cp * cu
+    assert_allclose(comp[bare], bg[bare], atol=2e-3)
+    clean = bare & (cu[..., 0] == 1)
+    assert clean.sum() > 20
+    assert_allclose(comp[clean], cp[clean], atol=1e-6)
+
+
+def test_composite_over_the_clean_plate(shot, first_run):
+    """``output.over: cleanplate``: the still clean plate in every frame, as before
+    the cleanup matte; ``cleanup.A`` is then 1 everywhere."""
+    from walkswap.io import read_layers
+
+    root, _ = shot
+    job = _copy_job(first_run, root / "job6b",
+                    extra="  preview: false\n  over: cleanplate\nshadow:\n  enabled: false\n")
+    result = run_job(job, progress=False)
+    assert {s for s, v in result["stages"].items() if v == "ran"} == {"composite"}
+    layers = read_layers(job.parent / "out" / "passes" / "walkswap.1015.exr")
+    comp = np.stack([layers[c] for c in "RGB"], axis=-1)
+    cp = np.stack([layers[f"cleanplate.{c}"] for c in "RGB"], axis=-1)
+    bare = (layers["avatar.A"] == 0) & (layers["occlusion.A"] < 0.5)
     assert_allclose(comp[bare], cp[bare], atol=1e-6)
+    assert np.all(layers["cleanup.A"] == 1.0)
 
 
 def test_missing_ffmpeg_warns_and_skips_the_preview(shot, first_run, monkeypatch, capsys):

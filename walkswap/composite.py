@@ -1,12 +1,13 @@
 """Layering of plate, avatar and occluders (docs/design.md §1, §7).
 
-Per frame, in linear light with premultiplied alpha: the clean plate
-(darkened by the contact shadow, walkswap.shadow, where there is one), the
-avatar over it, then the plate's pixels back over the avatar where a static
-object stands in front of the walker: the unshadowed plate, so that nothing
-of the avatar, its shadow included, shows on an occluder.  Where the avatar
-and its shadow do not reach, the clean plate shows as it is: the walker is
-removed.  See docs/compositing.md.
+Per frame, in linear light with premultiplied alpha: the background (the
+shot's frame with the walker's region taken from the clean plate,
+walkswap.cleanup, or the clean plate itself) darkened by the contact
+shadow (walkswap.shadow) where there is one, the avatar over it, then the
+background's pixels back over the avatar where a static object stands in
+front of the walker: unshadowed, so that nothing of the avatar, its shadow
+included, shows on an occluder.  Where the avatar and its shadow do not
+reach, the background shows as it is.  See docs/compositing.md.
 """
 
 from __future__ import annotations
@@ -17,13 +18,14 @@ import numpy as np
 __all__ = ["composite_frame", "pass_layers", "merge_by_depth", "merge_shadows", "to_window"]
 
 
-def composite_frame(clean_plate, avatar_rgba, occlusion=None, *, shadow=None) -> np.ndarray:
+def composite_frame(background, avatar_rgba, occlusion=None, *, shadow=None) -> np.ndarray:
     """One composited frame.
 
     Parameters
     ----------
-    clean_plate : (H, W, 3) float32
-        Scene-linear clean plate.
+    background : (H, W, 3) float32
+        Scene-linear: the clean plate, or the shot's frame with the walker
+        cleaned up (:func:`walkswap.cleanup.background_frame`).
     avatar_rgba : (H, W, 4) float32
         Premultiplied avatar render.
     occlusion : (H, W) bool or float, optional
@@ -37,7 +39,7 @@ def composite_frame(clean_plate, avatar_rgba, occlusion=None, *, shadow=None) ->
     (H, W, 4) float32
         Premultiplied RGBA; alpha is 1 everywhere (the plate is opaque).
     """
-    plate = np.asarray(clean_plate, np.float32)
+    plate = np.asarray(background, np.float32)
     av = np.asarray(avatar_rgba, np.float32)
     if plate.shape[:2] != av.shape[:2] or av.shape[2] != 4:
         raise ValueError(f"plate {plate.shape} and avatar {av.shape} do not match")
@@ -85,12 +87,14 @@ def _nonzero_box(image, plane=None):
     return slice(y0, y1), slice(int(c[0]), int(c[-1]) + 1)
 
 
-def pass_layers(*, composite, cleanplate=None, matte=None, avatar_rgba=None, avatar_z=None,
-                occlusion=None, shadow=None) -> dict:
+def pass_layers(*, composite, cleanplate=None, cleanup=None, matte=None, avatar_rgba=None,
+                avatar_z=None, occlusion=None, shadow=None) -> dict:
     """The channels of one multichannel EXR of passes, named for Nuke/Natron.
 
     The composite is the unprefixed ``R, G, B, A``; the other passes are the
-    layers ``cleanplate``, ``matte``, ``avatar`` (premultiplied RGBA),
+    layers ``cleanplate``, ``cleanup`` (``cleanup.A``, where the clean plate
+    replaces the shot's frame under the avatar: :mod:`walkswap.cleanup`),
+    ``matte``, ``avatar`` (premultiplied RGBA),
     ``depth`` (``depth.Z``: the avatar's depth, metres along the camera
     axis), ``occlusion`` and ``shadow`` (``shadow.A``, the amount the plate
     is darkened: composite = plate x (1 - shadow.A) under the avatar); no
@@ -102,6 +106,8 @@ def pass_layers(*, composite, cleanplate=None, matte=None, avatar_rgba=None, ava
     if cleanplate is not None:
         ch.update({"cleanplate.R": cleanplate[..., 0], "cleanplate.G": cleanplate[..., 1],
                    "cleanplate.B": cleanplate[..., 2]})
+    if cleanup is not None:
+        ch["cleanup.A"] = np.asarray(cleanup, np.float32)
     if matte is not None:
         ch["matte.A"] = np.asarray(matte, np.float32)
     if avatar_rgba is not None:

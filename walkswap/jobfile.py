@@ -17,17 +17,21 @@ from dataclasses import dataclass, field
 from walkswap.errors import InputError, WalkswapError
 from walkswap.validate import check_focal_px, check_height_m, check_output_folder, parse_threshold
 
-__all__ = ["PASSES", "FORMATS", "DEPTH_FORMATS", "OCCLUSION_MODES", "Job", "InputSection",
-           "CameraSection", "BackgroundSection", "MatteSection", "MatcherSection", "AvatarSection",
-           "OcclusionSection", "ShadowSection", "OutputSection", "ColorSection", "RunSection",
-           "load_job", "parse_job"]
+__all__ = ["PASSES", "FORMATS", "DEPTH_FORMATS", "OVER_CHOICES", "OCCLUSION_MODES", "Job",
+           "InputSection", "CameraSection", "BackgroundSection", "MatteSection",
+           "MatcherSection", "AvatarSection", "OcclusionSection", "ShadowSection",
+           "OutputSection", "ColorSection", "RunSection", "load_job", "parse_job"]
 
 #: Passes that can go into the multichannel EXR.
-PASSES = ("composite", "cleanplate", "matte", "avatar", "occlusion", "shadow")
+PASSES = ("composite", "cleanplate", "cleanup", "matte", "avatar", "occlusion", "shadow")
 #: Output formats: the passes EXR and the composite PNG.
 FORMATS = ("exr", "png")
 #: Storage of the passes' depth channel (``output.depth``).
 DEPTH_FORMATS = ("float", "half")
+#: What the composite lays the avatar over (``output.over``): the shot's
+#: own frame with the walker cleaned up from the clean plate, or the clean
+#: plate everywhere.
+OVER_CHOICES = ("plate", "cleanplate")
 OCCLUSION_MODES = ("none", "given", "estimated")
 
 _SECTIONS = ("input", "camera", "background", "matte", "matcher", "avatar", "occlusion",
@@ -158,6 +162,10 @@ class OutputSection:
     uncompressed file, no writing time).  ``compression``: the passes' EXR
     compression, ``piz`` by default (lossless, the fastest to write of the
     compressions; docs/compositing.md has the measured trade-off).
+    ``over``: what the avatar is laid over: ``"plate"``, the shot's own
+    frame with only the walker's region (its shadow and reflection
+    included) taken from the clean plate (:mod:`walkswap.cleanup`), or
+    ``"cleanplate"``, the still clean plate in every frame.
     """
 
     dir: str
@@ -168,6 +176,7 @@ class OutputSection:
     qc: bool = False
     preview: bool = True
     render: bool = False
+    over: str = "plate"
     #: The EXRs' OCIO colour space; None: the working space.
     colorspace: str | None = None
     #: The display and view the PNG composite and the preview are encoded
@@ -511,8 +520,8 @@ def _shadow(c: _Checker, raw) -> ShadowSection:
 
 def _output(c: _Checker, raw) -> OutputSection:
     raw = c.mapping(raw, "output", ("dir", "passes", "formats", "compression", "depth",
-                                    "qc", "preview", "render", "colorspace", "display",
-                                    "view"))
+                                    "qc", "preview", "render", "over", "colorspace",
+                                    "display", "view"))
     directory = c.path(raw.get("dir", "walkswap-out"), "output.dir", must_exist=False)
     if os.path.exists(directory):       # made at run time where missing
         try:
@@ -543,6 +552,7 @@ def _output(c: _Checker, raw) -> OutputSection:
     depth = c.string(raw.get("depth", "float"), "output.depth", choices=DEPTH_FORMATS)
     qc = c.boolean(raw.get("qc", False), "output.qc")
     render = c.boolean(raw.get("render", False), "output.render")
+    over = c.string(raw.get("over", "plate"), "output.over", choices=OVER_CHOICES)
     # the preview is made from the composite frames, so by default only
     # where they are written
     has_composite = "png" in formats or ("exr" in formats and "composite" in passes)
@@ -566,7 +576,7 @@ def _output(c: _Checker, raw) -> OutputSection:
             c.fail("", exc.message)
     return OutputSection(dir=directory, passes=passes, formats=formats,
                          compression=compression, depth=depth, qc=qc, preview=preview,
-                         render=render,
+                         render=render, over=over,
                          colorspace=colorspace, display=display, view=view)
 
 

@@ -456,6 +456,35 @@ def _rows(track, frames) -> list:
     return [row[f] for f in frames]
 
 
+#: Frames a walker's body is carried over to a neighbouring frame its fit
+#: left out, as the seed of the composite's cleanup matte.
+_SEED_REACH = 5
+#: The seed bodies are drawn at this scale: they only have to touch the matte.
+_SEED_SCALE = 0.25
+
+
+def _body_seeds(track, frames):
+    """The fitted body's silhouette in each of ``frames``, for the cleanup matte.
+
+    A frame the fit left out takes the nearest fitted frame's body within
+    :data:`_SEED_REACH` frames (the walker has hardly moved: the seed only
+    has to touch its matte); farther away it is empty.
+    """
+    import numpy as np
+
+    from walkswap.match.track import model_silhouettes
+
+    fitted = np.all(np.isfinite(np.asarray(track.params, float)), axis=1)
+    good = np.flatnonzero(fitted)
+    rows = []
+    for r in _rows(track, frames):
+        if not fitted[r] and good.size:
+            near = int(good[np.argmin(np.abs(good - r))])
+            r = near if abs(near - r) <= _SEED_REACH else r
+        rows.append(r)
+    return model_silhouettes(track, rows=rows, scale=_SEED_SCALE)
+
+
 def _output_walker(n, track) -> int:
     """The walker number of the ``n``-th track in the job's outputs.
 
@@ -976,7 +1005,7 @@ def _composite_settings(run) -> dict:
     o = run.job.output
     return {"shadow": _section(run.job.shadow),
             "output": {"passes": o.passes, "formats": o.formats, "compression": o.compression,
-                       "depth": o.depth}, **_colour_key(run, "exr", "display")}
+                       "depth": o.depth, "over": o.over}, **_colour_key(run, "exr", "display")}
 
 
 def _composite_outputs(run) -> list:
@@ -1044,6 +1073,7 @@ def _as_render_file(rgba):
 def _composite_run(run) -> None:
     import numpy as np
 
+    from walkswap.cleanup import background_frame, cleanup_matte
     from walkswap.composite import (
         composite_frame,
         merge_by_depth,
@@ -1066,9 +1096,11 @@ def _composite_run(run) -> None:
                                                        and "png" in o.formats):
             os.makedirs(run.path(sub), exist_ok=True)
     plate = run.plate
+    # over the shot's own frames: only the walker's region comes from the clean plate
+    live = o.over == "plate"
     # the final mattes read as the frames go (a long 4K shot's would be gigabytes)
     final = run.stream_mattes(frames, refined=bool(job.matte.refine)) \
-        if "matte" in o.passes and "exr" in o.formats else None
+        if live or ("matte" in o.passes and "exr" in o.formats) else None
     occ = run.occlusion if job.occlusion.mode != "none" else None
     shadows = None
     if job.shadow.enabled:
@@ -1095,6 +1127,16 @@ def _composite_run(run) -> None:
     # the passes keep the input's windows: its overscan is the clean plate's
     window, display = run.seq.full_window, run.seq.windows[1]
     full = run.plate_full if "exr" in o.formats else None
+    overscan = window != display and "exr" in o.formats
+    # the shot's frames, over the full window where the passes keep an overscan
+    shot_frames = None
+    if live:
+        chunk = run.chunk_seq
+        shot_frames = chunk.iter_full() if overscan else iter(chunk)
+        bodies = [_body_seeds(t, frames) for t in run.tracks]
+        wx, wy, _ww, _wh = window
+        dx, dy, dw, dh = display
+        inner = (slice(dy - wy, dy - wy + dh), slice(dx - wx, dx - wx + dw))
     # the PNG's sRGB codes encoded once, for the PNG and the movie, where no
     # colour management changes them
     png_codes = "png" in o.formats and job.colour.is_default
@@ -1119,12 +1161,32 @@ def _composite_run(run) -> None:
                     rgba[..., :3] = convert(rgba[..., :3], LINEAR_COLORSPACE, working)
                 sh = (merge_shadows([s.render(index[frame]) for s in shadows])
                       if shadows is not None else None)
-                comp = composite_frame(plate, rgba, occ, shadow=sh)
+                cleanup = None
+                background = plate
+                if live:
+                    read_frame, image = next(shot_frames)
+                    if read_frame != frame:  # pragma: no cover - one list drives both
+                        raise RuntimeError(f"composite: frame {read_frame} read for {frame}")
+                    live_full = image
+                    if overscan:
+                        image = image[inner]
+                    body = np.logical_or.reduce([next(b) for b in bodies]) if bodies else None
+                    cleanup = cleanup_matte(image, plate, matte, body)
+                    background = background_frame(image, plate, cleanup)
+                comp = composite_frame(background, rgba, occ, shadow=sh)
                 if "exr" in o.formats:
+                    if "cleanup" not in o.passes:
+                        cleanup_pass = None
+                    elif cleanup is not None:
+                        cleanup_pass = cleanup
+                    else:   # none to clean up, or the clean plate everywhere
+                        cleanup_pass = np.full(plate.shape[:2], 0.0 if live else 1.0,
+                                               np.float32)
                     ch = pass_layers(
                         composite=comp,
                         cleanplate=plate if "cleanplate" in o.passes else None,
-                        matte=matte,
+                        cleanup=cleanup_pass,
+                        matte=matte if "matte" in o.passes else None,
                         avatar_rgba=rgba if "avatar" in o.passes else None,
                         avatar_z=depth if "avatar" in o.passes else None,
                         occlusion=(run.occlusion if "occlusion" in o.passes else None),
@@ -1134,9 +1196,12 @@ def _composite_run(run) -> None:
                             del ch[c]
                     for name in ch if window != display else ():
                         outside = None
-                        if name in ("R", "G", "B") or name.startswith("cleanplate."):
+                        if name in ("R", "G", "B") and live:
+                            outside = live_full[..., "RGB".index(name)]
+                        elif name in ("R", "G", "B") or name.startswith("cleanplate."):
                             outside = full[..., "RGB".index(name[-1])]
-                        fill = {"A": 1.0, "depth.Z": np.inf}.get(name, 0.0)
+                        fill = {"A": 1.0, "depth.Z": np.inf,
+                                "cleanup.A": 0.0 if live else 1.0}.get(name, 0.0)
                         ch[name] = to_window(ch[name], window, display, outside=outside,
                                              fill=fill)
                     if ch:
@@ -1164,6 +1229,9 @@ def _composite_run(run) -> None:
         if movie is not None:
             movie.abort()
         raise
+    finally:
+        if shot_frames is not None:
+            shot_frames.close()     # its read-ahead threads
     if movie is not None:
         movie.finish()
 

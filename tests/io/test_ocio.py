@@ -315,7 +315,11 @@ def test_acescg_plate_through_walkswap_run(tmp_path):
         alpha, shadow = layers["avatar.A"], layers["shadow.A"]
         bare = (alpha == 0) & (layers["occlusion.A"] < 0.5) & (shadow == 0)
         assert bare.sum() > 1000
-        assert_allclose(comp[bare], cp[bare], atol=2e-3)
+        # the background: the input frame (ACEScg, the working space), the
+        # clean plate under the cleanup matte
+        frame = read_rgb(tmp_path / "frames" / f"shot.{f}.exr", working="ACEScg")
+        cu = layers["cleanup.A"][..., None]
+        assert_allclose(comp[bare], (frame * (1 - cu) + cp * cu)[bare], atol=2e-3)
     # the avatar (rendered in Rec.709) is converted into the working space
     av709 = np.stack([render[c] for c in "RGB"], axis=-1)
     av = np.stack([layers[f"avatar.{c}"] for c in "RGB"], axis=-1)

@@ -413,11 +413,13 @@ def fit_track(mattes, frames, setup: CameraSetup, *, matcher: str = "stepwise",
     return track
 
 
-def model_silhouettes(track, *, rows=None):
+def model_silhouettes(track, *, rows=None, scale: float = 1.0):
     """The fitted standard model's silhouette for every row of ``track`` (or of ``rows``).
 
     ``rows``, optional: only these rows (indices into the track), in this
-    order (a frame chunk).
+    order (a frame chunk).  ``scale``: drawn at this scale of the camera's
+    resolution and given back at full resolution (nearest neighbour), where
+    the outline need not be exact.
 
     The body is the one the track was fitted with: its height, and the
     girth its recorded thigh radius implies (``result_to_track`` writes the
@@ -432,11 +434,19 @@ def model_silhouettes(track, *, rows=None):
 
     setup = track.setup
     body = track_body(track)
-    raster = SilhouetteRasterizer(setup.camera, body, setup.walk, scale=1.0)
+    raster = SilhouetteRasterizer(setup.camera, body, setup.walk, scale=scale)
     empty = (setup.camera.height, setup.camera.width)
     for i in range(len(track.params)) if rows is None else rows:
         p = track.params[i]
-        yield raster.render(p) > 0 if np.all(np.isfinite(p)) else np.zeros(empty, bool)
+        if not np.all(np.isfinite(p)):
+            yield np.zeros(empty, bool)
+        elif scale == 1.0:
+            yield raster.render(p) > 0
+        else:
+            import cv2
+
+            small = (raster.render(p) > 0).astype(np.uint8)
+            yield cv2.resize(small, empty[::-1], interpolation=cv2.INTER_NEAREST) > 0
 
 
 def check_trackable(mattes, frames, *, path=None) -> np.ndarray:

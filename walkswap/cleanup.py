@@ -1,0 +1,202 @@
+"""Where the composite replaces the shot's own frame with the clean plate.
+
+The composite keeps the shot's frame wherever the walker was not: its
+grain, the trees moving in the wind, the exposure's drift and every other
+person stay as filmed.  Only around the walker does the clean plate take
+over, under a soft matte, the *cleanup matte* (the ``cleanup.A`` pass):
+
+1. the walker's matte (the refined one where the job refines it);
+2. with it, every region where the frame differs from the clean plate beyond
+   the frame's noise (``colour_distance`` above a threshold set by the
+   noise of the pixels around the walker) that touches the matte or the
+   fitted body's silhouette: the walker's shadow on the floor, its
+   reflection, the parts of the body the matte left out (a hand or a leg
+   beside a pillar the rest is behind); searched in a box around each
+   walker, :data:`CLEANUP_BOX` walker heights wide, so a tree that moves
+   behind the walker is not taken with it;
+3. grown by :data:`CLEANUP_GROW` of the walker's height and feathered over
+   as much again, so the seam lies outside the walker's soft edge.
+
+The composite's background is then ``frame × (1 − c) + plate × c``: the
+frame itself, bit for bit, where ``c`` is 0.  See docs/compositing.md.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+__all__ = ["CLEANUP_GROW", "CLEANUP_BOX", "cleanup_matte", "background_frame"]
+
+#: How far the clean plate reaches past the walker's region, as a fraction of
+#: the walker's height in the picture (at least 2 px), and the width of the
+#: feather beyond that: a matte's edge is a pixel or two inside a soft
+#: outline (motion blur, hair), which must not show as a ghost of the walker.
+CLEANUP_GROW = 0.015
+#: The box searched for the walker's shadow and reflection, in walker heights
+#: beyond the matte's own box: (each side, below, above).  A low sun casts
+#: a shadow about as long as the walker is tall, at most one height to a side.
+CLEANUP_BOX = (1.0, 0.6, 0.05)
+#: Threshold of the difference to the clean plate: this many times the median
+#: difference over the box's pixels away from the walker (the frame's noise
+#: there), at least :data:`_FLOOR` (perceptual units, as the matte's).
+_NOISE_K = 6.0
+_FLOOR = 0.02
+#: Without the fitted bodies, components of the matte less tall than this
+#: share of the tallest one are not walkers (a leaf in the wind, speckle):
+#: the frame keeps them.
+_MIN_HEIGHT_SHARE = 0.25
+#: The components are found on the matte subsampled by this factor.
+_BOX_STEP = 4
+
+
+def _walker_boxes(matte: np.ndarray, body):
+    """``(box, own)`` of each walker in the matte: its box ``(x0, y0, x1, y1)``,
+    and which of the matte's and the body's pixels in the box are its own (a
+    function of the box's slices, None where all are).
+
+    With the fitted bodies (``body``, possibly empty), a walker is a
+    component of matte and body together that holds a body, or that
+    touches the picture's border (a walker coming in or going out, not
+    fitted yet); without them, every component at least
+    :data:`_MIN_HEIGHT_SHARE` as tall as the tallest.
+    """
+    s = _BOX_STEP
+    h, w = matte.shape
+    union = matte if body is None else matte | body
+    small = np.ascontiguousarray(union[::s, ::s]).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(small, connectivity=8)
+    if n <= 1:
+        if body is not None:
+            return []
+        # a matte too thin for the subsample: its pixels' box
+        ys, xs = np.nonzero(matte)
+        if ys.size == 0:
+            return []
+        return [((int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1), None)]
+    if body is None:
+        tall = stats[1:, cv2.CC_STAT_HEIGHT]
+        keep = np.flatnonzero(tall >= _MIN_HEIGHT_SHARE * tall.max()) + 1
+    else:
+        ok = np.zeros(n, bool)
+        ok[labels[np.ascontiguousarray(body[::s, ::s])]] = True
+        edge = np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
+        ok[edge] = True
+        ok[0] = False
+        keep = np.flatnonzero(ok)
+
+    def own(k):
+        def pixels(rows, cols):
+            # the component's label, up from the subsample (a pixel's nearest)
+            ys = np.arange(rows.start, rows.stop) // s
+            xs = np.arange(cols.start, cols.stop) // s
+            ys = np.minimum(ys, labels.shape[0] - 1)
+            xs = np.minimum(xs, labels.shape[1] - 1)
+            mine = labels[np.ix_(ys, xs)] == k
+            # and a few pixels around it: what falls between the subsample's points
+            return cv2.dilate(mine.astype(np.uint8), np.ones((2 * s + 1,) * 2, np.uint8)) > 0
+        return pixels
+
+    return [((max(0, s * int(stats[k, 0]) - s), max(0, s * int(stats[k, 1]) - s),
+              min(w, s * int(stats[k, 0] + stats[k, 2]) + s),
+              min(h, s * int(stats[k, 1] + stats[k, 3]) + s)), own(k)) for k in keep]
+
+
+def _disc(r: int) -> np.ndarray:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+
+
+def cleanup_matte(frame, clean_plate, matte, body=None):
+    """The cleanup matte of one frame: where the clean plate replaces the frame.
+
+    Parameters
+    ----------
+    frame, clean_plate : (H, W, 3) float32
+        The shot's frame and the clean plate, scene-linear, same size.
+    matte : (H, W) bool
+        The walker's matte of that frame.
+    body : (H, W) bool, optional
+        The fitted bodies' silhouettes in that frame (of the walkers
+        replaced; empty where none is fitted): a change to the plate that
+        touches one is the walker's too, and of the matte only what
+        touches a body or the picture's border (a walker coming in) is
+        cleaned up, not a leaf in the wind the matte took.  Without it,
+        every component of the matte nearly as tall as the tallest.
+
+    Returns
+    -------
+    (H, W) float32 in [0, 1], or None where there is no walker (nothing
+    to clean up: the composite is the frame).
+    """
+    from walkswap.matte import colour_distance
+
+    frame = np.asarray(frame, np.float32)
+    clean_plate = np.asarray(clean_plate, np.float32)
+    matte = np.asarray(matte, dtype=bool)
+    h, w = matte.shape
+    if body is not None:
+        body = np.asarray(body, dtype=bool)
+    if (frame.shape[:2] != (h, w) or clean_plate.shape != frame.shape
+            or (body is not None and body.shape != (h, w))):
+        raise ValueError(f"frame {frame.shape}, plate {clean_plate.shape}, matte "
+                         f"{matte.shape} and body {None if body is None else body.shape} "
+                         "must have the same size")
+    boxes = _walker_boxes(matte, body)
+    seeds = matte if body is None else matte | body
+    if not boxes:
+        return None
+    out = np.zeros((h, w), np.float32)
+    side, below, above = CLEANUP_BOX
+    for (x0, y0, x1, y1), own in boxes:
+        tall = y1 - y0
+        grow = max(2, int(round(CLEANUP_GROW * tall)))
+        bx0 = max(0, x0 - int(side * tall) - 2 * grow)
+        bx1 = min(w, x1 + int(side * tall) + 2 * grow)
+        by0 = max(0, y0 - int(above * tall) - 2 * grow)
+        by1 = min(h, y1 + int(below * tall) + 2 * grow)
+        box = (slice(by0, by1), slice(bx0, bx1))
+        m = matte[box]
+        mine = seeds[box] if own is None else seeds[box] & own(*box)
+        seed = cv2.dilate(mine.astype(np.uint8), _disc(2)).astype(bool)
+        dist = colour_distance(frame[box], clean_plate[box])
+        # the frame's noise: the difference's median away from the walker
+        k = 8 * grow + 1
+        away = cv2.dilate(seed.astype(np.uint8), np.ones((k, k), np.uint8)) == 0
+        sample = dist[away][::7]
+        noise = float(np.median(sample)) if sample.size else 0.0
+        changed = dist > max(_FLOOR, _NOISE_K * noise)
+        # the changed regions that touch the walker, and the walker itself
+        n, labels = cv2.connectedComponents((changed | m).astype(np.uint8), connectivity=8)
+        keep = np.zeros(n, np.uint8)
+        keep[labels[seed]] = 1
+        keep[0] = 0
+        region = cv2.morphologyEx(keep[labels], cv2.MORPH_CLOSE, _disc(grow))
+        grown = cv2.dilate(region, _disc(grow))
+        # 1 on the grown region, falling smoothly to 0 over ``grow`` pixels
+        d = cv2.distanceTransform(1 - grown, cv2.DIST_L2, 3)
+        t = np.clip(1.0 - d / np.float32(grow + 1), 0.0, 1.0)
+        soft = t * t * (3.0 - 2.0 * t)
+        np.maximum(out[box], soft, out=out[box])
+    return out
+
+
+def background_frame(frame, clean_plate, cleanup) -> np.ndarray:
+    """``frame × (1 − cleanup) + clean_plate × cleanup``, (H, W, 3) float32.
+
+    The frame's own values, bit for bit, wherever ``cleanup`` is 0 (all of
+    it for None); the arithmetic is done in the box of its nonzero pixels.
+    """
+    out = np.array(frame, np.float32, copy=True)
+    if cleanup is None:
+        return out
+    rows = np.flatnonzero(cleanup.any(axis=1))
+    if rows.size == 0:
+        return out
+    cols = np.flatnonzero(cleanup[rows[0]:rows[-1] + 1].any(axis=0))
+    box = (slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1))
+    c = cleanup[box][..., None]
+    f = out[box]
+    blended = f + (np.asarray(clean_plate, np.float32)[box] - f) * c
+    # exact at both ends: the plate where the matte is 1, the frame where it is 0
+    out[box] = np.where(c >= 1.0, clean_plate[box], np.where(c > 0.0, blended, f))
+    return out
