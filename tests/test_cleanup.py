@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from walkswap.cleanup import CLEANUP_GROW, background_frame, cleanup_matte
+from walkswap.cleanup import CLEANUP_GROW, background_frame, cleanup_matte, plate_gain
 
 H, W = 360, 640
 
@@ -76,15 +76,34 @@ def test_the_edge_is_grown_and_feathered():
 def test_background_is_the_frame_bit_for_bit_outside_and_the_plate_inside():
     frame, plate, walker, shadow, _hand, body, _tree = _scene(2)
     c = cleanup_matte(frame, plate, walker, body)
-    bg = background_frame(frame, plate, c)
+    gain = plate_gain(frame, plate, c)
+    np.testing.assert_allclose(gain, 1.0, atol=2e-3)      # no exposure change here
+    bg = background_frame(frame, plate, c, gain)
     np.testing.assert_array_equal(bg[c == 0], frame[c == 0])
-    np.testing.assert_array_equal(bg[c == 1], plate[c == 1])
+    np.testing.assert_array_equal(bg[c == 1], (plate * gain)[c == 1])
     mid = (c > 0) & (c < 1)
-    expect = frame * (1 - c[..., None]) + plate * c[..., None]
+    expect = frame * (1 - c[..., None]) + plate * gain * c[..., None]
     np.testing.assert_allclose(bg[mid], expect[mid], atol=1e-6)
     # the walker and its shadow are gone from the background
     gone = walker | shadow
-    assert np.abs(bg[gone] - plate[gone]).max() < 1e-6
+    assert np.abs(bg[gone] - plate[gone]).max() < 0.003
+
+
+@pytest.mark.parametrize("exposure", [0.96, 1.04])
+def test_the_patch_follows_the_frames_exposure(exposure):
+    """A frame 4 % darker or lighter than the plate (a phone's auto exposure): the
+    patch is the plate at the frame's exposure, not the still plate's."""
+    frame, plate, walker, shadow, _hand, body, _tree = _scene(7)
+    true_bg = plate * np.float32(exposure)
+    frame = frame * np.float32(exposure)
+    c = cleanup_matte(frame, plate, walker, body)
+    assert np.all(c[walker] == 1.0) and np.mean(c[shadow] == 1.0) > 0.99
+    np.testing.assert_allclose(plate_gain(frame, plate, c), exposure, rtol=2e-3)
+    bg = background_frame(frame, plate, c)
+    inside = c == 1
+    assert np.abs(bg[inside] - true_bg[inside]).mean() < 0.002
+    assert np.abs(bg[inside] - true_bg[inside]).mean() < \
+        0.1 * np.abs(plate[inside] - true_bg[inside]).mean()
 
 
 def test_no_walker_no_cleanup():

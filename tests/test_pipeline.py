@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from walkswap.cleanup import read_gain
 from walkswap.errors import InputError
 from walkswap.jobfile import FORMATS, PASSES, load_job
 from walkswap.pipeline import MANIFEST_NAME, run_job
@@ -114,7 +115,9 @@ def test_run_writes_every_output(shot, first_run):
     alpha, o = layers["avatar.A"], layers["occlusion.A"] > 0.5
     shadow, cu = layers["shadow.A"], layers["cleanup.A"][..., None]
     frame = read_rgb(frame_path(paths["frames"], 1015))
-    bg = frame * (1 - cu) + cp * cu
+    gain = read_gain(out / "passes" / "walkswap.1015.exr")
+    assert gain.shape == (3,) and np.all(np.abs(gain - 1) < 0.05), gain
+    bg = frame * (1 - cu) + cp * gain * cu
     assert_allclose(layers["A"], 1.0)
     assert (alpha > 0.99).sum() > 100, "the avatar is on screen"
     assert shadow.max() > 0.2 and (shadow > 0.01).sum() > 20, "a contact shadow is cast"
@@ -427,11 +430,12 @@ def test_shadow_off_and_no_preview(shot, first_run):
 
     cu = layers["cleanup.A"][..., None]
     frame = read_rgb(frame_path(shot[1]["frames"], 1015))
-    bg = frame * (1 - cu) + cp * cu
+    gain = read_gain(job.parent / "out" / "passes" / "walkswap.1015.exr")
+    bg = frame * (1 - cu) + cp * gain * cu
     assert_allclose(comp[bare], bg[bare], atol=2e-3)
     clean = bare & (cu[..., 0] == 1)
     assert clean.sum() > 20
-    assert_allclose(comp[clean], cp[clean], atol=1e-6)
+    assert_allclose(comp[clean], (cp * gain)[clean], atol=2e-3)
 
 
 def test_composite_over_the_clean_plate(shot, first_run):
@@ -450,6 +454,7 @@ def test_composite_over_the_clean_plate(shot, first_run):
     bare = (layers["avatar.A"] == 0) & (layers["occlusion.A"] < 0.5)
     assert_allclose(comp[bare], cp[bare], atol=1e-6)
     assert np.all(layers["cleanup.A"] == 1.0)
+    assert read_gain(job.parent / "out" / "passes" / "walkswap.1015.exr") is None
 
 
 def test_missing_ffmpeg_warns_and_skips_the_preview(shot, first_run, monkeypatch, capsys):

@@ -17,8 +17,12 @@ over, under a soft matte, the *cleanup matte* (the ``cleanup.A`` pass):
 3. grown by :data:`CLEANUP_GROW` of the walker's height and feathered over
    as much again, so the seam lies outside the walker's soft edge.
 
-The composite's background is then ``frame × (1 − c) + plate × c``: the
-frame itself, bit for bit, where ``c`` is 0.  See docs/compositing.md.
+The composite's background is then ``frame × (1 − c) + g × plate × c``: the
+frame itself, bit for bit, where ``c`` is 0.  ``g`` (:func:`plate_gain`,
+per channel) matches the clean plate to the frame's exposure around the
+patch: a phone's auto exposure drifts by several per cent over a shot, and
+the still plate would show as a lighter or darker halo around the avatar.
+See docs/compositing.md.
 """
 
 from __future__ import annotations
@@ -26,7 +30,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["CLEANUP_GROW", "CLEANUP_BOX", "cleanup_matte", "background_frame"]
+__all__ = ["CLEANUP_GROW", "CLEANUP_BOX", "GAIN_ATTRIBUTE", "cleanup_matte", "plate_gain",
+           "background_frame", "gain_text", "read_gain"]
 
 #: How far the clean plate reaches past the walker's region, as a fraction of
 #: the walker's height in the picture (at least 2 px), and the width of the
@@ -180,23 +185,100 @@ def cleanup_matte(frame, clean_plate, matte, body=None):
     return out
 
 
-def background_frame(frame, clean_plate, cleanup) -> np.ndarray:
-    """``frame × (1 − cleanup) + clean_plate × cleanup``, (H, W, 3) float32.
+#: The passes' header attribute holding the frame's :func:`plate_gain`, R G B
+#: as one string (``"0.9631 0.9628 0.9652"``; in a Nuke expression
+#: ``[lindex [metadata exr/walkswap/cleanupGain] 0]`` is the red gain).
+GAIN_ATTRIBUTE = "walkswap/cleanupGain"
+#: The ring around the cleanup matte whose pixels set :func:`plate_gain`: this
+#: share of the patch's height beyond its box (at least 8 px).
+_GAIN_RING = 0.1
+#: Fewer samples in the ring than this: the gain is 1.
+_GAIN_MIN_SAMPLES = 200
+
+
+def plate_gain(frame, clean_plate, cleanup) -> np.ndarray:
+    """Per-channel gain matching the clean plate to the frame's exposure at the patch.
+
+    The median of ``frame / clean_plate`` over the pixels around the
+    cleanup matte where it is 0 (the seam's outside: :data:`_GAIN_RING` of
+    the patch's height beyond its box) and the plate is brighter than 0.02;
+    the walker, its shadow and whatever moves with it are inside the matte.
+
+    Returns
+    -------
+    (3,) float32; ones for None or too few samples.
+    """
+    ones = np.ones(3, np.float32)
+    box = _box(cleanup)
+    if box is None:
+        return ones
+    rows, cols = box
+    h, w = cleanup.shape
+    m = max(8, int(_GAIN_RING * (rows.stop - rows.start)))
+    rows = slice(max(0, rows.start - m), min(h, rows.stop + m))
+    cols = slice(max(0, cols.start - m), min(w, cols.stop + m))
+    f = np.asarray(frame, np.float32)[rows, cols]
+    p = np.asarray(clean_plate, np.float32)[rows, cols]
+    ok = (cleanup[rows, cols] == 0) & np.all(p > 0.02, axis=2) & np.all(np.isfinite(f), axis=2)
+    step = max(1, int(np.sqrt(ok.sum() / 20000)))
+    ok = ok[::step, ::step]
+    if np.count_nonzero(ok) < _GAIN_MIN_SAMPLES:
+        return ones
+    ratio = f[::step, ::step][ok] / p[::step, ::step][ok]
+    return np.median(ratio, axis=0).astype(np.float32)
+
+
+def _box(cleanup):
+    """The ``(rows, cols)`` slices around the nonzero pixels, or None."""
+    if cleanup is None:
+        return None
+    rows = np.flatnonzero(cleanup.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(cleanup[rows[0]:rows[-1] + 1].any(axis=0))
+    return slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1)
+
+
+def background_frame(frame, clean_plate, cleanup, gain=None) -> np.ndarray:
+    """``frame × (1 − cleanup) + gain × clean_plate × cleanup``, (H, W, 3) float32.
 
     The frame's own values, bit for bit, wherever ``cleanup`` is 0 (all of
     it for None); the arithmetic is done in the box of its nonzero pixels.
+    ``gain``: (3,), default :func:`plate_gain`.
     """
     out = np.array(frame, np.float32, copy=True)
-    if cleanup is None:
+    box = _box(cleanup)
+    if box is None:
         return out
-    rows = np.flatnonzero(cleanup.any(axis=1))
-    if rows.size == 0:
-        return out
-    cols = np.flatnonzero(cleanup[rows[0]:rows[-1] + 1].any(axis=0))
-    box = (slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1))
+    if gain is None:
+        gain = plate_gain(frame, clean_plate, cleanup)
     c = cleanup[box][..., None]
     f = out[box]
-    blended = f + (np.asarray(clean_plate, np.float32)[box] - f) * c
+    p = np.asarray(clean_plate, np.float32)[box] * np.asarray(gain, np.float32)
     # exact at both ends: the plate where the matte is 1, the frame where it is 0
-    out[box] = np.where(c >= 1.0, clean_plate[box], np.where(c > 0.0, blended, f))
+    out[box] = np.where(c >= 1.0, p, np.where(c > 0.0, f + (p - f) * c, f))
     return out
+
+
+def gain_text(gain) -> str:
+    """:data:`GAIN_ATTRIBUTE`'s value for ``gain``."""
+    return " ".join(f"{float(g):.6g}" for g in gain)
+
+
+def read_gain(path):
+    """The :func:`plate_gain` a passes EXR was composited with, (3,) float32; None
+    where the file has none (``output.over: cleanplate``)."""
+    import OpenImageIO as oiio
+
+    from walkswap.errors import SequenceError
+
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise SequenceError(f"{path}: cannot read the header: {oiio.geterror()}")
+    try:
+        text = inp.spec().get_string_attribute(GAIN_ATTRIBUTE)
+    finally:
+        inp.close()
+    if not text:
+        return None
+    return np.array([float(v) for v in text.split()], np.float32)

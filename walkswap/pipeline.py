@@ -1073,7 +1073,13 @@ def _as_render_file(rgba):
 def _composite_run(run) -> None:
     import numpy as np
 
-    from walkswap.cleanup import background_frame, cleanup_matte
+    from walkswap.cleanup import (
+        GAIN_ATTRIBUTE,
+        background_frame,
+        cleanup_matte,
+        gain_text,
+        plate_gain,
+    )
     from walkswap.composite import (
         composite_frame,
         merge_by_depth,
@@ -1161,7 +1167,7 @@ def _composite_run(run) -> None:
                     rgba[..., :3] = convert(rgba[..., :3], LINEAR_COLORSPACE, working)
                 sh = (merge_shadows([s.render(index[frame]) for s in shadows])
                       if shadows is not None else None)
-                cleanup = None
+                cleanup = gain = None
                 background = plate
                 if live:
                     read_frame, image = next(shot_frames)
@@ -1172,7 +1178,8 @@ def _composite_run(run) -> None:
                         image = image[inner]
                     body = np.logical_or.reduce([next(b) for b in bodies]) if bodies else None
                     cleanup = cleanup_matte(image, plate, matte, body)
-                    background = background_frame(image, plate, cleanup)
+                    gain = plate_gain(image, plate, cleanup)
+                    background = background_frame(image, plate, cleanup, gain)
                 comp = composite_frame(background, rgba, occ, shadow=sh)
                 if "exr" in o.formats:
                     if "cleanup" not in o.passes:
@@ -1205,12 +1212,16 @@ def _composite_run(run) -> None:
                         ch[name] = to_window(ch[name], window, display, outside=outside,
                                              fill=fill)
                     if ch:
+                        attributes = run.frame_attributes(frame)
+                        if gain is not None:
+                            # the clean plate's exposure match under cleanup.A
+                            attributes[GAIN_ATTRIBUTE] = gain_text(gain)
                         writer.submit(write_layers, run.path(frame_path(PASSES_PATTERN, frame)),
                                       ch, compression=o.compression,
                                       depth_channels_float=o.depth == "float",
                                       colorspace=o.colorspace, working=job.color.working,
                                       origin=window[:2], display_window=display,
-                                      attributes=run.frame_attributes(frame))
+                                      attributes=attributes)
                 codes = None
                 if png_codes:
                     codes = linear_to_srgb_codes(comp[..., :3], 8)

@@ -14,6 +14,7 @@ import OpenImageIO as oiio
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
+from walkswap.cleanup import read_gain
 from walkswap.errors import InputError
 from walkswap.io import colour_management as cm
 from walkswap.io import open_sequence, read_rgb, write_image
@@ -319,7 +320,8 @@ def test_acescg_plate_through_walkswap_run(tmp_path):
         # clean plate under the cleanup matte
         frame = read_rgb(tmp_path / "frames" / f"shot.{f}.exr", working="ACEScg")
         cu = layers["cleanup.A"][..., None]
-        assert_allclose(comp[bare], (frame * (1 - cu) + cp * cu)[bare], atol=2e-3)
+        gain = read_gain(passes)
+        assert_allclose(comp[bare], (frame * (1 - cu) + cp * gain * cu)[bare], atol=2e-3)
     # the avatar (rendered in Rec.709) is converted into the working space
     av709 = np.stack([render[c] for c in "RGB"], axis=-1)
     av = np.stack([layers[f"avatar.{c}"] for c in "RGB"], axis=-1)
