@@ -150,3 +150,47 @@ def test_with_the_bodies_only_their_walkers_and_newcomers_at_the_border():
     # and without the bodies, every tall component (the leaf too)
     c = cleanup_matte(frame, plate, matte)
     assert np.all(c[leaf] == 1.0)
+
+
+@pytest.mark.parametrize("flicker", [0.0, 0.04])
+def test_a_rendered_shadow_and_reflection_are_cleaned_up(flicker):
+    """walkswap.testing.conditions renders a contact shadow, a hard cast shadow and
+    a floor reflection under its walker (none of them in its true matte) and
+    may flicker the exposure: the cleanup matte covers the shadows and what of
+    the reflection shows above the noise, the patch follows the exposure, and
+    the rest of the frame is the frame's."""
+    from walkswap.testing.conditions import condition_shot
+
+    shot = condition_shot(n_frames=12, width=256, height=192, noise=2 / 255,
+                          flicker=flicker, shadow=True, reflection=True, seed=8)
+    shadow_cov, refl_cov, left, rest, err, moved = [], [], [], [], [], []
+    for i, (_n, frame) in enumerate(shot.frames()):
+        walker = shot.true_matte(i)
+        if walker.sum() < 200:
+            continue
+        c = cleanup_matte(frame, shot.plate, walker)
+        true_bg = shot.plate * np.float32(shot.gains[i])
+        shadow, refl = shot.shadow_mask(i), shot.reflection_mask(i)
+        shadow_cov.append(np.mean(c[shadow] == 1.0))
+        refl_cov.append(np.mean(c[refl] == 1.0))
+        # what is left of the reflection: its mean change to the floor (the
+        # noise averages out over its pixels), in linear code values
+        missed = refl & (c < 1.0)
+        if missed.sum() > 20:
+            left.append(255 * np.abs((frame - true_bg)[missed].mean(axis=0)).max())
+        rest.append(np.mean(c == 0.0))
+        bg = background_frame(frame, shot.plate, c)
+        inside = c == 1.0
+        err.append(np.abs(bg[inside] - true_bg[inside]).mean())
+        moved.append(np.abs(shot.plate[inside] - true_bg[inside]).mean())
+    assert len(shadow_cov) >= 8
+    assert np.min(shadow_cov) > 0.95, shadow_cov
+    assert np.mean(refl_cov) > 0.5, refl_cov
+    # the reflection's faint tail (the generator marks every pixel it changes
+    # by one code value or more) stays: about 3 code values on average
+    assert not left or max(left) < 4.5, left
+    assert np.min(rest) > 0.6, rest
+    # the patch is the background at the frame's exposure: within the noise
+    assert np.max(err) < 0.004, err
+    if flicker:
+        assert np.mean(err) < 0.3 * np.mean(moved)

@@ -47,6 +47,11 @@ CLEANUP_BOX = (1.0, 0.6, 0.05)
 #: there), at least :data:`_FLOOR` (perceptual units, as the matte's).
 _NOISE_K = 6.0
 _FLOOR = 0.02
+#: The same over the difference averaged in a (2 r + 1)² box, r = _SMOOTH_PX:
+#: its median is the noise's mean, and its spread a few times smaller.
+_SMOOTH_PX = 2
+_NOISE_K_SMOOTH = 2.0
+_FLOOR_SMOOTH = 0.01
 #: Without the fitted bodies, components of the matte less tall than this
 #: share of the tallest one are not walkers (a leaf in the wind, speckle):
 #: the frame keeps them.
@@ -170,6 +175,14 @@ def cleanup_matte(frame, clean_plate, matte, body=None):
         sample = dist[away][::7]
         noise = float(np.median(sample)) if sample.size else 0.0
         changed = dist > max(_FLOOR, _NOISE_K * noise)
+        # faint but broad changes (a reflection fading away, a soft shadow's
+        # edge): the difference averaged over a few pixels, where the noise
+        # averages out
+        r = _SMOOTH_PX
+        smooth = cv2.blur(dist, (2 * r + 1, 2 * r + 1))
+        sample = smooth[away][::7]
+        noise_s = float(np.median(sample)) if sample.size else 0.0
+        changed |= smooth > max(_FLOOR_SMOOTH, _NOISE_K_SMOOTH * noise_s)
         # the changed regions that touch the walker, and the walker itself
         n, labels = cv2.connectedComponents((changed | m).astype(np.uint8), connectivity=8)
         keep = np.zeros(n, np.uint8)
