@@ -230,14 +230,16 @@ def plate_gain(frame, clean_plate, cleanup) -> np.ndarray:
     m = max(8, int(_GAIN_RING * (rows.stop - rows.start)))
     rows = slice(max(0, rows.start - m), min(h, rows.stop + m))
     cols = slice(max(0, cols.start - m), min(w, cols.stop + m))
+    # a regular subsample of the ring's box: about 40 000 pixels
+    area = (rows.stop - rows.start) * (cols.stop - cols.start)
+    step = max(1, int(np.sqrt(area / 40000)))
+    rows, cols = slice(rows.start, rows.stop, step), slice(cols.start, cols.stop, step)
     f = np.asarray(frame, np.float32)[rows, cols]
     p = np.asarray(clean_plate, np.float32)[rows, cols]
     ok = (cleanup[rows, cols] == 0) & np.all(p > 0.02, axis=2) & np.all(np.isfinite(f), axis=2)
-    step = max(1, int(np.sqrt(ok.sum() / 20000)))
-    ok = ok[::step, ::step]
     if np.count_nonzero(ok) < _GAIN_MIN_SAMPLES:
         return ones
-    ratio = f[::step, ::step][ok] / p[::step, ::step][ok]
+    ratio = f[ok] / p[ok]
     return np.median(ratio, axis=0).astype(np.float32)
 
 
@@ -265,11 +267,14 @@ def background_frame(frame, clean_plate, cleanup, gain=None) -> np.ndarray:
         return out
     if gain is None:
         gain = plate_gain(frame, clean_plate, cleanup)
-    c = cleanup[box][..., None]
-    f = out[box]
+    c = np.asarray(cleanup[box], np.float32)[..., None]
     p = np.asarray(clean_plate, np.float32)[box] * np.asarray(gain, np.float32)
-    # exact at both ends: the plate where the matte is 1, the frame where it is 0
-    out[box] = np.where(c >= 1.0, p, np.where(c > 0.0, f + (p - f) * c, f))
+    p *= c
+    # f (1 - c) + p c: exact at both ends, the plate where the matte is 1 and
+    # the frame where it is 0 (both finite)
+    f = out[box]
+    f *= 1.0 - c
+    f += p
     return out
 
 
