@@ -60,15 +60,15 @@ _MIN_HEIGHT_SHARE = 0.25
 _BOX_STEP = 4
 
 
-def _walker_boxes(matte: np.ndarray, body):
+def _walker_boxes(matte: np.ndarray, body, border: bool):
     """``(box, own)`` of each walker in the matte: its box ``(x0, y0, x1, y1)``,
     and which of the matte's and the body's pixels in the box are its own (a
     function of the box's slices, None where all are).
 
     With the fitted bodies (``body``, possibly empty), a walker is a
-    component of matte and body together that holds a body, or that
-    touches the picture's border (a walker coming in or going out, not
-    fitted yet); without them, every component at least
+    component of matte and body together that holds a body, or, with
+    ``border``, that touches the picture's border (a walker coming in or
+    going out, not fitted yet); without them, every component at least
     :data:`_MIN_HEIGHT_SHARE` as tall as the tallest.
     """
     s = _BOX_STEP
@@ -90,8 +90,9 @@ def _walker_boxes(matte: np.ndarray, body):
     else:
         ok = np.zeros(n, bool)
         ok[labels[np.ascontiguousarray(body[::s, ::s])]] = True
-        edge = np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
-        ok[edge] = True
+        if border:
+            edge = np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
+            ok[edge] = True
         ok[0] = False
         keep = np.flatnonzero(ok)
 
@@ -116,7 +117,7 @@ def _disc(r: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
 
 
-def cleanup_matte(frame, clean_plate, matte, body=None):
+def cleanup_matte(frame, clean_plate, matte, body=None, *, border: bool = True):
     """The cleanup matte of one frame: where the clean plate replaces the frame.
 
     Parameters
@@ -132,6 +133,11 @@ def cleanup_matte(frame, clean_plate, matte, body=None):
         touches a body or the picture's border (a walker coming in) is
         cleaned up, not a leaf in the wind the matte took.  Without it,
         every component of the matte nearly as tall as the tallest.
+    border : bool
+        With ``body``: also what touches the picture's border.  The
+        pipeline sets it in the frames just before a replaced walker's
+        first fitted frame and after its last, where it comes in or goes
+        out; elsewhere another person at the border is left to the frame.
 
     Returns
     -------
@@ -151,7 +157,7 @@ def cleanup_matte(frame, clean_plate, matte, body=None):
         raise ValueError(f"frame {frame.shape}, plate {clean_plate.shape}, matte "
                          f"{matte.shape} and body {None if body is None else body.shape} "
                          "must have the same size")
-    boxes = _walker_boxes(matte, body)
+    boxes = _walker_boxes(matte, body, border)
     seeds = matte if body is None else matte | body
     if not boxes:
         return None

@@ -463,6 +463,21 @@ _SEED_REACH = 5
 _SEED_SCALE = 0.25
 
 
+def _entering(tracks, frames, fps: float) -> list:
+    """For each of ``frames``: is it within a second before a track's first fitted
+    frame or after its last (the walker coming in or going out at the border)?"""
+    import numpy as np
+
+    reach = max(1, int(round(fps)))
+    spans = []
+    for t in tracks:
+        fitted = np.flatnonzero(np.all(np.isfinite(np.asarray(t.params, float)), axis=1))
+        if fitted.size:
+            spans.append((int(t.frames[fitted[0]]), int(t.frames[fitted[-1]])))
+    return [any(a - reach <= int(f) < a or b < int(f) <= b + reach for a, b in spans)
+            for f in frames]
+
+
 def _body_seeds(track, frames):
     """The fitted body's silhouette in each of ``frames``, for the cleanup matte.
 
@@ -1140,6 +1155,7 @@ def _composite_run(run) -> None:
         chunk = run.chunk_seq
         shot_frames = chunk.iter_full() if overscan else iter(chunk)
         bodies = [_body_seeds(t, frames) for t in run.tracks]
+        at_border = _entering(run.tracks, frames, float(run.track.setup.fps))
         wx, wy, _ww, _wh = window
         dx, dy, dw, dh = display
         inner = (slice(dy - wy, dy - wy + dh), slice(dx - wx, dx - wx + dw))
@@ -1177,7 +1193,7 @@ def _composite_run(run) -> None:
                     if overscan:
                         image = image[inner]
                     body = np.logical_or.reduce([next(b) for b in bodies]) if bodies else None
-                    cleanup = cleanup_matte(image, plate, matte, body)
+                    cleanup = cleanup_matte(image, plate, matte, body, border=at_border[i])
                     gain = plate_gain(image, plate, cleanup)
                     background = background_frame(image, plate, cleanup, gain)
                 comp = composite_frame(background, rgba, occ, shadow=sh)
