@@ -273,14 +273,16 @@ def background_frame(frame, clean_plate, cleanup, gain=None) -> np.ndarray:
         return out
     if gain is None:
         gain = plate_gain(frame, clean_plate, cleanup)
-    c = np.asarray(cleanup[box], np.float32)[..., None]
-    p = np.asarray(clean_plate, np.float32)[box] * np.asarray(gain, np.float32)
-    p *= c
-    # f (1 - c) + p c: exact at both ends, the plate where the matte is 1 and
-    # the frame where it is 0 (both finite)
-    f = out[box]
-    f *= 1.0 - c
-    f += p
+    c = np.ascontiguousarray(cleanup[box], np.float32)
+    c3 = cv2.merge([c, c, c])
+    # f (1 - c) + g p c: exact at both ends, the plate where the matte is 1 and
+    # the frame where it is 0 (both finite); cv2's per-pixel products are
+    # numpy's, without its slow broadcasting over three channels
+    g = tuple(float(v) for v in np.asarray(gain, np.float32)) + (0.0,)
+    p = cv2.multiply(np.ascontiguousarray(clean_plate[box], np.float32), g)
+    p = cv2.multiply(p, c3)
+    f = cv2.multiply(np.ascontiguousarray(out[box]), 1.0 - c3)
+    out[box] = cv2.add(f, p)
     return out
 
 
