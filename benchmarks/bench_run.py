@@ -237,7 +237,8 @@ def markdown(args, run: dict, floor: dict) -> str:
         f"Shot: the synthetic walker behind a pillar, {n} frames of {args.width}x{args.height} "
         f"at 25 fps (8-bit PNG frames and a camera file); job defaults (histogram-mode, "
         "stepwise, the matte refined after the track, estimated occlusion, default avatar "
-        "drawn in the composite (no render files), contact shadow, passes EXR (piz) + "
+        "drawn in the composite (no render files), contact shadow, the composite over the "
+        "shot's own frames with the clean plate under the cleanup matte, passes EXR (piz) + "
         "composite PNG per frame, H.264 preview). Page cache warm.", "",
         f"`walkswap run` with `--jobs` left to its default (one worker process per core: "
         f"{m.get('cores', '?')} here); per stage, the seconds its tasks took summed over "
@@ -270,8 +271,9 @@ def markdown(args, run: dict, floor: dict) -> str:
         notes.append(f"the composite stage's {st['composite']:.1f} s hold {comp_io:.1f} s of "
                      "writing its files (as the floor writes them: passes EXR, composite PNG, "
                      f"preview), leaving {st['composite'] - comp_io:.1f} s "
-                     f"({1000 * (st['composite'] - comp_io) / n:.0f} ms/frame) for {drawn}, "
-                     "the contact shadow, the layering and the sRGB encoding")
+                     f"({1000 * (st['composite'] - comp_io) / n:.0f} ms/frame) for reading "
+                     f"the shot's frames, the cleanup matte, {drawn}, the contact shadow, the "
+                     "layering and the sRGB encoding")
     if "render" in st:
         r_io = parts.get("write EXR (render)", 0.0)
         notes.append(f"the render stage's {st['render']:.1f} s hold {r_io:.1f} s of writing "
