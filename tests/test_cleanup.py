@@ -129,8 +129,8 @@ def test_sizes_must_agree():
 
 def test_with_the_bodies_only_their_walkers_and_newcomers_at_the_border():
     """Given the fitted bodies, the matte's components that hold one, or touch the
-    picture's border (a walker coming in, not fitted yet), are cleaned up; a
-    tall leaf in the wind the matte took is not."""
+    picture's border where a replaced walker comes in (not fitted yet), are
+    cleaned up; a tall leaf in the wind the matte took is not."""
     frame, plate, walker, _shadow, _hand, body, _tree = _scene(6)
     matte = walker.copy()
     leaf = np.zeros((H, W), bool)
@@ -141,16 +141,19 @@ def test_with_the_bodies_only_their_walkers_and_newcomers_at_the_border():
     newcomer[110:290, 0:18] = True            # half a walker at the left border
     matte |= newcomer
     frame[newcomer] = (0.1, 0.1, 0.1)
-    c = cleanup_matte(frame, plate, matte, body)
+    # where a replaced walker comes in (the pipeline: near its first fitted body)
+    coming = [(0, 90, 80, 310)]
+    c = cleanup_matte(frame, plate, matte, body, border=coming)
     assert np.all(c[walker] == 1.0) and np.all(c[newcomer] == 1.0)
     assert np.all(c[leaf] == 0.0)
     # no body fitted in the frame: still the newcomer, not the leaf
-    c = cleanup_matte(frame, plate, matte & ~walker, np.zeros((H, W), bool))
+    c = cleanup_matte(frame, plate, matte & ~walker, np.zeros((H, W), bool), border=coming)
     assert np.all(c[newcomer] == 1.0) and np.all(c[leaf] == 0.0)
-    # away from a replaced walker's first and last frames, a person at the
-    # border is someone else: left to the frame
-    c = cleanup_matte(frame, plate, matte, body, border=False)
-    assert np.all(c[walker] == 1.0) and np.all(c[newcomer] == 0.0)
+    # elsewhere (no box, or a box at the other border) a person at the border
+    # is someone else: left to the frame
+    for border in ((), [(560, 90, 640, 310)]):
+        c = cleanup_matte(frame, plate, matte, body, border=border)
+        assert np.all(c[walker] == 1.0) and np.all(c[newcomer] == 0.0)
     # and without the bodies, every tall component (the leaf too)
     c = cleanup_matte(frame, plate, matte)
     assert np.all(c[leaf] == 1.0)
@@ -198,19 +201,3 @@ def test_a_rendered_shadow_and_reflection_are_cleaned_up(flicker):
     assert np.max(err) < 0.004, err
     if flicker:
         assert np.mean(err) < 0.3 * np.mean(moved)
-
-
-def test_the_border_frames_are_those_around_a_walkers_fitted_span():
-    from types import SimpleNamespace
-
-    from walkswap.pipeline import _entering
-
-    params = np.full((40, 9), np.nan)
-    params[10:30] = 0.0                     # fitted in frames 1010-1029
-    track = SimpleNamespace(frames=np.arange(1000, 1040), params=params)
-    frames = list(range(1000, 1040))
-    near = _entering([track], frames, fps=5.0)
-    assert [f for f, b in zip(frames, near) if b] == [1005, 1006, 1007, 1008, 1009,
-                                                      1030, 1031, 1032, 1033, 1034]
-    assert not any(_entering([SimpleNamespace(frames=track.frames,
-                                              params=np.full((40, 9), np.nan))], frames, 5.0))

@@ -77,3 +77,57 @@ def test_rerun_is_up_to_date(two_walker_job):
     out, _truth, _result = two_walker_job
     again = run_job(out.parent / "job.yaml", progress=False, log=lambda _text: None)
     assert set(again["stages"].values()) == {"skipped"}
+
+
+def test_the_composite_removes_every_replaced_walker(two_walker_job):
+    """The cleanup matte covers both walkers where they are in view (the clean plate
+    replaces them under the avatars), and the frames without a walker are the
+    shot's own frames."""
+    from walkswap.io import read_layers
+
+    out, truth, _result = two_walker_job
+    covered = {0: [], 1: []}
+    for frame, cover in truth.items():
+        layers = read_layers(out / "passes" / f"walkswap.{frame:04d}.exr")
+        cu = layers["cleanup.A"]
+        if max(c.max() for c in cover) == 0:
+            assert cu.max() == 0.0, frame
+        for w in (0, 1):
+            person = cover[w] > 0.5
+            if person.sum() > 200:
+                covered[w].append(np.mean(cu[person] == 1.0))
+    for w in (0, 1):
+        assert len(covered[w]) >= 20
+        assert np.median(covered[w]) > 0.99 and np.min(covered[w]) > 0.9, (w, covered[w])
+
+
+def test_a_walker_the_job_does_not_replace_stays(two_walker_job, tmp_path):
+    """``matcher.walker: 1``: the second walker is neither tracked nor removed: where
+    it walks alone the composite is the shot's frame over its body."""
+    import shutil
+
+    from walkswap.io import read_layers, read_rgb
+    from walkswap.pipeline import run_job
+
+    out, truth, _result = two_walker_job
+    root = out.parent
+    shutil.copytree(out, tmp_path / "out", copy_function=shutil.copy2)
+    job = tmp_path / "job.yaml"
+    job.write_text((root / "job.yaml").read_text().replace(
+        "frames/shot", str(root / "frames" / "shot")) + "matcher:\n  walker: 1\n")
+    run_job(job, progress=False, log=lambda _text: None)
+    kept, removed = [], []
+    for frame, cover in truth.items():
+        first, second = cover[0] > 0.5, cover[1] > 0.5
+        layers = read_layers(tmp_path / "out" / "passes" / f"walkswap.{frame:04d}.exr")
+        cu = layers["cleanup.A"]
+        if second.sum() > 200 and not first.any():
+            comp = np.stack([layers[c] for c in "RGB"], axis=-1)
+            src = read_rgb(root / "frames" / f"shot.{frame:04d}.png")
+            kept.append(np.mean(cu[second] == 0.0))
+            np.testing.assert_allclose(comp[second & (cu == 0)], src[second & (cu == 0)],
+                                       atol=2e-3)
+        if first.sum() > 200:
+            removed.append(np.mean(cu[first] == 1.0))
+    assert len(kept) >= 5 and np.min(kept) > 0.99, kept
+    assert len(removed) >= 20 and np.median(removed) > 0.99, removed

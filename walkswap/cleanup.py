@@ -60,16 +60,16 @@ _MIN_HEIGHT_SHARE = 0.25
 _BOX_STEP = 4
 
 
-def _walker_boxes(matte: np.ndarray, body, border: bool):
+def _walker_boxes(matte: np.ndarray, body, border):
     """``(box, own)`` of each walker in the matte: its box ``(x0, y0, x1, y1)``,
     and which of the matte's and the body's pixels in the box are its own (a
     function of the box's slices, None where all are).
 
     With the fitted bodies (``body``, possibly empty), a walker is a
-    component of matte and body together that holds a body, or, with
-    ``border``, that touches the picture's border (a walker coming in or
-    going out, not fitted yet); without them, every component at least
-    :data:`_MIN_HEIGHT_SHARE` as tall as the tallest.
+    component of matte and body together that holds a body, or that
+    touches the picture's border within one of the ``border`` boxes (a
+    walker coming in or going out, not fitted yet); without them, every
+    component at least :data:`_MIN_HEIGHT_SHARE` as tall as the tallest.
     """
     s = _BOX_STEP
     h, w = matte.shape
@@ -91,8 +91,14 @@ def _walker_boxes(matte: np.ndarray, body, border: bool):
         ok = np.zeros(n, bool)
         ok[labels[np.ascontiguousarray(body[::s, ::s])]] = True
         if border:
-            edge = np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
-            ok[edge] = True
+            edge = np.zeros(labels.shape, bool)
+            edge[[0, -1], :] = True
+            edge[:, [0, -1]] = True
+            near = np.zeros(labels.shape, bool)
+            for x0, y0, x1, y1 in border:
+                rows = slice(max(0, y0 // s), max(0, -(-y1 // s)))
+                near[rows, max(0, x0 // s):max(0, -(-x1 // s))] = True
+            ok[labels[edge & near]] = True
         ok[0] = False
         keep = np.flatnonzero(ok)
 
@@ -117,7 +123,7 @@ def _disc(r: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
 
 
-def cleanup_matte(frame, clean_plate, matte, body=None, *, border: bool = True):
+def cleanup_matte(frame, clean_plate, matte, body=None, *, border=()):
     """The cleanup matte of one frame: where the clean plate replaces the frame.
 
     Parameters
@@ -133,11 +139,12 @@ def cleanup_matte(frame, clean_plate, matte, body=None, *, border: bool = True):
         touches a body or the picture's border (a walker coming in) is
         cleaned up, not a leaf in the wind the matte took.  Without it,
         every component of the matte nearly as tall as the tallest.
-    border : bool
-        With ``body``: also what touches the picture's border.  The
-        pipeline sets it in the frames just before a replaced walker's
-        first fitted frame and after its last, where it comes in or goes
-        out; elsewhere another person at the border is left to the frame.
+    border : sequence of (x0, y0, x1, y1)
+        With ``body``: also what touches the picture's border inside one of
+        these boxes.  The pipeline gives, in the second before a replaced
+        walker's first fitted frame and after its last, the box of that
+        fitted body grown by its height: the walker coming in or going out
+        there; another person at the border elsewhere is left to the frame.
 
     Returns
     -------

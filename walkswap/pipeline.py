@@ -463,27 +463,54 @@ _SEED_REACH = 5
 _SEED_SCALE = 0.25
 
 
-def _entering(tracks, frames, fps: float) -> list:
-    """For each of ``frames``: is it within a second before a track's first fitted
-    frame or after its last (the walker coming in or going out at the border)?"""
+def _border_boxes(tracks, frames, fps: float) -> list:
+    """For each of ``frames``, where a replaced walker comes in or goes out.
+
+    In the second before a track's first fitted frame, the box of that
+    frame's fitted body grown by its height on every side; in the second
+    after its last, the same of the last.  The cleanup matte takes the
+    matte's components at the picture's border inside these boxes (the
+    walker not fitted yet, or no more).
+    """
     import numpy as np
 
+    from walkswap.match.track import model_silhouettes
+
     reach = max(1, int(round(fps)))
-    spans = []
+    out = [[] for _ in frames]
     for t in tracks:
         fitted = np.flatnonzero(np.all(np.isfinite(np.asarray(t.params, float)), axis=1))
-        if fitted.size:
-            spans.append((int(t.frames[fitted[0]]), int(t.frames[fitted[-1]])))
-    return [any(a - reach <= int(f) < a or b < int(f) <= b + reach for a, b in spans)
-            for f in frames]
+        if not fitted.size:
+            continue
+        ends = (int(fitted[0]), int(fitted[-1]))
+        boxes = []
+        for body in model_silhouettes(t, rows=list(ends), scale=_SEED_SCALE):
+            ys, xs = np.nonzero(body)
+            if ys.size == 0:
+                boxes.append(None)
+                continue
+            tall = int(ys.max() - ys.min() + 1)
+            boxes.append((int(xs.min()) - tall, int(ys.min()) - tall,
+                          int(xs.max()) + 1 + tall, int(ys.max()) + 1 + tall))
+        first, last = int(t.frames[ends[0]]), int(t.frames[ends[1]])
+        for k, f in enumerate(frames):
+            f = int(f)
+            if first - reach <= f < first and boxes[0] is not None:
+                out[k].append(boxes[0])
+            if last < f <= last + reach and boxes[1] is not None:
+                out[k].append(boxes[1])
+    return out
 
 
 def _body_seeds(track, frames):
     """The fitted body's silhouette in each of ``frames``, for the cleanup matte.
 
-    A frame the fit left out takes the nearest fitted frame's body within
-    :data:`_SEED_REACH` frames (the walker has hardly moved: the seed only
-    has to touch its matte); farther away it is empty.
+    A frame the fit left out between fitted ones takes the nearest fitted
+    frame's body within :data:`_SEED_REACH` frames (the walker has hardly
+    moved: the seed only has to touch its matte); farther away, and before
+    the first fitted frame or after the last (where another walker may be
+    by then: :func:`_border_boxes` covers the walker coming in and going
+    out), it is empty.
     """
     import numpy as np
 
@@ -493,7 +520,7 @@ def _body_seeds(track, frames):
     good = np.flatnonzero(fitted)
     rows = []
     for r in _rows(track, frames):
-        if not fitted[r] and good.size:
+        if not fitted[r] and good.size and good[0] < r < good[-1]:
             near = int(good[np.argmin(np.abs(good - r))])
             r = near if abs(near - r) <= _SEED_REACH else r
         rows.append(r)
@@ -1155,7 +1182,7 @@ def _composite_run(run) -> None:
         chunk = run.chunk_seq
         shot_frames = chunk.iter_full() if overscan else iter(chunk)
         bodies = [_body_seeds(t, frames) for t in run.tracks]
-        at_border = _entering(run.tracks, frames, float(run.track.setup.fps))
+        at_border = _border_boxes(run.tracks, frames, float(run.track.setup.fps))
         wx, wy, _ww, _wh = window
         dx, dy, dw, dh = display
         inner = (slice(dy - wy, dy - wy + dh), slice(dx - wx, dx - wx + dw))
