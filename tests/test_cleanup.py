@@ -201,3 +201,21 @@ def test_a_rendered_shadow_and_reflection_are_cleaned_up(flicker):
     assert np.max(err) < 0.004, err
     if flicker:
         assert np.mean(err) < 0.3 * np.mean(moved)
+
+
+@pytest.mark.parametrize("over, refine, expect", [
+    ("plate", True, ("plate", "matte", "refine", "occlusion", "render")),
+    ("plate", False, ("plate", "matte", "occlusion", "render")),
+    ("cleanplate", True, ("plate", "occlusion", "render")),
+])
+def test_the_preview_follows_the_mattes_the_cleanup_uses(over, refine, expect):
+    """Over the shot's frames the composite's pixels (and so the preview movie)
+    depend on the matte the cleanup matte grows from: a chunked run that
+    redoes the mattes must redo the movie."""
+    from types import SimpleNamespace
+
+    from walkswap.pipeline import _preview_inputs
+
+    run = SimpleNamespace(job=SimpleNamespace(output=SimpleNamespace(over=over),
+                                              matte=SimpleNamespace(refine=refine)))
+    assert _preview_inputs(run) == expect

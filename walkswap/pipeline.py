@@ -1302,11 +1302,19 @@ def _preview_when(run) -> bool:
     return True
 
 
+def _preview_inputs(run) -> tuple:
+    # the composite's pixels: with output.over: plate the cleanup matte
+    # follows the (refined) matte too
+    live = ("matte",) + (("refine",) if run.job.matte.refine else ()) \
+        if run.job.output.over == "plate" else ()
+    return ("plate",) + live + ("occlusion", "render")
+
+
 def _preview_settings(run) -> dict:
     # keyed on what the composite's pixels depend on, not on the composite
     # stage's own key: a new EXR compression does not change the movie
     o = run.job.output
-    return {"shadow": _section(run.job.shadow),
+    return {"shadow": _section(run.job.shadow), "over": o.over,
             "source": "png" if "png" in o.formats else "exr",
             "fps": float(run.track.setup.fps), "encoder": _PREVIEW_SETTINGS,
             **_colour_key(run, "exr", "display")}
@@ -1340,7 +1348,7 @@ PIPELINE = (
           when=lambda run: run.job.output.render),
     Stage("composite", _composite_inputs, _composite_settings,
           _composite_outputs, True, _composite_run),
-    Stage("preview", ("plate", "occlusion", "render"), _preview_settings,
+    Stage("preview", _preview_inputs, _preview_settings,
           lambda run: [PREVIEW_NAME], False, _preview_run, when=_preview_when),
 )
 
