@@ -149,6 +149,12 @@ def test_with_the_bodies_only_their_walkers_and_newcomers_at_the_border():
     # no body fitted in the frame: still the newcomer, not the leaf
     c = cleanup_matte(frame, plate, matte & ~walker, np.zeros((H, W), bool), border=coming)
     assert np.all(c[newcomer] == 1.0) and np.all(c[leaf] == 0.0)
+    # coming in, the matte may not have it at all: what differs from the plate
+    # at the border inside the box is taken
+    c = cleanup_matte(frame, plate, np.zeros((H, W), bool), np.zeros((H, W), bool),
+                      border=coming)
+    assert np.all(c[newcomer] == 1.0) and np.all(c[leaf] == 0.0)
+    assert np.mean(c == 0.0) > 0.85
     # elsewhere (no box, or a box at the other border) a person at the border
     # is someone else: left to the frame
     for border in ((), [(560, 90, 640, 310)]):

@@ -140,11 +140,15 @@ def cleanup_matte(frame, clean_plate, matte, body=None, *, border=()):
         cleaned up, not a leaf in the wind the matte took.  Without it,
         every component of the matte nearly as tall as the tallest.
     border : sequence of (x0, y0, x1, y1)
-        With ``body``: also what touches the picture's border inside one of
-        these boxes.  The pipeline gives, in the second before a replaced
-        walker's first fitted frame and after its last, the box of that
-        fitted body grown by its height: the walker coming in or going out
-        there; another person at the border elsewhere is left to the frame.
+        With ``body``: also, inside each of these boxes, the matte's
+        components that touch the picture's border, and what differs from
+        the plate where it touches the picture's side in the box's middle
+        third of rows, or its bottom (matte or not: a hand coming into the
+        picture is often too small for the matte).  The pipeline gives, in
+        the second before a replaced walker's first fitted frame and after
+        its last, the box of that fitted body grown by its height: the
+        walker coming in or going out there; another person at the border
+        elsewhere is left to the frame.
 
     Returns
     -------
@@ -164,22 +168,51 @@ def cleanup_matte(frame, clean_plate, matte, body=None, *, border=()):
         raise ValueError(f"frame {frame.shape}, plate {clean_plate.shape}, matte "
                          f"{matte.shape} and body {None if body is None else body.shape} "
                          "must have the same size")
-    boxes = _walker_boxes(matte, body, border)
+    entries = [(b, own, False) for b, own in _walker_boxes(matte, body, border)]
+    if body is not None:
+        # a walker coming in or going out, partly in the picture: the matte
+        # may miss it, but the frame differs from the plate at the border
+        for x0, y0, x1, y1 in border:
+            b = (max(0, x0), max(0, y0), min(w, x1), min(h, y1))
+            if b[0] < b[2] and b[1] < b[3] and (b[0] == 0 or b[1] == 0 or b[2] == w
+                                                or b[3] == h):
+                entries.append((b, (x0, y0, x1, y1), True))
     seeds = matte if body is None else matte | body
-    if not boxes:
+    if not entries:
         return None
     out = np.zeros((h, w), np.float32)
     side, below, above = CLEANUP_BOX
-    for (x0, y0, x1, y1), own in boxes:
-        tall = y1 - y0
-        grow = max(2, int(round(CLEANUP_GROW * tall)))
-        bx0 = max(0, x0 - int(side * tall) - 2 * grow)
-        bx1 = min(w, x1 + int(side * tall) + 2 * grow)
-        by0 = max(0, y0 - int(above * tall) - 2 * grow)
-        by1 = min(h, y1 + int(below * tall) + 2 * grow)
+    for (x0, y0, x1, y1), own, at_border in entries:
+        if at_border:
+            # the box is the walker's fitted body's grown by its height (as
+            # given, ``own``, before the picture clipped it): the body's own
+            # rows are its middle third
+            ux0, uy0, ux1, uy1 = own
+            tall = max(1, (uy1 - uy0) // 3)
+            grow = max(2, int(round(CLEANUP_GROW * tall)))
+            bx0, by0, bx1, by1 = x0, y0, x1, y1
+            rows = slice(max(0, uy0 + tall - by0), max(0, uy1 - tall - by0))
+        else:
+            tall = y1 - y0
+            grow = max(2, int(round(CLEANUP_GROW * tall)))
+            bx0 = max(0, x0 - int(side * tall) - 2 * grow)
+            bx1 = min(w, x1 + int(side * tall) + 2 * grow)
+            by0 = max(0, y0 - int(above * tall) - 2 * grow)
+            by1 = min(h, y1 + int(below * tall) + 2 * grow)
         box = (slice(by0, by1), slice(bx0, bx1))
         m = matte[box]
-        mine = seeds[box] if own is None else seeds[box] & own(*box)
+        if at_border:
+            # what touches the picture's side at the body's height (not the
+            # trees above it), or its bottom
+            mine = np.zeros(m.shape, bool)
+            if bx0 == 0:
+                mine[rows, 0] = True
+            if bx1 == w:
+                mine[rows, -1] = True
+            if by1 == h:
+                mine[-1, :] = True
+        else:
+            mine = seeds[box] if own is None else seeds[box] & own(*box)
         seed = cv2.dilate(mine.astype(np.uint8), _disc(2)).astype(bool)
         dist = colour_distance(frame[box], clean_plate[box])
         # the frame's noise: the difference's median away from the walker
@@ -201,6 +234,8 @@ def cleanup_matte(frame, clean_plate, matte, body=None, *, border=()):
         keep = np.zeros(n, np.uint8)
         keep[labels[seed]] = 1
         keep[0] = 0
+        if not keep.any():
+            continue
         region = cv2.morphologyEx(keep[labels], cv2.MORPH_CLOSE, _disc(grow))
         grown = cv2.dilate(region, _disc(grow))
         # 1 on the grown region, falling smoothly to 0 over ``grow`` pixels

@@ -468,9 +468,9 @@ def _border_boxes(tracks, frames, fps: float) -> list:
 
     In the second before a track's first fitted frame, the box of that
     frame's fitted body grown by its height on every side; in the second
-    after its last, the same of the last.  The cleanup matte takes the
-    matte's components at the picture's border inside these boxes (the
-    walker not fitted yet, or no more).
+    after its last, the same of the last.  The cleanup matte takes what
+    differs from the plate at the picture's border inside these boxes,
+    matte or not (the walker not fitted yet, or no more).
     """
     import numpy as np
 
