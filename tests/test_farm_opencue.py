@@ -118,7 +118,9 @@ def test_demo_job_spec_has_the_stage_layers_ranges_chunks_and_dependencies(demo_
         ("composite", "refine", fbf), ("composite", "occlusion", lol),
         ("composite", "render", fbf), ("composite", "track", lol),
     } | ({("preview", "plate_merge", lol), ("preview", "occlusion", lol),
-          ("preview", "render", lol), ("preview", "composite", lol)} if preview else set())
+          ("preview", "render", lol), ("preview", "composite", lol),
+          # the composite over the shot's frames: its cleanup matte follows the mattes
+          ("preview", "matte", lol), ("preview", "refine", lol)} if preview else set())
     # the chain: plate chunks -> plate merge -> matte -> track -> render/composite
     # chunks -> preview, each waiting on everything before it
     chain = ["plate_chunks", "plate_merge", "matte", "track", "render", "composite"] \
