@@ -119,6 +119,12 @@ def _walker_boxes(matte: np.ndarray, body, border):
               min(h, s * int(stats[k, 1] + stats[k, 3]) + s)), own(k)) for k in keep]
 
 
+def _median_of(values: np.ndarray, where: np.ndarray) -> float:
+    """The median of ``values[where]`` over every 7th of those pixels; 0 for none."""
+    sample = values[where][::7]
+    return float(np.median(sample)) if sample.size else 0.0
+
+
 def _disc(r: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
 
@@ -218,17 +224,13 @@ def cleanup_matte(frame, clean_plate, matte, body=None, *, border=()):
         # the frame's noise: the difference's median away from the walker
         k = 8 * grow + 1
         away = cv2.dilate(seed.astype(np.uint8), np.ones((k, k), np.uint8)) == 0
-        sample = dist[away][::7]
-        noise = float(np.median(sample)) if sample.size else 0.0
-        changed = dist > max(_FLOOR, _NOISE_K * noise)
+        changed = dist > max(_FLOOR, _NOISE_K * _median_of(dist, away))
         # faint but broad changes (a reflection fading away, a soft shadow's
         # edge): the difference averaged over a few pixels, where the noise
         # averages out
         r = _SMOOTH_PX
         smooth = cv2.blur(dist, (2 * r + 1, 2 * r + 1))
-        sample = smooth[away][::7]
-        noise_s = float(np.median(sample)) if sample.size else 0.0
-        changed |= smooth > max(_FLOOR_SMOOTH, _NOISE_K_SMOOTH * noise_s)
+        changed |= smooth > max(_FLOOR_SMOOTH, _NOISE_K_SMOOTH * _median_of(smooth, away))
         # the changed regions that touch the walker, and the walker itself
         n, labels = cv2.connectedComponents((changed | m).astype(np.uint8), connectivity=8)
         keep = np.zeros(n, np.uint8)
@@ -336,13 +338,9 @@ def gain_text(gain) -> str:
 def read_gain(path):
     """The :func:`plate_gain` a passes EXR was composited with, (3,) float32; None
     where the file has none (``output.over: cleanplate``)."""
-    import OpenImageIO as oiio
+    from walkswap.io.images import _open
 
-    from walkswap.errors import SequenceError
-
-    inp = oiio.ImageInput.open(str(path))
-    if inp is None:
-        raise SequenceError(f"{path}: cannot read the header: {oiio.geterror()}")
+    inp = _open(path, None)
     try:
         text = inp.spec().get_string_attribute(GAIN_ATTRIBUTE)
     finally:

@@ -479,7 +479,7 @@ def _border_boxes(tracks, frames, fps: float) -> list:
     reach = max(1, int(round(fps)))
     out = [[] for _ in frames]
     for t in tracks:
-        fitted = np.flatnonzero(np.all(np.isfinite(np.asarray(t.params, float)), axis=1))
+        fitted = np.flatnonzero(t.fitted)
         if not fitted.size:
             continue
         ends = (int(fitted[0]), int(fitted[-1]))
@@ -516,7 +516,7 @@ def _body_seeds(track, frames):
 
     from walkswap.match.track import model_silhouettes
 
-    fitted = np.all(np.isfinite(np.asarray(track.params, float)), axis=1)
+    fitted = track.fitted
     good = np.flatnonzero(fitted)
     rows = []
     for r in _rows(track, frames):

@@ -430,6 +430,8 @@ def model_silhouettes(track, *, rows=None, scale: float = 1.0):
     (H, W) bool ndarray
         At the track camera's full resolution; all False for unfitted rows.
     """
+    import cv2
+
     from walkswap.body.raster import SilhouetteRasterizer
 
     setup = track.setup
@@ -443,8 +445,6 @@ def model_silhouettes(track, *, rows=None, scale: float = 1.0):
         elif scale == 1.0:
             yield raster.render(p) > 0
         else:
-            import cv2
-
             small = (raster.render(p) > 0).astype(np.uint8)
             yield cv2.resize(small, empty[::-1], interpolation=cv2.INTER_NEAREST) > 0
 
