@@ -36,8 +36,13 @@ __all__ = ["default_jobs", "chunk_frames", "run_pool"]
 SEGMENT = 32
 #: Chunks per worker aimed at (load balance against per-task start-up).
 _CHUNKS_PER_WORKER = 4
-#: Plate partials pay for their files (a histogram each) only from this many frames.
-_PLATE_PARTIALS_FROM = 4 * SEGMENT
+#: The plate is one task on this machine, never partials: the one task keeps
+#: about two cores busy (the counting, and the frames decoded two ahead on
+#: threads), while partials cost their files (a histogram each, 177 MB at
+#: 720p before compression) and their merge repeats the refining pass over
+#: every frame in one task.  250 frames of 1280x720, 2 workers (BENCHMARKS.md):
+#: 8 partials and their merge 25 s wall and 44 s CPU, the one task 8.7 s and
+#: 15 s.  Partials are for a farm's machines (docs/farm.md).
 
 
 def default_jobs() -> int:
@@ -191,14 +196,12 @@ def _drain(queue, display) -> None:
 
 
 def _graph(job, jobs, n_frames):
-    """The job's tasks for ``jobs`` workers; plate partials only on long shots."""
+    """The job's tasks for ``jobs`` workers, the plate as one task."""
+    import dataclasses
+
     from walkswap.pipeline import stage_graph
 
     tasks = stage_graph(job, chunk=chunk_frames(n_frames, jobs))
-    if n_frames >= _PLATE_PARTIALS_FROM:
-        return tasks
-    import dataclasses
-
     partials = {t.id for t in tasks if t.stage == "plate" and t.frames is not None}
     return [dataclasses.replace(t, deps=tuple(d for d in t.deps if d not in partials))
             for t in tasks if t.id not in partials]
