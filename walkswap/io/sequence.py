@@ -13,6 +13,7 @@ frame 1001), or 1.
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -43,13 +44,25 @@ def _fileseq(pattern: str) -> fileseq.FileSequence:
         raise InputError(f"cannot parse the pattern: {exc}", path=pattern) from None
 
 
+@functools.lru_cache(maxsize=256)
+def _pattern(pattern: str) -> tuple:
+    """``(padding, FileSequence)`` of a pattern, parsed once per process.
+
+    fileseq's parser takes about 2 ms a pattern; the stages name every
+    frame's files through :func:`frame_path` (a frame's passes, PNG and
+    matte). The sequence returned is only read (``frame``, ``padding``).
+    """
+    seq = _fileseq(pattern)
+    return seq.padding(), seq
+
+
 def has_frame_placeholder(pattern) -> bool:
     """True if ``pattern`` holds a frame placeholder (``####``, ``@@@@``, ``%04d``).
 
     A concrete file name such as ``plate.1001.exr`` has none.
     """
     pattern = os.fspath(pattern)
-    pad = _fileseq(pattern).padding()
+    pad = _pattern(pattern)[0]
     # fileseq also reports the padding of a concrete frame number; only a
     # placeholder actually written in the name counts.
     return bool(pad) and pad in os.path.basename(pattern)
@@ -82,7 +95,7 @@ def frame_path(pattern, frame: int) -> str:
     if not has_frame_placeholder(pattern):
         raise InputError("output pattern has no frame number placeholder "
                          "(use name.####.ext or name.%04d.ext)", path=pattern)
-    return _fileseq(pattern).frame(frame)
+    return _pattern(pattern)[1].frame(frame)
 
 
 def _check_frame_number(frame, argname: str) -> int:
