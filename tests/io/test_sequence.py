@@ -277,6 +277,7 @@ def test_a_fresh_sequence_names_its_files_from_several_threads_at_once(tmp_path,
         return real(pattern)
 
     monkeypatch.setattr(sequence_mod, "_fileseq", slow)
+    sequence_mod._pattern.cache_clear()      # the placeholder test parses afresh
     seq._cache.placeholder = seq._cache.fileseq = None
     got = {}
     worker = threading.Thread(target=lambda: got.setdefault("a", seq.path(1002)))
