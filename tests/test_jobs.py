@@ -59,7 +59,17 @@ def reference(shot):
     files = output_files(job.parent / "out")
     assert len(files) > 4 * N_FRAMES
     assert not any(f.startswith("render") for f in files)       # no render files by default
+    assert not any(".walkswap-cache" in f for f in files)       # the decoded frames removed
     return files
+
+
+@pytest.mark.slow
+def test_the_decode_cache_changes_no_byte(shot, reference):
+    # the reference run read the frames back from its decode cache (an 8-bit
+    # PNG shot: run.decode_cache auto); this one decodes them in every stage
+    job = write_job(shot, "nocache", "run:\n  decode_cache: false\n")
+    assert main(["run", str(job), "--jobs", "1", "-q"]) == 0
+    assert output_files(job.parent / "out") == reference
 
 
 @pytest.mark.slow
@@ -173,6 +183,10 @@ def test_jobs_must_be_a_positive_count(shot, capsys):
     assert main(["run", str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert "run.jobs" in err and str(bad) in err, err
+    bad = write_job(shot, "bad_cache", "run:\n  decode_cache: sometimes\n")
+    assert main(["run", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "run.decode_cache" in err, err
 
 
 def test_chunk_sizes_follow_the_matte_segments():

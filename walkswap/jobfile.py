@@ -197,10 +197,14 @@ class RunSection:
     """How ``walkswap run`` runs the job here: nothing of it goes into the stages' keys.
 
     ``jobs``: worker processes for the frame chunks (``--jobs``); None: one
-    per core this process may use.
+    per core this process may use.  ``decode_cache``: ``"auto"`` (a whole
+    run keeps the decoded frames of an integer-coded shot for its later
+    stages where they fit :data:`walkswap.io.decode_cache.LIMIT_BYTES`),
+    True (whatever their size) or False (every stage decodes the frames).
     """
 
     jobs: int | None = None
+    decode_cache: bool | str = "auto"
 
 
 @dataclass(frozen=True)
@@ -581,12 +585,15 @@ def _output(c: _Checker, raw) -> OutputSection:
 
 
 def _run(c: _Checker, raw) -> RunSection:
-    raw = c.mapping(raw, "run", ("jobs",))
+    raw = c.mapping(raw, "run", ("jobs", "decode_cache"))
     jobs = raw.get("jobs")
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         c.fail("run.jobs", f"expected a number of worker processes from 1, got "
                            f"{_describe(jobs)}")
-    return RunSection(jobs=jobs)
+    cache = raw.get("decode_cache", "auto")
+    if cache != "auto" and not isinstance(cache, bool):
+        c.fail("run.decode_cache", f"expected auto, true or false, got {_describe(cache)}")
+    return RunSection(jobs=jobs, decode_cache=cache)
 
 
 # -- entry points ---------------------------------------------------------------------

@@ -1393,7 +1393,7 @@ def _check_selection(stages, frames) -> tuple:
 
 
 def run_job(job, *, stages=None, frames=None, force: bool = False, progress: bool = True,
-            log=None, report=None) -> dict:
+            log=None, report=None, decode_cache=None) -> dict:
     """Run (or bring up to date) the stages of a job, or some of them for some frames.
 
     Parameters
@@ -1421,6 +1421,11 @@ def run_job(job, *, stages=None, frames=None, force: bool = False, progress: boo
         ``report(label, done, total)`` as a stage's work is done (``total``
         None where unknown), in place of the progress bars (the
         ``--jobs`` workers report to their parent so).
+    decode_cache : str, optional
+        The folder of the run's decoded frames (:mod:`walkswap.io.decode_cache`)
+        the stages read the shot through: the ``--jobs`` workers get their
+        parent's.  A whole run (``stages`` None) picks its own, as the job's
+        ``run.decode_cache`` says, and removes it when it has finished.
 
     Returns
     -------
@@ -1451,22 +1456,30 @@ def run_job(job, *, stages=None, frames=None, force: bool = False, progress: boo
                          f"({run.shot_frames[0]}-{run.shot_frames[-1]}) are in it",
                          path=job.input.spec)
     last = None if selected is None else selected[-1]
-    for stage in PIPELINE:
-        if not _key_stage(run, stage):
+    from walkswap.io import decode_cache as dc
+
+    own_cache = selected is None and decode_cache is None
+    if own_cache:
+        decode_cache = dc.folder_for(out, run.seq, job.run.decode_cache)
+    with dc.active(decode_cache):
+        for stage in PIPELINE:
+            if not _key_stage(run, stage):
+                if selected is not None and stage.name in selected:
+                    run.log(f"{stage.name}: not part of this job")
+                continue
             if selected is not None and stage.name in selected:
-                run.log(f"{stage.name}: not part of this job")
-            continue
-        if selected is not None and stage.name in selected:
-            _check_upstream(run, stage, selected, frames)
-        if selected is None:
-            run.stage(stage)
-        elif stage.name in selected:
-            if stage.name == "plate" and frames is not None:
-                _plate_partial(run, frames)
-            else:
-                run.stage(stage, frames if stage.per_frame else None)
-        if stage.name == last:
-            break
+                _check_upstream(run, stage, selected, frames)
+            if selected is None:
+                run.stage(stage)
+            elif stage.name in selected:
+                if stage.name == "plate" and frames is not None:
+                    _plate_partial(run, frames)
+                else:
+                    run.stage(stage, frames if stage.per_frame else None)
+            if stage.name == last:
+                break
+    if own_cache:
+        dc.remove(out)
     run.frames = run.shot_frames
     files = output_files(job, preview="preview" in run.status)
     ran = [s for s in STAGES if run.status.get(s) == "ran"]

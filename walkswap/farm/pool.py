@@ -95,7 +95,7 @@ def _warm() -> None:
         gl.import_pyrender("the avatar")
 
 
-def _run_task(job_path, task_id, stage, frames, force, progress):
+def _run_task(job_path, task_id, stage, frames, force, progress, decode_cache):
     """One task in a worker: ``run_job`` for the stage (and frames); returns its status."""
     from walkswap.pipeline import run_job
 
@@ -109,7 +109,8 @@ def _run_task(job_path, task_id, stage, frames, force, progress):
 
     t0 = time.monotonic()
     result = run_job(job_path, stages=[stage], frames=frames, force=force,
-                     progress=progress, log=log, report=report if progress else None)
+                     progress=progress, log=log, report=report if progress else None,
+                     decode_cache=decode_cache)
     return {"status": result["stages"].get(stage, "skipped"),
             "seconds": round(time.monotonic() - t0, 3)}
 
@@ -250,17 +251,21 @@ def run_pool(job, *, jobs=None, force=False, progress=True, log=None) -> dict:
         raise InputError(f"--jobs: expected a number of worker processes from 1, got {jobs!r}")
     if jobs == 1 or (not force and up_to_date(job)):
         return run_job(job, force=force, progress=progress, log=log)
+    from walkswap.io import decode_cache as dc
     from walkswap.io import open_sequence
 
     inp = job.input
-    shot = list(open_sequence(inp.spec, frames=list(inp.frames) if isinstance(
-        inp.frames, tuple) else inp.frames, allow_gaps=inp.allow_gaps).frames)
+    seq = open_sequence(inp.spec, frames=list(inp.frames) if isinstance(
+        inp.frames, tuple) else inp.frames, allow_gaps=inp.allow_gaps)
+    shot = list(seq.frames)
     tasks = _graph(job, jobs, len(shot))
     if len(tasks) == len({t.stage for t in tasks}):       # one chunk: nothing to share out
         return run_job(job, force=force, progress=progress, log=log)
     # no more workers than a stage has chunks: the others would only start up
     jobs = min(jobs, max(sum(t.stage == s for t in tasks) for s in {t.stage for t in tasks}))
     job_path = os.path.abspath(job.path)
+    # the frames decoded once, for every stage's workers (walkswap.io.decode_cache)
+    cache = dc.folder_for(job.output.dir, seq, job.run.decode_cache)
     ctx = multiprocessing.get_context("spawn")
     queue = ctx.Queue()
     display = _Display(tasks, enabled=progress, log=log)
@@ -288,7 +293,7 @@ def run_pool(job, *, jobs=None, force=False, progress=True, log=None) -> dict:
                             break
                         todo.remove(task)
                         fut = pool.submit(_run_task, job_path, task.id, task.stage,
-                                          task.frames, force, progress)
+                                          task.frames, force, progress, cache)
                         running[fut] = task
                     # an idle worker (the plate is one task) imports what comes later
                     while todo and len(running) < jobs and warm < jobs:
@@ -322,6 +327,7 @@ def run_pool(job, *, jobs=None, force=False, progress=True, log=None) -> dict:
             raise InputError(f"a worker process of the run died ({error}); rerun to go on "
                              f"from the finished chunks", path=job.path) from None
         raise error
+    dc.remove(job.output.dir)
     stages = {s: status[s] for s in STAGES if s in status}
     ran = [s for s, v in stages.items() if v == "ran"]
     if progress:

@@ -27,6 +27,7 @@ import OpenImageIO as oiio
 from walkswap._cpu import available_cores
 from walkswap.errors import InputError, SequenceError
 from walkswap.io import colour_management as cm
+from walkswap.io import decode_cache
 from walkswap.io.atomic import atomic_path
 from walkswap.io.color import (
     LINEAR_COLORSPACE,
@@ -188,14 +189,16 @@ def read_header(path, *, frame: int | None = None) -> dict:
 
 def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *,
                  subimage: int = 0, transfer: tuple[str, float] | None = None,
-                 raw: bool = False, window: str | tuple = "display") -> np.ndarray:
+                 raw: bool = False, window: str | tuple = "display",
+                 cache: bool = False) -> np.ndarray:
     """Pixels of channels ``[chbegin, chend)`` as float32 (H, W, C) linear.
 
     ``transfer`` overrides the decoding the file's tag implies (see
     :func:`_transfer_of`); ``raw`` returns the values as stored instead:
     uint8/uint16 codes for 8/16-bit files, float32 otherwise (other integer
     types normalised to 0..1), for OCIO to decode.  ``window``: see
-    :data:`READ_WINDOWS`.
+    :data:`READ_WINDOWS`.  ``cache``: integer codes go through the run's
+    decode cache where one is active (:mod:`walkswap.io.decode_cache`).
     """
     names = list(spec.channelnames)[chbegin:chend]
     fmt = str(spec.format)
@@ -211,16 +214,26 @@ def _read_pixels(inp, spec, path, frame, chbegin: int, chend: int, *,
         transfer = ("linear", 1.0)
     native = bits is not None and (transfer[0] != "linear" or raw)
     req = {8: oiio.UINT8, 16: oiio.UINT16}[bits] if native else oiio.FLOAT
-    data = inp.read_image(subimage, 0, chbegin, chend, req)
-    if data is None or inp.has_error:
-        msg = _error_text(inp.geterror) or "unknown error"
-        raise _fail(f"cannot decode image: {msg}", path, frame)
-    data = np.asarray(data)
-    if data.ndim == 2:
-        data = data[:, :, None]
     expected = (spec.height, spec.width, chend - chbegin)
-    if data.shape != expected:
-        raise _fail(f"decoder returned shape {data.shape}, expected {expected}", path, frame)
+    store = key = data = None
+    if cache and native:
+        store = decode_cache.current()
+        key = store.key(path, subimage, chbegin, chend, bits) if store is not None else None
+        if key is not None:
+            data = store.load(key, expected, np.uint8 if bits == 8 else np.uint16)
+    if data is None:
+        data = inp.read_image(subimage, 0, chbegin, chend, req)
+        if data is None or inp.has_error:
+            msg = _error_text(inp.geterror) or "unknown error"
+            raise _fail(f"cannot decode image: {msg}", path, frame)
+        data = np.asarray(data)
+        if data.ndim == 2:
+            data = data[:, :, None]
+        if data.shape != expected:
+            raise _fail(f"decoder returned shape {data.shape}, expected {expected}", path,
+                        frame)
+        if key is not None:
+            store.save(key, data)
 
     colour = [i for i, n in enumerate(names) if _is_colour(n)]
     if raw:
@@ -454,7 +467,7 @@ def read_rgb(path, *, frame: int | None = None, colorspace: str | None = None,
                 transfer = ("srgb", 0.0)
         managed = src is not None and transfer is None
         pixels = _read_pixels(inp, spec, os.fspath(path), frame, lo, hi, transfer=transfer,
-                              raw=managed, window=window)
+                              raw=managed, window=window, cache=True)
     finally:
         inp.close()
     sel = [i - lo for i in idx]
