@@ -628,12 +628,41 @@ def _display_codes(run, rgb, src):
     return encode_codes(rgb, src, display=o.display, view=o.view, bits=8)
 
 
-def _read_png_codes(path):
-    """An 8-bit RGB PNG's codes, (H, W, 3) uint8 (no decoding to linear and back)."""
+def _png_key(store, path):
+    # the key the decode cache gives an 8-bit RGB file's codes when a stage reads it
+    return store.key(path, 0, 0, 3, 8) if store is not None else None
+
+
+def _write_composite_png(path, codes) -> None:
+    """The composite PNG, its codes kept in the run's decode cache for the preview."""
+    from walkswap.io import decode_cache
+    from walkswap.io.images import write_srgb_png
+
+    write_srgb_png(path, codes)
+    store = decode_cache.current()
+    key = _png_key(store, path)
+    if key is not None:
+        store.save(key, codes)
+
+
+def _read_png_codes(path, shape=None):
+    """An 8-bit RGB PNG's codes, (H, W, 3) uint8 (no decoding to linear and back).
+
+    From the run's decode cache where the composite stage left them there
+    (``shape``: the frame's (H, W)), else decoded.
+    """
     import cv2
+    import numpy as np
 
     from walkswap.errors import SequenceError
+    from walkswap.io import decode_cache
 
+    store = decode_cache.current()
+    key = _png_key(store, path) if shape is not None else None
+    if key is not None:
+        codes = store.load(key, (*shape, 3), np.uint8)
+        if codes is not None:
+            return codes
     bgr = cv2.imread(os.fspath(path), cv2.IMREAD_COLOR)
     if bgr is None:
         raise SequenceError("cannot read the composite frame", path=path)
@@ -654,7 +683,7 @@ def _preview_from_files(run, frames, fps) -> None:
 
     def read(frame):
         if use_png:
-            return _read_png_codes(run.path(frame_path(COMPOSITE_PATTERN, frame)))
+            return _read_png_codes(run.path(frame_path(COMPOSITE_PATTERN, frame)), (h, w))
         layers = read_layers(run.path(frame_path(PASSES_PATTERN, frame)))
         rgb = np.stack([layers[c] for c in "RGB"], axis=-1)
         if not run.job.colour.is_default:
@@ -1131,8 +1160,6 @@ def _composite_run(run) -> None:
     )
     from walkswap.io import frame_path, read_layers, write_image, write_layers
     from walkswap.io.color import linear_to_srgb_codes
-    from walkswap.io.images import write_srgb_png
-
     job, frames = run.job, run.frames
     o = job.output
     working = run.working
@@ -1268,7 +1295,7 @@ def _composite_run(run) -> None:
                 codes = None
                 if png_codes:
                     codes = linear_to_srgb_codes(comp[..., :3], 8)
-                    writer.submit(write_srgb_png,
+                    writer.submit(_write_composite_png,
                                   run.path(frame_path(COMPOSITE_PATTERN, frame)), codes)
                 elif "png" in o.formats:
                     writer.submit(write_image, run.path(frame_path(COMPOSITE_PATTERN, frame)),
