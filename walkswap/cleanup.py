@@ -257,6 +257,8 @@ GAIN_ATTRIBUTE = "walkswap/cleanupGain"
 _GAIN_RING = 0.1
 #: Fewer samples in the ring than this: the gain is 1.
 _GAIN_MIN_SAMPLES = 200
+#: The ring's box is subsampled regularly to at most about this many pixels.
+_GAIN_SAMPLES = 40000
 
 
 def plate_gain(frame, clean_plate, cleanup) -> np.ndarray:
@@ -280,17 +282,22 @@ def plate_gain(frame, clean_plate, cleanup) -> np.ndarray:
     m = max(8, int(_GAIN_RING * (rows.stop - rows.start)))
     rows = slice(max(0, rows.start - m), min(h, rows.stop + m))
     cols = slice(max(0, cols.start - m), min(w, cols.stop + m))
-    # a regular subsample of the ring's box: about 40 000 pixels
+    # a regular subsample of the ring's box: at most about 40 000 pixels
     area = (rows.stop - rows.start) * (cols.stop - cols.start)
-    step = max(1, int(np.sqrt(area / 40000)))
+    step = max(1, int(np.ceil(np.sqrt(area / _GAIN_SAMPLES))))
     rows, cols = slice(rows.start, rows.stop, step), slice(cols.start, cols.stop, step)
     f = np.asarray(frame, np.float32)[rows, cols]
     p = np.asarray(clean_plate, np.float32)[rows, cols]
-    ok = (cleanup[rows, cols] == 0) & np.all(p > 0.02, axis=2) & np.all(np.isfinite(f), axis=2)
+    # channel by channel: numpy's reductions over a 3-long last axis are slow
+    ok = cleanup[rows, cols] == 0
+    for k in range(3):
+        ok &= p[..., k] > 0.02
+    if not np.isfinite(f).all():
+        for k in range(3):
+            ok &= np.isfinite(f[..., k])
     if np.count_nonzero(ok) < _GAIN_MIN_SAMPLES:
         return ones
-    ratio = f[ok] / p[ok]
-    return np.median(ratio, axis=0).astype(np.float32)
+    return np.array([np.median(f[..., k][ok] / p[..., k][ok]) for k in range(3)], np.float32)
 
 
 def _box(cleanup):
