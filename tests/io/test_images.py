@@ -364,8 +364,8 @@ def test_failed_write_leaves_no_target_and_no_temp(tmp_path, monkeypatch, mode, 
     monkeypatch.setattr(images_mod.oiio.ImageOutput, "create",
                         staticmethod(lambda _path: _FailingOutput(mode)))
     expected = RuntimeError if mode == "raise" else InputError
-    with pytest.raises(expected) as err:
-        write_image(tmp_path / name, gradient())
+    with pytest.raises(expected) as err:      # RGBA: 8-bit RGB PNGs have a writer of their own
+        write_image(tmp_path / name, gradient(c=4))
     if mode == "fail":
         assert "no space left on device" in str(err.value)
         assert str(err.value).startswith(str(tmp_path / name))
@@ -373,14 +373,43 @@ def test_failed_write_leaves_no_target_and_no_temp(tmp_path, monkeypatch, mode, 
 
 
 def test_failed_write_keeps_previous_target(tmp_path, monkeypatch):
-    write_image(tmp_path / "a.png", np.zeros((2, 2, 3), np.float32))
+    write_image(tmp_path / "a.png", np.zeros((2, 2, 4), np.float32))
     before = (tmp_path / "a.png").read_bytes()
     monkeypatch.setattr(images_mod.oiio.ImageOutput, "create",
                         staticmethod(lambda _path: _FailingOutput("fail")))
     with pytest.raises(InputError):
-        write_image(tmp_path / "a.png", np.ones((2, 2, 3), np.float32))
+        write_image(tmp_path / "a.png", np.ones((2, 2, 4), np.float32))
     assert (tmp_path / "a.png").read_bytes() == before
     assert not [n for n in _listing(tmp_path) if TMP_MARK in n]
+
+
+def test_a_full_disk_during_an_rgb_png_leaves_the_previous_file(tmp_path, monkeypatch):
+    write_image(tmp_path / "a.png", np.zeros((8, 8, 3), np.float32))
+    before = (tmp_path / "a.png").read_bytes()
+    real_open = open
+
+    class _Full:
+        def __init__(self, fh):
+            self.fh = fh
+
+        def write(self, data):
+            self.fh.write(bytes(data)[:3])
+            raise OSError(28, "No space left on device")
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.fh.close()
+
+    monkeypatch.setattr(images_mod, "open", lambda p, mode="r", *a, **k: _Full(real_open(
+        p, mode, *a, **k)), raising=False)
+    with pytest.raises(InputError) as err:
+        write_image(tmp_path / "a.png", np.ones((8, 8, 3), np.float32))
+    assert str(err.value).startswith(str(tmp_path / "a.png"))
+    assert "No space left on device" in str(err.value)
+    assert (tmp_path / "a.png").read_bytes() == before
+    assert _listing(tmp_path) == ["a.png"]
 
 
 class _FailingOpenEXR:
@@ -568,3 +597,32 @@ def test_srgb_png_of_codes_is_write_images_file(tmp_path, rng):
     assert_allclose(back, np.clip(img, 0, 1), atol=0.006)
     with pytest.raises(ValueError, match="uint8"):
         write_srgb_png(tmp_path / "bad.png", img)
+
+
+def test_an_rgb_png_is_huffman_coded_with_openimageios_tags(tmp_path, rng):
+    """8-bit RGB (composites, QC images): the pixels and tags of OpenImageIO's
+    own file, in a smaller one for a grainy frame (no strings to match)."""
+    import cv2
+
+    from walkswap.io.images import _png_chunks, _png_spec, _write_atomic, write_srgb_png
+
+    yy, xx = np.mgrid[0:90, 0:160]
+    smooth = np.stack([xx * 1.5, yy * 2.5, xx + yy], axis=-1)
+    codes = np.clip(smooth + rng.normal(0, 6, smooth.shape), 0, 255).astype(np.uint8)
+    write_srgb_png(tmp_path / "ours.png", codes)
+    theirs = tmp_path / "oiio.png"
+    _write_atomic(theirs, _png_spec(160, 90, ["R", "G", "B"], np.uint8, "sRGB"), codes)
+    ours = (tmp_path / "ours.png").read_bytes()
+    chunks = {kind: raw for kind, raw in _png_chunks(ours)}
+    for kind, raw in _png_chunks(theirs.read_bytes()):
+        if kind not in (b"IDAT", b"IEND"):
+            assert chunks.get(kind) == raw, kind            # IHDR, sRGB, gAMA, cHRM...
+    assert b"sRGB" in chunks
+    assert len(ours) < 0.95 * theirs.stat().st_size
+    back = cv2.imread(str(tmp_path / "ours.png"), cv2.IMREAD_UNCHANGED)[..., ::-1]
+    assert np.array_equal(back, codes)
+    img, names = read_image(tmp_path / "ours.png")
+    assert names == ["R", "G", "B"]
+    ref, _ = read_image(theirs)
+    assert np.array_equal(img, ref)
+    assert read_header(tmp_path / "ours.png")["format"] == "uint8"

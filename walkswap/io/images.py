@@ -997,9 +997,8 @@ def _write_png(path, pixels: np.ndarray, names: list[str], *, bit_depth: int,
     _write_png_codes(path, codes, names, tag=tag)
 
 
-def _write_png_codes(path, codes: np.ndarray, names: list[str], *, tag: str) -> None:
-    h, w, c = codes.shape
-    spec = oiio.ImageSpec(w, h, c, oiio.UINT8 if codes.dtype == np.uint8 else oiio.UINT16)
+def _png_spec(w: int, h: int, names: list[str], dtype, tag: str) -> oiio.ImageSpec:
+    spec = oiio.ImageSpec(w, h, len(names), oiio.UINT8 if dtype == np.uint8 else oiio.UINT16)
     spec.channelnames = tuple(names)
     spec.alpha_channel = next((i for i, n in enumerate(names) if _is_alpha(n)), -1)
     spec.attribute("oiio:ColorSpace", tag)
@@ -1007,7 +1006,80 @@ def _write_png_codes(path, codes: np.ndarray, names: list[str], *, tag: str) -> 
     spec.attribute("oiio:UnassociatedAlpha", 1)
     spec.attribute("png:compressionLevel", PNG_COMPRESSION_LEVEL)
     spec.attribute("png:filter", _PNG_FILTER_SUB)
-    _write_atomic(path, spec, codes)
+    return spec
+
+
+def _write_png_codes(path, codes: np.ndarray, names: list[str], *, tag: str) -> None:
+    h, w, c = codes.shape
+    if codes.dtype == np.uint8 and names == ["R", "G", "B"]:
+        _write_rgb8_png(path, codes, tag)
+        return
+    _write_atomic(path, _png_spec(w, h, names, codes.dtype, tag), codes)
+
+
+def _png_chunks(data: bytes) -> list[tuple[bytes, bytes]]:
+    """A PNG file's chunks, ``(type, whole chunk's bytes)`` in order."""
+    import struct
+
+    out, i = [], 8
+    while i + 8 <= len(data):
+        (n,) = struct.unpack(">I", data[i:i + 4])
+        out.append((data[i + 4:i + 8], data[i:i + 12 + n]))
+        i += 12 + n
+    return out
+
+
+@functools.lru_cache(maxsize=8)
+def _png_tag_chunks(tag: str) -> bytes:
+    """The chunks OpenImageIO writes between IHDR and the pixels for an RGB PNG
+    tagged ``tag`` (``sRGB``, ``gAMA``, ``cHRM``... as its writer sets them)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        probe = os.path.join(tmp, "tag.png")
+        _write_atomic(probe, _png_spec(1, 1, ["R", "G", "B"], np.uint8, tag),
+                      np.zeros((1, 1, 3), np.uint8))
+        with open(probe, "rb") as fh:
+            chunks = _png_chunks(fh.read())
+    return b"".join(raw for kind, raw in chunks if kind not in (b"IHDR", b"IDAT", b"IEND"))
+
+
+def _write_rgb8_png(path, codes: np.ndarray, tag: str) -> None:
+    """An 8-bit RGB PNG (a composite, a QC image), atomically: zlib's Huffman-only
+    coding of the SUB filter's residues, with OpenImageIO's colour chunks.
+
+    For a photographic frame (grain, noise) that finds almost no repeated
+    strings for deflate's matching to use: on a 1280x720 composite of
+    bench_run's shot, median 65 ms against 78 ms for OpenImageIO's writer
+    (deflate level 1, the best it offers), and 15 % smaller (docs/sequences.md).
+    The pixels and the tags read back as OpenImageIO's file's.
+    """
+    import cv2  # noqa: PLC0415
+
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        raise InputError(f"output directory {directory} does not exist", path=path)
+    ok, buf = cv2.imencode(".png", cv2.cvtColor(codes, cv2.COLOR_RGB2BGR), [
+        cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY,
+        cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY, cv2.IMWRITE_PNG_FILTER,
+        cv2.IMWRITE_PNG_FILTER_SUB])
+    if not ok:
+        raise InputError("cannot write image: the PNG encoder failed", path=path)
+    data = memoryview(buf).cast("B")
+    head = 8 + 25                       # the signature and IHDR (13 bytes of data)
+    if bytes(data[12:16]) != b"IHDR" or bytes(data[8:12]) != b"\x00\x00\x00\x0d":
+        raise InputError("cannot write image: the PNG encoder wrote no header", path=path)
+    tags = _png_tag_chunks(tag)
+    try:
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as fh:
+                fh.write(data[:head])
+                fh.write(tags)
+                fh.write(data[head:])
+            os.chmod(tmp, _file_mode())
+    except OSError as exc:
+        raise InputError(f"cannot write image: {exc.strerror or exc}", path=path) from exc
 
 
 def write_srgb_png(path, codes: np.ndarray) -> None:
