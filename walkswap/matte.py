@@ -164,6 +164,19 @@ def _max3(x: np.ndarray, *, planar: bool = False) -> np.ndarray:
     return out
 
 
+def _sum3(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``(a + b) + c``: numpy's sum over a 3-long last axis, in its order (the same bits)."""
+    out = a + b
+    out += c
+    return out
+
+
+def _dot3(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``np.sum(x * y, axis=2)`` of (H, W, 3) arrays, the same bits, without the
+    slow reduction over a 3-long axis."""
+    return _sum3(x[..., 0] * y[..., 0], x[..., 1] * y[..., 1], x[..., 2] * y[..., 2])
+
+
 def _rms3(x: np.ndarray, *, planar: bool = False) -> np.ndarray:
     """``sqrt(mean(x * x, axis=2))`` of an (H, W, 3) float32 array (axis 0 of a
     (3, H, W) one where ``planar``), summed in the same order as numpy's
@@ -780,13 +793,16 @@ def _reflection_pixels(region, mask, r, neutral=None, shadow_lo=0.3):
     f = _box(frame.astype(np.float32), r)
     p = _box(plate.astype(np.float32), r)
     d = f - p
-    s = np.sqrt(np.sum(sigma_lin ** 2, axis=2)) / np.float32(2 * r + 1)
-    dn = np.sqrt(np.sum(d * d, axis=2))
+    s = np.sqrt(_dot3(sigma_lin, sigma_lin)) / np.float32(2 * r + 1)
+    dn = np.sqrt(_dot3(d, d))
     # The per-pixel sums that do not depend on the line (the same values as
     # summed for the rows each line takes).
-    p_p = np.sum(p * p, axis=2)
-    f_f = np.sum(f * f, axis=2)
-    f_p = np.sum(f * p, axis=2)
+    p_p = _dot3(p, p)
+    f_f = _dot3(f, f)
+    f_p = _dot3(f, p)
+    # channel planes: the sums below take rows of each (no 3-long last axis)
+    fc = [np.ascontiguousarray(f[..., k]) for k in range(3)]
+    pc = [np.ascontiguousarray(p[..., k]) for k in range(3)]
     lo_rho, hi_rho = _REFLECT_RHO
 
     def explain(c):
@@ -800,20 +816,21 @@ def _reflection_pixels(region, mask, r, neutral=None, shadow_lo=0.3):
         here = m[rows]
         # The floor here, dimmed by a shadow (a), plus the mirrored colour
         # (rho): f = a p + rho m, fitted per pixel by least squares.
-        pm, mm = p[rows], f[src]
+        pm = [c[rows] for c in pc]
+        mm = [c[src] for c in fc]
+        fr = [c[rows] for c in fc]
         spp = p_p[rows]
         smm = np.maximum(f_f[src], 1e-10)
-        spm = np.sum(pm * mm, axis=2)
-        fr = f[rows]
+        spm = _sum3(pm[0] * mm[0], pm[1] * mm[1], pm[2] * mm[2])
         sfp = f_p[rows]
-        sfm = np.sum(fr * mm, axis=2)
+        sfm = _sum3(fr[0] * mm[0], fr[1] * mm[1], fr[2] * mm[2])
         det = spp * smm - spm * spm
         ok_det = det > 1e-6 * spp * smm
         det = np.where(ok_det, det, 1.0)
         a_sh = (smm * sfp - spm * sfm) / det
         rho = (spp * sfm - spm * sfp) / det
-        e = fr - a_sh[..., None] * pm - rho[..., None] * mm
-        en = np.sqrt(np.sum(e * e, axis=2))
+        e = [fr[k] - a_sh * pm[k] - rho * mm[k] for k in range(3)]
+        en = np.sqrt(_sum3(e[0] * e[0], e[1] * e[1], e[2] * e[2]))
         # Dimmer by more than the noise of rho: a copy of the same colour is
         # the walker itself.
         margin = 2.0 * s[rows] / np.sqrt(smm)
@@ -1054,7 +1071,9 @@ def _front_jit(jit, frame, shot: _ShotArrays, valid, opts) -> _Front:
     jit.rms_abs_max(z.reshape(3, n), zr.reshape(-1), absz.reshape(-1))
     jit.abs_max(d.reshape(3, n), adelta.reshape(-1))
 
-    def region(y0, y1, x0, x1):
+    last = {}
+
+    def compute(y0, y1, x0, x1):
         # The numpy path's operations on the box alone.
         rows, cols = slice(y0, y1), slice(x0, x1)
         f = np.nan_to_num(frame[rows, cols], nan=0.0, posinf=0.0)
@@ -1067,6 +1086,17 @@ def _front_jit(jit, frame, shot: _ShotArrays, valid, opts) -> _Front:
                    / shot.box(shot.slope_planes, rows, cols))
         sigma_r = np.maximum(sigma_r, shot.floor)
         return f, plate, sigma_r / slope_g
+
+    def region(y0, y1, x0, x1):
+        # pixel by pixel: a box inside the last one asked for is a part of it
+        # (the frame's shadow, reflection and edge steps ask for nested boxes)
+        box = last.get("box")
+        if box is None or not (box[0] <= y0 and y1 <= box[1] and box[2] <= x0
+                               and x1 <= box[3]):
+            last["box"], last["arrays"] = (y0, y1, x0, x1), compute(y0, y1, x0, x1)
+            box = last["box"]
+        r, c = slice(y0 - box[0], y1 - box[0]), slice(x0 - box[2], x1 - box[2])
+        return tuple(a[r, c] for a in last["arrays"])
 
     return _Front(z=z, zr=zr, absz=absz, adelta=adelta, finite=finite, gain=gain,
                   offset=offset, region=region, planar=True)
