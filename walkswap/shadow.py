@@ -156,29 +156,41 @@ class ContactShadow:
         # under the avatar then receives a point of the surface above it.
         points = []
         for part, _rigid, local in transforms:
-            v = np.asarray(part.mesh.vertices, float) @ local[:3, :3].T + local[:3, 3]
-            f = np.asarray(part.mesh.faces, np.int64)
-            if len(f):
-                v, f = remesh.subdivide_to_size(v, f, max_edge=self.cell_m)
-                v = np.concatenate([v, v[f].mean(axis=1)])
-            v = np.asarray(v, np.float32)
-            corners = np.array([[x, y, z] for x in (v[:, 0].min(), v[:, 0].max())
-                                for y in (v[:, 1].min(), v[:, 1].max())
-                                for z in (v[:, 2].min(), v[:, 2].max())]) if len(v) else v
-            points.append((v, corners))
+            verts = np.ascontiguousarray(part.mesh.vertices, float)
+            faces = np.ascontiguousarray(part.mesh.faces, np.int64)
+            key = _key(verts, faces, np.asarray(local, float), self.cell_m)
+            found = _SURFACES.get(key)
+            if found is None:
+                v = verts @ local[:3, :3].T + local[:3, 3]
+                f = faces
+                if len(f):
+                    v, f = remesh.subdivide_to_size(v, f, max_edge=self.cell_m)
+                    v = np.concatenate([v, v[f].mean(axis=1)])
+                v = np.asarray(v, np.float32)
+                corners = np.array([[x, y, z] for x in (v[:, 0].min(), v[:, 0].max())
+                                    for y in (v[:, 1].min(), v[:, 1].max())
+                                    for z in (v[:, 2].min(), v[:, 2].max())]) if len(v) else v
+                v.flags.writeable = False
+                found = _SURFACES.put(key, (v, corners))
+            points.append(found)
         self._points, self._locals = points, locals_
 
     def _ground_points(self):
         if self._ground is None:
             cam = self.camera
-            ys, xs = np.mgrid[0:cam.height, 0:cam.width].astype(np.float64)
-            g = cam.unproject_to_plane(np.stack([xs, ys], axis=-1), 0.0)
-            X = g[..., 0].astype(np.float32)
-            Z = g[..., 2].astype(np.float32)
-            # rays above the horizon meet no ground: far outside any grid
-            X[~np.isfinite(X)] = np.float32(1e9)
-            Z[~np.isfinite(Z)] = np.float32(1e9)
-            self._ground = (X, Z)
+            key = _key(np.array([cam.width, cam.height, cam.focal_px], float), cam.principal,
+                       cam.position, cam.look_at)
+            self._ground = _GROUNDS.get(key)
+            if self._ground is None:
+                ys, xs = np.mgrid[0:cam.height, 0:cam.width].astype(np.float64)
+                g = cam.unproject_to_plane(np.stack([xs, ys], axis=-1), 0.0)
+                X = g[..., 0].astype(np.float32)
+                Z = g[..., 2].astype(np.float32)
+                # rays above the horizon meet no ground: far outside any grid
+                X[~np.isfinite(X)] = np.float32(1e9)
+                Z[~np.isfinite(Z)] = np.float32(1e9)
+                X.flags.writeable = Z.flags.writeable = False
+                self._ground = _GROUNDS.put(key, (X, Z))
         return self._ground
 
     # -- per frame ------------------------------------------------------------------
@@ -281,6 +293,44 @@ class ContactShadow:
         The composite draws ``plate * (1 - shadow)`` under the avatar.
         """
         return np.float32(self.options.strength) * self.density(frame_index)
+
+
+class _Memo:
+    """A few values by key, for the process: the last ``size`` put."""
+
+    def __init__(self, size: int):
+        import collections
+
+        self.size = size
+        self.items = collections.OrderedDict()
+
+    def get(self, key):
+        return self.items.get(key)
+
+    def put(self, key, value):
+        self.items[key] = value
+        while len(self.items) > self.size:
+            self.items.popitem(last=False)
+        return value
+
+
+#: For the process, so that a ``--jobs`` worker's composite chunks share them
+#: (0.4 s a chunk at 1280x720): each part's subdivided surface points (by its
+#: mesh, its scaling and the grid cell) and every pixel's ground point (by
+#: the camera).  Read only.
+_SURFACES = _Memo(64)
+_GROUNDS = _Memo(2)
+
+
+def _key(*arrays) -> str:
+    import hashlib
+
+    h = hashlib.sha1()
+    for a in arrays:
+        a = np.ascontiguousarray(a)
+        h.update(str((a.dtype.str, a.shape)).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def contact_shadow(rig, track, frame_index: int, *, options: ShadowOptions | None = None,
