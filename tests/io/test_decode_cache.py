@@ -104,6 +104,9 @@ def test_which_shots_a_run_caches(tmp_path, rng, monkeypatch):
     assert dc.folder_for(out, seq) == os.path.join(str(out), dc.FOLDER)
     assert dc.folder_for(out, seq, False) is None
     assert dc.folder_for(out, open_sequence(str(tmp_path / "f.####.exr")), True) is None
+    monkeypatch.setattr(dc, "_free_bytes", lambda _f: 2 * 1200 - 1)   # a nearly full disk
+    assert dc.folder_for(out, seq) is None
+    monkeypatch.setattr(dc, "_free_bytes", lambda _f: 1e12)
     monkeypatch.setattr(dc, "LIMIT_BYTES", 1000)         # too large for auto
     assert dc.folder_for(out, seq) is None
     assert dc.folder_for(out, seq, True) is not None

@@ -21,8 +21,9 @@ folder for the rerun; the next whole run removes it when it finishes.
 
 Float images (EXR) are not cached: their decoding costs about as much as
 reading their half floats back would.  Nor is a shot whose codes would
-take more than :data:`LIMIT_BYTES` (``run.decode_cache`` in the job file
-switches the cache off, or on whatever the size).
+take more than :data:`LIMIT_BYTES`, or more than half the free space of the
+output's disk (``run.decode_cache`` in the job file switches the cache
+off, or on whatever the size).
 """
 
 from __future__ import annotations
@@ -141,7 +142,22 @@ def folder_for(output_dir, seq, setting="auto") -> str | None:
     size = shot_bytes(seq)
     if size is None or (setting == "auto" and size > LIMIT_BYTES):
         return None
+    if setting == "auto" and _free_bytes(output_dir) < 2 * size:
+        return None     # the run's own outputs come first
     return os.path.join(os.fspath(output_dir), FOLDER)
+
+
+def _free_bytes(folder) -> float:
+    """Free bytes on the disk of ``folder`` (or of its nearest existing parent)."""
+    import shutil
+
+    path = os.path.abspath(os.fspath(folder))
+    while not os.path.exists(path) and os.path.dirname(path) != path:
+        path = os.path.dirname(path)
+    try:
+        return float(shutil.disk_usage(path).free)
+    except OSError:
+        return 0.0
 
 
 def remove(output_dir) -> None:
