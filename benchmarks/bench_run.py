@@ -239,7 +239,8 @@ def markdown(args, run: dict, floor: dict) -> str:
         "stepwise, the matte refined after the track, estimated occlusion, default avatar "
         "drawn in the composite (no render files), contact shadow, the composite over the "
         "shot's own frames with the clean plate under the cleanup matte, passes EXR (piz) + "
-        "composite PNG per frame, H.264 preview). Page cache warm.", "",
+        "composite PNG per frame, H.264 preview, the shot's frames decoded once and read "
+        "back from the run's decode cache). Page cache warm.", "",
         f"`walkswap run` with `--jobs` left to its default (one worker process per core: "
         f"{m.get('cores', '?')} here); per stage, the seconds its tasks took summed over "
         "the workers (a stage's chunks run side by side, and beside other stages' chunks, "
