@@ -117,12 +117,9 @@ def shot_bytes(seq) -> int | None:
 
     A movie, or a shot of float images, is not cached.
     """
-    if seq.is_movie:
+    header = seq.header
+    if header is None:
         return None
-    from walkswap.io.images import read_header
-
-    first = seq.frames[0]
-    header = read_header(seq.path(first), frame=first)
     size = {"uint8": 1, "uint16": 2}.get(str(header["format"]))
     if size is None:
         return None

@@ -317,6 +317,14 @@ class FrameSequence:
         return self._cache.windows
 
     @property
+    def header(self) -> dict | None:
+        """The first frame's header (:func:`walkswap.io.images.read_header`); None for a movie."""
+        if self.is_movie:
+            return None
+        first = self.frames[0]
+        return read_header(self.path(first), frame=first)
+
+    @property
     def full_window(self) -> tuple[int, int, int, int]:
         """The union of the first frame's data and display windows: the overscan kept."""
         return full_window(*self.windows)
