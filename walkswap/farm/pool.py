@@ -1,8 +1,10 @@
 """``walkswap run JOB --jobs N``: a job's stage graph on a pool of worker processes here.
 
-The tasks of :func:`walkswap.pipeline.stage_graph` (the plate's partial
-statistics and their merge, frame chunks of the per-frame stages, the
-whole-shot stages) run in ``N`` worker processes of this machine, each task
+The tasks of :func:`walkswap.pipeline.stage_graph` (frame chunks of the
+per-frame stages, the whole-shot stages, and the plate as one task: its
+partials are for a farm) run in ``N`` worker processes of this machine, and
+read the shot through the run's decode cache (:mod:`walkswap.io.decode_cache`),
+each task
 as ``run_job(job, stages=[stage], frames=range)``, started as soon as the
 tasks it depends on have finished: the chunks of the render-and-composite
 stage run while others still refine mattes, and every core is busy.  The
