@@ -16,6 +16,7 @@ exceptions, so every call below checks both and turns a failure into a
 
 from __future__ import annotations
 
+import contextlib
 import fractions
 import functools
 import os
@@ -592,29 +593,40 @@ def _check_compression(compression, path) -> str:
     return compression.lower()
 
 
-def _write_atomic(path, spec: oiio.ImageSpec, pixels: np.ndarray) -> None:
-    """Write ``pixels`` with ``spec`` to a temporary name, then rename onto ``path``."""
+@contextlib.contextmanager
+def _image_file(path):
+    """The temporary name an image of ``path`` is written to, renamed onto it at
+    the end of the block (:func:`walkswap.io.atomic.atomic_path`) with the
+    file mode set.  A missing folder, or an OS error in the block (a full
+    disk), is one :class:`InputError` naming ``path``."""
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
         raise InputError(f"output directory {directory} does not exist", path=path)
     try:
         with atomic_path(path) as tmp:
-            out = oiio.ImageOutput.create(tmp)
-            if out is None:
-                raise InputError(f"cannot write image: {_error_text(oiio.geterror)}", path=path)
-            try:
-                ok = out.open(tmp, spec)
-                ok = ok and out.write_image(pixels)
-            finally:
-                closed = out.close()
-            if not (ok and closed) or out.has_error:
-                msg = (_error_text(out.geterror) or _error_text(oiio.geterror)
-                       or "unknown error")
-                raise InputError(f"cannot write image: {msg}", path=path)
+            yield tmp
             os.chmod(tmp, _file_mode())
     except OSError as exc:
         raise InputError(f"cannot write image: {exc.strerror or exc}", path=path) from exc
+
+
+def _write_atomic(path, spec: oiio.ImageSpec, pixels: np.ndarray) -> None:
+    """Write ``pixels`` with ``spec`` to a temporary name, then rename onto ``path``."""
+    path = os.fspath(path)
+    with _image_file(path) as tmp:
+        out = oiio.ImageOutput.create(tmp)
+        if out is None:
+            raise InputError(f"cannot write image: {_error_text(oiio.geterror)}", path=path)
+        try:
+            ok = out.open(tmp, spec)
+            ok = ok and out.write_image(pixels)
+        finally:
+            closed = out.close()
+        if not (ok and closed) or out.has_error:
+            msg = (_error_text(out.geterror) or _error_text(oiio.geterror)
+                   or "unknown error")
+            raise InputError(f"cannot write image: {msg}", path=path)
 
 
 #: Standard EXR attributes with a type of their own, and the value each takes
@@ -833,9 +845,6 @@ def _write_openexr(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
     """Write (H, W) float32 planes as one scanline EXR with the OpenEXR bindings, atomically."""
     exr = _openexr()
     path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(directory):
-        raise InputError(f"output directory {directory} does not exist", path=path)
     channels = {}
     for name, plane, as_float in zip(names, planes, float_channels):
         if as_float or not half:
@@ -854,15 +863,11 @@ def _write_openexr(path, planes: Sequence[np.ndarray], names: Sequence[str], *,
         header["displayWindow"] = ((fx, fy), (fx + fw - 1, fy + fh - 1))
     _openexr_attributes(exr, header, attributes)
     try:
-        with atomic_path(path) as tmp:
-            with exr.File(header, channels, _exr_threads()) as out, \
-                    open(tmp, "wb", buffering=1 << 20) as fh:
-                # Through a Python file: the bindings' own file writer does
-                # not report a failed write (a full disk), Python's does.
-                out.write(fh)
-            os.chmod(tmp, _file_mode())
-    except OSError as exc:
-        raise InputError(f"cannot write image: {exc.strerror or exc}", path=path) from exc
+        with _image_file(path) as tmp, exr.File(header, channels, _exr_threads()) as out, \
+                open(tmp, "wb", buffering=1 << 20) as fh:
+            # Through a Python file: the bindings' own file writer does
+            # not report a failed write (a full disk), Python's does.
+            out.write(fh)
     except (RuntimeError, ValueError, TypeError) as exc:
         raise InputError(f"cannot write image: {' '.join(str(exc).split()) or exc}",
                          path=path) from exc
@@ -1010,7 +1015,7 @@ def _png_spec(w: int, h: int, names: list[str], dtype, tag: str) -> oiio.ImageSp
 
 
 def _write_png_codes(path, codes: np.ndarray, names: list[str], *, tag: str) -> None:
-    h, w, c = codes.shape
+    h, w = codes.shape[:2]
     if codes.dtype == np.uint8 and names == ["R", "G", "B"]:
         _write_rgb8_png(path, codes, tag)
         return
@@ -1057,9 +1062,6 @@ def _write_rgb8_png(path, codes: np.ndarray, tag: str) -> None:
     import cv2  # noqa: PLC0415
 
     path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(directory):
-        raise InputError(f"output directory {directory} does not exist", path=path)
     ok, buf = cv2.imencode(".png", cv2.cvtColor(codes, cv2.COLOR_RGB2BGR), [
         cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY,
         cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY, cv2.IMWRITE_PNG_FILTER,
@@ -1071,15 +1073,10 @@ def _write_rgb8_png(path, codes: np.ndarray, tag: str) -> None:
     if bytes(data[12:16]) != b"IHDR" or bytes(data[8:12]) != b"\x00\x00\x00\x0d":
         raise InputError("cannot write image: the PNG encoder wrote no header", path=path)
     tags = _png_tag_chunks(tag)
-    try:
-        with atomic_path(path) as tmp:
-            with open(tmp, "wb") as fh:
-                fh.write(data[:head])
-                fh.write(tags)
-                fh.write(data[head:])
-            os.chmod(tmp, _file_mode())
-    except OSError as exc:
-        raise InputError(f"cannot write image: {exc.strerror or exc}", path=path) from exc
+    with _image_file(path) as tmp, open(tmp, "wb") as fh:
+        fh.write(data[:head])
+        fh.write(tags)
+        fh.write(data[head:])
 
 
 def write_srgb_png(path, codes: np.ndarray) -> None:
