@@ -188,6 +188,7 @@ class _Cache:
         self.fps: float | None = None
         self.fps_known = False
         self.windows: tuple | None = None
+        self.header: dict | None = None
 
     def __getstate__(self):
         return {"resolution": self.resolution, "fps": self.fps, "fps_known": self.fps_known,
@@ -292,9 +293,7 @@ class FrameSequence:
             if self.is_movie:
                 _, w, h = probe_movie(self.pattern)
             else:
-                first = self.frames[0]
-                header = read_header(self.path(first), frame=first)
-                w, h = header["width"], header["height"]
+                w, h = self.header["width"], self.header["height"]
             self._cache.resolution = (w, h)
         return self._cache.resolution
 
@@ -310,10 +309,8 @@ class FrameSequence:
                 w, h = self.resolution
                 self._cache.windows = ((0, 0, w, h), (0, 0, w, h))
             else:
-                first = self.frames[0]
-                header = read_header(self.path(first), frame=first)
-                self._cache.windows = (tuple(header["data_window"]),
-                                       tuple(header["display_window"]))
+                self._cache.windows = (tuple(self.header["data_window"]),
+                                       tuple(self.header["display_window"]))
         return self._cache.windows
 
     @property
@@ -321,8 +318,10 @@ class FrameSequence:
         """The first frame's header (:func:`walkswap.io.images.read_header`); None for a movie."""
         if self.is_movie:
             return None
-        first = self.frames[0]
-        return read_header(self.path(first), frame=first)
+        if self._cache.header is None:
+            first = self.frames[0]
+            self._cache.header = read_header(self.path(first), frame=first)
+        return self._cache.header
 
     @property
     def full_window(self) -> tuple[int, int, int, int]:
